@@ -1,0 +1,54 @@
+# The project's commands. `make run` runs the main job, `make test` every test;
+# both set the workspace up first (venv, pinned packages, colcon build).
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := help
+
+VENV := .venv
+STAMP_VENV := $(VENV)/.lock-sha256
+STAMP_BUILD := install/.built
+# Every file colcon builds from; a change to any of them triggers a rebuild.
+WORKSPACE_SOURCES := $(shell find msgs src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
+# Run a command inside the built workspace (venv + install/setup.bash).
+IN_WS := tools/in_workspace.sh
+
+.PHONY: help setup build run test unit-test graph-test lint bench lock clean
+
+help:
+	@echo "make setup   create .venv, install the pinned dependencies, colcon build"
+	@echo "make run     the main job: bring the default cell graph up, check every node, shut it down"
+	@echo "make test    every test: ruff, mypy, unit tests, graph tests"
+	@echo "make lock    regenerate requirements.txt from requirements.in"
+	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
+
+setup: $(STAMP_BUILD)
+
+$(STAMP_VENV): requirements.txt tools/setup_venv.sh tools/fix_cmake_exports.py
+	tools/setup_venv.sh
+
+$(STAMP_BUILD): $(STAMP_VENV) $(WORKSPACE_SOURCES)
+	tools/build.sh
+	touch $@
+
+build: setup
+
+run: setup
+	$(IN_WS) cell launch --check package://cell_bringup/config/cell.yaml
+
+test: setup lint unit-test graph-test
+
+lint: setup
+	$(IN_WS) ruff check src tests tools
+	$(IN_WS) mypy
+
+unit-test: setup
+	$(IN_WS) python -m pytest src
+
+graph-test: setup
+	$(IN_WS) python -m pytest tests
+
+lock:
+	tools/lock.sh
+
+clean:
+	rm -rf build install log

@@ -1,0 +1,163 @@
+"""The ``cell`` command: run nodes and graphs of the countersinking cell.
+
+    cell node PACKAGE EXECUTABLE [ARGS...]   run one node, as `ros2 run` does
+    cell launch CONFIG [--check]             run a graph config until Ctrl-C
+    cell run                                 the main job (for now: the default graph, checked)
+
+Exit codes: 0 success; 1 a node failed (a required node exited, a node did
+not stop cleanly); 2 a usage or config error; 3 nodes did not come up in time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+
+from cell_bringup.ament import find_executable, package_executables
+from cell_bringup.config import GraphConfig, load_config
+from cell_bringup.errors import CellError, ConfigError, NodeNotReadyError, RequiredNodeExitedError
+from cell_bringup.graph import GraphProbe
+from cell_bringup.launcher import Launcher
+from cell_bringup.process import child_environment
+
+DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
+EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_NOT_READY = 0, 1, 2, 3
+
+
+def _error(message: str) -> None:
+    print(f'cell: error: {message}', file=sys.stderr, flush=True)
+
+
+def cmd_node(args: argparse.Namespace) -> int:
+    """Replace this process with the node's executable (same pid, signals go straight to it)."""
+    if args.list:
+        print('\n'.join(package_executables(args.package)))
+        return EXIT_OK
+    if not args.executable:
+        raise ConfigError('cell node: an EXECUTABLE is required (or --list)')
+    path = find_executable(args.package, args.executable)
+    os.execve(path, [str(path), *args.arguments], child_environment())
+    return EXIT_NODE_FAILED  # not reached
+
+
+def _infrastructure_service(name: str) -> bool:
+    """Services every rclpy node or action server offers, not the node's own."""
+    leaf = name.rsplit('/', 1)[-1]
+    return '/_action/' in name or 'parameter' in leaf or leaf == 'get_type_description'
+
+
+def _print_interfaces(probe: GraphProbe, launcher: Launcher) -> None:
+    print(f'{"node":32} {"pid":>7} {"pub":>4} {"sub":>4} {"srv":>4} {"act":>4}', flush=True)
+    for process in launcher.processes:
+        if not process.spec.ready:
+            print(f'{process.name:32} {process.pid:>7}  (not a ROS node)')
+            continue
+        found = probe.node_interfaces(process.name)
+        services = [s for s in found.services if not _infrastructure_service(s)]
+        print(f'{process.name:32} {process.pid:>7} {len(found.publishers):>4} '
+              f'{len(found.subscriptions):>4} {len(services):>4} {len(found.action_servers):>4}',
+              flush=True)
+
+
+def launch(config: GraphConfig, *, check: bool, ready_timeout_s: float | None) -> int:
+    """Run a graph; with ``check``, bring it up, show every node, and shut it down."""
+    stop = threading.Event()
+    previous = {signum: signal.signal(signum, lambda *_: stop.set())
+                for signum in (signal.SIGINT, signal.SIGTERM)}
+    launcher = Launcher(config)
+    code = EXIT_OK
+    probe = GraphProbe(name='cell_launch')
+    try:
+        launcher.start()
+        seconds = launcher.wait_ready(probe, ready_timeout_s, stop=stop)
+        if stop.is_set():
+            print('[cell launch] interrupted before every node was up', flush=True)
+        else:
+            print(f'[cell launch] all {len(config.nodes)} nodes are up ({seconds:.1f} s)', flush=True)
+            if check:
+                _print_interfaces(probe, launcher)
+            else:
+                launcher.run(stop)
+    except NodeNotReadyError as error:
+        _error(str(error))
+        code = EXIT_NOT_READY
+    except RequiredNodeExitedError as error:
+        _error(str(error))
+        code = EXIT_NODE_FAILED
+    finally:
+        results = launcher.shutdown()
+        probe.close()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    unclean = [r for r in results if not r.clean]
+    if unclean and code == EXIT_OK:
+        _error('node(s) did not stop cleanly: ' + ', '.join(
+            f'{r.name} (exit code {r.returncode}{", needed SIGKILL" if r.signal == "SIGKILL" else ""})'
+            for r in unclean))
+        code = EXIT_NODE_FAILED
+    if code == EXIT_OK:
+        print(f'[cell launch] all {len(results)} nodes stopped cleanly', flush=True)
+    return code
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    return launch(load_config(args.config), check=args.check, ready_timeout_s=args.ready_timeout)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    return launch(load_config(args.config), check=True, ready_timeout_s=args.ready_timeout)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number of seconds, got {text!r}') from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f'expected a positive number of seconds, got {text!r}')
+    return value
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog='cell', description=__doc__.split('\n\n')[0])
+    verbs = top.add_subparsers(dest='verb', required=True, metavar='VERB')
+
+    node = verbs.add_parser('node', help='run one node of a package, as `ros2 run` does')
+    node.add_argument('package')
+    node.add_argument('executable', nargs='?')
+    node.add_argument('arguments', nargs=argparse.REMAINDER,
+                      help='passed to the node, e.g. --ros-args -p name:=value')
+    node.add_argument('--list', action='store_true', help="list the package's executables")
+    node.set_defaults(func=cmd_node)
+
+    for name, func, text in (
+            ('launch', cmd_launch, 'run a graph config until Ctrl-C or SIGTERM'),
+            ('run', cmd_run, 'the main job: bring the default graph up, show every node, stop it')):
+        verb = verbs.add_parser(name, help=text)
+        if name == 'launch':
+            verb.add_argument('config', help='graph config: a path or package://<pkg>/<path>')
+            verb.add_argument('--check', action='store_true',
+                              help='bring the graph up, show every node, then shut it down')
+        else:
+            verb.add_argument('--config', default=DEFAULT_CONFIG, help='graph config (default: %(default)s)')
+        verb.add_argument('--ready-timeout', type=_positive, metavar='S',
+                          help="seconds for every node to appear (default: the config's ready_timeout_s)")
+        verb.set_defaults(func=func)
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CellError as error:
+        _error(str(error))
+        return EXIT_USAGE
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,22 @@
+# The whole countersinking cell (DESIGN.md): every node its own process in
+# the /cell namespace, all on the simulated clock of sim_clock.
+# Run it: `cell launch package://cell_bringup/config/cell.yaml`.
+namespace: /cell
+ready_timeout_s: 60
+sigint_timeout_s: 5
+sigterm_timeout_s: 5
+parameters:
+  - {use_sim_time: true}
+  - package://cell_bringup/config/cell_params.yaml
+nodes:
+  - {package: cell_sim, executable: sim_clock, required: true,
+     parameters: [{use_sim_time: false}]}
+  - {package: cell_sim, executable: master_robot, required: true}
+  - {package: cell_sim, executable: slave_robot, required: true}
+  - {package: cell_sim, executable: spindle_drive, required: true}
+  - {package: cell_sim, executable: daq, required: true}
+  - {package: cell_sim, executable: camera, required: true}
+  - {package: inspection, executable: inspector, required: true}
+  - {package: gpr_service, executable: gpr, required: true}
+  - {package: orchestrator, executable: feature_extractor, required: true}
+  - {package: orchestrator, executable: orchestrator, required: true}

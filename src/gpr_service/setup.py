@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'gpr_service'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Countersinking cell maintainers',
+    maintainer_email='cell@example.org',
+    description='GPyTorch Gaussian-process models of the two cuts behind train / predict services.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'gpr = gpr_service.gpr_node:main',
+        ],
+    },
+)

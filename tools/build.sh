@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# colcon build of the workspace with the venv's ROS 2 Jazzy (ENVIRONMENT.md, trap 3).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv=$(pwd)/.venv
+unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
+export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export CMAKE_PREFIX_PATH="$venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+export PATH="$venv/bin:$PATH"
+export VIRTUAL_ENV="$venv"
+exec "$venv/bin/colcon" build --base-paths msgs src --symlink-install \
+    --event-handlers console_direct- console_cohesion- console_start_end+ summary+ \
+    --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF
