@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer='Countersinking cell maintainers',
     maintainer_email='cell@example.org',
-    description='The simulated countersinking cell: sim clock, master and slave robots, spindle feed drive, DAQ and telecentric camera.',
+    description=(
+        'The simulated countersinking cell: sim clock, master and slave robots, '
+        'spindle feed drive, DAQ and telecentric camera.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

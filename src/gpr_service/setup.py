@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='Countersinking cell maintainers',
     maintainer_email='cell@example.org',
-    description='GPyTorch Gaussian-process models of the two cuts behind train / predict services.',
+    description=(
+        'GPyTorch Gaussian-process models of the two cuts behind train / predict services.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer='Countersinking cell maintainers',
     maintainer_email='cell@example.org',
-    description='The two-step active-learning procedure per hole, feature extraction and the campaign record.',
+    description=(
+        'The two-step active-learning procedure per hole, feature extraction '
+        'and the campaign record.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

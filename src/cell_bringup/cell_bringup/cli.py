@@ -40,7 +40,7 @@ def cmd_node(args: argparse.Namespace) -> int:
     if not args.executable:
         raise ConfigError('cell node: an EXECUTABLE is required (or --list)')
     path = find_executable(args.package, args.executable)
-    os.execve(path, [str(path), *args.arguments], child_environment())
+    os.execve(path, [str(path), *args.arguments], child_environment())  # noqa: S606 - as ros2 run
     return EXIT_NODE_FAILED  # not reached
 
 

@@ -49,6 +49,8 @@ NODE_KEYS = {
     'package', 'executable', 'name', 'namespace', 'parameters', 'remappings', 'arguments', 'env',
     'required', 'respawn', 'respawn_delay_s', 'ready'}
 ParameterValue = bool | int | float | str | list[bool] | list[int] | list[float] | list[str]
+# A parameter file, or parameters given inline.
+ParameterEntry = pathlib.Path | dict[str, ParameterValue]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,7 +63,7 @@ class NodeSpec:
     name: str
     namespace: str
     # Parameter files and inline parameter mappings, in the order they apply.
-    parameters: tuple[pathlib.Path | dict[str, ParameterValue], ...] = ()
+    parameters: tuple[ParameterEntry, ...] = ()
     remappings: tuple[tuple[str, str], ...] = ()
     arguments: tuple[str, ...] = ()
     env: tuple[tuple[str, str], ...] = ()
@@ -96,8 +98,9 @@ def join_namespace(namespace: str, name: str) -> str:
 
 
 def _check_namespace(namespace: str, where: str) -> str:
-    tokens = [token for token in namespace.split('/') if token]
-    if namespace.endswith('/') and namespace != '/' or not all(NAME_PATTERN.match(t) for t in tokens):
+    inner = namespace[1:] if namespace.startswith('/') else namespace
+    tokens = inner.split('/') if inner else []
+    if not all(NAME_PATTERN.match(token) for token in tokens):
         raise ConfigError(f'{where}: invalid namespace {namespace!r}')
     return namespace
 
@@ -156,12 +159,12 @@ def _read_yaml(path: pathlib.Path, what: str) -> Any:
         raise ConfigError(f'{what} {str(path)!r} is not valid YAML{at}: {problem}') from error
 
 
-def _parameters(entries: Any, where: str, base: pathlib.Path) -> list[pathlib.Path | dict[str, ParameterValue]]:
+def _parameters(entries: Any, where: str, base: pathlib.Path) -> list[ParameterEntry]:
     if entries is None:
         return []
     if not isinstance(entries, list):
         raise ConfigError(f'{where}: "parameters" must be a list of files and mappings')
-    resolved: list[pathlib.Path | dict[str, ParameterValue]] = []
+    resolved: list[ParameterEntry] = []
     for index, entry in enumerate(entries):
         here = f'{where}: parameters[{index}]'
         if isinstance(entry, str):
@@ -187,7 +190,7 @@ def _remappings(entries: Any, where: str) -> tuple[tuple[str, str], ...]:
     if isinstance(entries, dict):
         pairs = list(entries.items())
     elif isinstance(entries, list) and all(isinstance(e, str) and ':=' in e for e in entries):
-        pairs = [tuple(e.split(':=', 1)) for e in entries]  # type: ignore[misc]
+        pairs = [tuple(e.split(':=', 1)) for e in entries]
     else:
         raise ConfigError(f'{where}: "remappings" must be a mapping or a list of "from:=to"')
     for source, target in pairs:
@@ -289,3 +292,9 @@ def load_config(reference: str | pathlib.Path) -> GraphConfig:
         return parse_config(content, base=path.parent, source=path)
     except ConfigError as error:
         raise ConfigError(f'{path}: {error}') from error
+
+
+def make_node_spec(
+        entry: dict[str, Any], *, namespace: str = '/', base: pathlib.Path | None = None) -> NodeSpec:
+    """One node spec from a mapping with the keys of a config's ``nodes`` entries."""
+    return _node(entry, 0, _check_namespace(namespace, 'namespace'), [], base or pathlib.Path.cwd())

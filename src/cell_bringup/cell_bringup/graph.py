@@ -65,7 +65,7 @@ class GraphProbe:
         while self.context.ok():
             try:
                 self._executor.spin_once(timeout_sec=0.1)
-            except Exception:  # noqa: BLE001 - the context went down under us while closing
+            except Exception:
                 if self.context.ok():
                     raise
                 return

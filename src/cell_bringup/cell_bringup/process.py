@@ -44,7 +44,8 @@ def _die_with_parent() -> None:
     _libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def write_inline_parameters(parameters: Mapping[str, object], directory: pathlib.Path, stem: str) -> pathlib.Path:
+def write_inline_parameters(
+        parameters: Mapping[str, object], directory: pathlib.Path, stem: str) -> pathlib.Path:
     """Write inline parameters as a ROS 2 parameter file that applies to any node name."""
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f'{stem}.yaml'
@@ -88,7 +89,8 @@ class StopResult:
 class NodeProcess:
     """A running node: started from a NodeSpec, its output prefixed and kept, stopped by pid."""
 
-    def __init__(self, spec: NodeSpec, *, parameter_dir: pathlib.Path, output: OutputSink | None = None) -> None:
+    def __init__(self, spec: NodeSpec, *, parameter_dir: pathlib.Path,
+                 output: OutputSink | None = None) -> None:
         self.spec = spec
         self._parameter_dir = parameter_dir
         self._output = output

@@ -1,0 +1,35 @@
+"""Fixtures of the graph tests: one isolated ROS domain per session, a harness per test."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from cell_bringup.graph import GraphProbe
+from cell_bringup.testing import GraphHarness, reserve_domain_id
+
+
+@pytest.fixture(scope='session')
+def ros_domain() -> Iterator[int]:
+    """This session's ROS_DOMAIN_ID (held against other sessions), discovery on localhost."""
+    with reserve_domain_id() as domain_id:
+        yield domain_id
+
+
+@pytest.fixture(scope='session')
+def probe(ros_domain: int) -> Iterator[GraphProbe]:
+    """A hidden rclpy node looking at this session's graph."""
+    with GraphProbe(domain_id=ros_domain, name='cell_graph_test') as graph_probe:
+        yield graph_probe
+
+
+@pytest.fixture
+def graph(probe: GraphProbe, tmp_path_factory: pytest.TempPathFactory) -> Iterator[GraphHarness]:
+    """Starts nodes and graphs for one test; at teardown ends every one of them by pid
+    and fails the test, with the process output, if one crashed or did not stop cleanly."""
+    harness = GraphHarness(probe, workdir=tmp_path_factory.mktemp('graph'))
+    yield harness
+    problems = harness.close()
+    if problems:
+        pytest.fail('\n\n'.join(problems), pytrace=False)
