@@ -152,6 +152,15 @@ class NodeProcess:
         """The last lines the process printed (stdout and stderr)."""
         return '\n'.join(self._lines)
 
+    def wait(self, timeout_s: float) -> int | None:
+        """Wait at most ``timeout_s`` for the process to end; its exit code, or None if it runs on."""
+        if self._popen is None:
+            raise RuntimeError(f'{self.name} has not been started')
+        try:
+            return self._popen.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
     def send_signal(self, signum: int) -> None:
         """Send a signal to the process, by its pid."""
         if self.running:
