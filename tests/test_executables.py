@@ -6,13 +6,14 @@ import signal
 import subprocess
 
 import pytest
+from cell_msgs.msg import CellState, GprStatus
+from cell_msgs.srv import GprInfo, GprPredict
+
 from cell_bringup.ament import find_executable
 from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
 from cell_bringup.testing import GraphHarness
-from cell_msgs.msg import CellState, GprStatus
-from cell_msgs.srv import GprInfo, GprPredict
 
 NS = '/cell'
 SENSOR = 'cell_msgs/msg/SensorBlock'
@@ -85,7 +86,7 @@ def missing_interfaces(probe: GraphProbe, full_name: str, expected: dict[str, di
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-@pytest.mark.parametrize(('package', 'executable'), sorted(EXPECTED), ids=lambda v: str(v))
+@pytest.mark.parametrize(('package', 'executable'), sorted(EXPECTED), ids=str)
 def test_executable_starts_with_its_interfaces_and_exits_0(
         graph: GraphHarness, package: str, executable: str, signum: int) -> None:
     path = find_executable(package, executable)

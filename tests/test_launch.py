@@ -12,15 +12,16 @@ import time
 from collections.abc import Iterator
 
 import pytest
+from cell_msgs.srv import GprInfo
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
 from cell_bringup.ament import find_executable
 from cell_bringup.config import load_config
 from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
 from cell_bringup.testing import GraphHarness, make_fake_package
-from cell_msgs.srv import GprInfo
-from rosgraph_msgs.msg import Clock
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 CELL_CONFIG = 'package://cell_bringup/config/cell.yaml'
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -127,7 +128,8 @@ def test_cell_launch_stops_every_node_on_a_signal(
     probe.wait_for_nodes_gone({'/sig/sim_clock', '/sig/gpr'}, 10.0)
 
 
-def test_nodes_end_when_the_launcher_is_killed(cli: list[CellCli], probe: GraphProbe, tmp_path: pathlib.Path) -> None:
+def test_nodes_end_when_the_launcher_is_killed(
+        cli: list[CellCli], probe: GraphProbe, tmp_path: pathlib.Path) -> None:
     config = write_config(tmp_path, 'namespace: /orphan\nnodes: [{package: gpr_service, executable: gpr}]')
     cli.append(CellCli('launch', str(config)))
     probe.wait_for_nodes({'/orphan/gpr'}, 30.0)
