@@ -105,7 +105,9 @@ def test_cell_run_checks_the_default_graph_and_exits_0(cli: list[CellCli], probe
     cli.append(CellCli('run'))
     code, out, err = cli[-1].finish(timeout_s=120.0)
     assert code == 0, out + err
-    assert not {n for n in probe.node_names() if n.startswith('/cell/')}
+    # Nodes announce that they leave; the graph forgets them within moments.
+    probe.wait_until(lambda: not {n for n in probe.node_names() if n.startswith('/cell/')}, 10.0,
+                     'nodes of `cell run` stayed in the graph')
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
