@@ -42,7 +42,7 @@ lint: setup
 	$(IN_WS) mypy
 
 unit-test: setup
-	$(IN_WS) python -m pytest src
+	$(IN_WS) python -m pytest --doctest-modules --ignore-glob='*/setup.py' src
 
 graph-test: setup
 	$(IN_WS) python -m pytest tests

@@ -25,6 +25,7 @@ set(interface_files
   "msg/HoleTruth.msg"
   "msg/RobotStatus.msg"
   "msg/SensorBlock.msg"
+  "msg/SimCutPhysics.msg"
   "srv/GprInfo.srv"
   "srv/GprPredict.srv"
   "srv/GprReset.srv"

@@ -1,4 +1,4 @@
-# The controller state of one robot and its end-effector, published latched
+# The controller state of one device (robot, end-effector, feed drive), published latched
 # on every change. The feed drive's interlocks are judged from it.
 std_msgs/Header header
 
@@ -15,6 +15,10 @@ uint32 hole
 # Master: pressure foot and pivot. Slave: unused.
 bool clamped
 float64 clamp_force_newton
+# When the pressure foot last started to seat (the DAQ's acquisition trigger).
+builtin_interfaces/Time clamp_stamp
 uint8 pivot
 # Slave: the anvil touches the back of the panel. Master: unused.
 bool in_contact
+# Feed drive: a cut is running.
+bool cutting

@@ -22,6 +22,10 @@ uint64 first_sample_index
 # Acquisition record this block belongs to (the cut being acquired, e.g.
 # "p01_h07_c1"); empty while free-running.
 string record_id
+# The cut the record belongs to (0 while free-running).
+uint32 panel
+uint32 hole
+uint8 cut
 # True on the last block of a record.
 bool end_of_record
 # The input range of the channel; samples at either limit are saturated.

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import rclpy
-from rclpy.action import get_action_server_names_and_types_by_node
+from rclpy.action import ActionClient, get_action_server_names_and_types_by_node
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -167,6 +167,40 @@ class GraphProbe:
             return future.result()
         finally:
             self.node.destroy_client(client)
+
+    def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
+                   feedback: list[Any] | None = None) -> Any:
+        """Send a goal, wait for its result (at most ``timeout_s`` in all) and return the result.
+
+        Feedback messages are appended to ``feedback`` when given. Raises
+        GraphTimeoutError if the server is absent, rejects the goal, or does
+        not finish in time (the goal is then canceled).
+        """
+        client = ActionClient(self.node, action_type, name)
+        try:
+            deadline = time.monotonic() + timeout_s
+            if not client.wait_for_server(timeout_sec=timeout_s):
+                raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
+            on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
+            accepted = self._wait_future(client.send_goal_async(goal, feedback_callback=on_feedback),
+                                         deadline, f'action {name} did not answer the goal')
+            if not accepted.accepted:
+                raise GraphTimeoutError(f'action {name} rejected the goal')
+            try:
+                return self._wait_future(accepted.get_result_async(), deadline,
+                                         f'action {name} did not finish').result
+            except GraphTimeoutError:
+                accepted.cancel_goal_async()
+                raise
+        finally:
+            client.destroy()
+
+    def _wait_future(self, future: Any, deadline: float, what: str) -> Any:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(max(deadline - time.monotonic(), 0.0)):
+            raise GraphTimeoutError(what)
+        return future.result()
 
     def latest(self, message_type: Any, topic: str, timeout_s: float = 10.0,
                qos: QoSProfile = LATCHED_QOS) -> Any:

@@ -1,33 +1,57 @@
 """camera: the telecentric camera over the hole.
 
-Interfaces (relative to the node's namespace):
+Interfaces (relative to the node's namespace), all timing in simulated time:
 
-- action ``~/capture`` (cell_msgs/Capture): one image, only with the pivot in
-  CAMERA position; the result carries the image and its CameraInfo;
+- action ``~/capture`` (cell_msgs/Capture): one image of the hole under the
+  camera, only with the pivot in CAMERA position (else PIVOT_NOT_IN_CAMERA);
+  the result carries the image and its CameraInfo;
 - ``~/image`` (sensor_msgs/Image, mono8) and ``~/camera_info``
-  (sensor_msgs/CameraInfo), sensor-data QoS, one pair per capture;
-- subscription ``master_robot/status`` (the pivot position) and
-  ``sim/hole_truth`` (the geometry it renders: the camera is part of the
-  simulator).
+  (sensor_msgs/CameraInfo), sensor-data QoS, one pair per capture, with the
+  same header;
+- subscription ``master_robot/status`` (the pivot and the hole).
 
-The scale (mm per pixel) will travel with every image in a convention that
-issue #3 fixes and documents. The rendering
-comes with the process model; until then a goal ends with ``FAULT``.
+Scale convention (a telecentric lens has no focal length in pixels): in
+``camera_info``, ``k[0] = k[4] = p[0] = p[5]`` are the pixels per millimetre
+at the object (1 / mm_per_pixel), ``k[2], k[5]`` the optical axis in pixels,
+``distortion_model`` is ``"none"`` and ``d`` empty. header.frame_id is
+``camera_optical``.
+
+Simulator side: it renders (cell_sim.renderer) the hole's real geometry from
+``sim/hole_truth``; a hole never cut shows only its pilot hole.
 """
 
 from __future__ import annotations
 
+import threading
+
+import numpy as np
 import rclpy
 from cell_msgs.action import Capture
 from cell_msgs.msg import HoleTruth, RobotStatus
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.action import ActionServer
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
-from cell_sim.devices import LATCHED_QOS, not_simulated_yet
+from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, wait_sim
+from cell_sim.renderer import render_countersink
+
+FRAME_ID = 'camera_optical'
+
+
+def camera_info(width: int, height: int, mm_per_pixel: float) -> CameraInfo:
+    """The CameraInfo of the telecentric camera (the scale convention of this module)."""
+    per_mm = 1.0 / mm_per_pixel
+    cx, cy = (width - 1) / 2.0, (height - 1) / 2.0
+    info = CameraInfo(width=width, height=height, distortion_model='none')
+    info.k = [per_mm, 0.0, cx, 0.0, per_mm, cy, 0.0, 0.0, 1.0]
+    info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    info.p = [per_mm, 0.0, cx, 0.0, 0.0, per_mm, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return info
 
 
 class Camera(Node):
@@ -35,45 +59,82 @@ class Camera(Node):
 
     def __init__(self) -> None:
         super().__init__('camera')
+        self.scenario = declare_scenario(self)
         self.declare_parameter(
-            'width_px', 1600,
-            ParameterDescriptor(
-                description='Image width, pixels.', read_only=True,
-                integer_range=[IntegerRange(from_value=64, to_value=8192)]))
-        self.declare_parameter(
-            'height_px', 1200,
-            ParameterDescriptor(
-                description='Image height, pixels.', read_only=True,
-                integer_range=[IntegerRange(from_value=64, to_value=8192)]))
-        self.declare_parameter(
-            'mm_per_pixel', 0.0069,
-            ParameterDescriptor(
-                description='Object-side scale of the telecentric lens, mm per pixel.',
-                read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.1)]))
-
+            'exposure_time_s', 0.6,
+            ParameterDescriptor(description='Time to expose and transfer an image, s (simulated).',
+                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
+        self._lock = threading.Lock()
+        self._truth: dict[tuple[int, int], HoleTruth] = {}
+        self._captures = 0
+        self._master: RobotStatus | None = None
         self._image = self.create_publisher(Image, '~/image', qos_profile_sensor_data)
-        self._camera_info = self.create_publisher(CameraInfo, '~/camera_info', qos_profile_sensor_data)
-        self._truth: HoleTruth | None = None
-        self._master_status: RobotStatus | None = None
-        self.create_subscription(HoleTruth, 'sim/hole_truth', self._on_truth, LATCHED_QOS)
-        self.create_subscription(
-            RobotStatus, 'master_robot/status', self._on_master_status, LATCHED_QOS)
+        self._info = self.create_publisher(CameraInfo, '~/camera_info', qos_profile_sensor_data)
+        self.create_subscription(HoleTruth, 'sim/hole_truth', self._on_truth, TRUTH_QOS)
+        self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
         self._capture = ActionServer(
-            self, Capture, '~/capture', not_simulated_yet(Capture, self.get_name()))
+            self, Capture, '~/capture', self._execute, callback_group=ReentrantCallbackGroup(),
+            cancel_callback=lambda _: CancelResponse.ACCEPT)
 
     def _on_truth(self, truth: HoleTruth) -> None:
-        self._truth = truth
+        with self._lock:
+            self._truth[truth.panel, truth.hole] = truth
 
-    def _on_master_status(self, status: RobotStatus) -> None:
-        self._master_status = status
+    def _on_master(self, status: RobotStatus) -> None:
+        self._master = status
+
+    def _execute(self, goal_handle: ServerGoalHandle) -> Capture.Result:
+        codes = Capture.Result
+        master = self._master
+        if master is None or master.pivot != RobotStatus.PIVOT_CAMERA or master.moving:
+            goal_handle.abort()
+            return Capture.Result(success=False, code=codes.PIVOT_NOT_IN_CAMERA,
+                                  message='the pivot is not in CAMERA position')
+        if master.hole == 0:
+            goal_handle.abort()
+            return Capture.Result(success=False, code=codes.FAULT, message='the camera is not over a hole')
+        outcome = wait_sim(self, float(self.get_parameter('exposure_time_s').value), goal_handle)
+        if outcome != 'done':
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+            return Capture.Result(success=False, code=codes.CANCELED, message=f'capture {outcome}')
+        image, info = self._render(master.panel, master.hole, goal_handle.request.record_id)
+        self._image.publish(image)
+        self._info.publish(info)
+        goal_handle.succeed()
+        return Capture.Result(success=True, code=codes.OK, message='captured', image=image, camera_info=info)
+
+    def _render(self, panel: int, hole: int, record_id: str) -> tuple[Image, CameraInfo]:
+        with self._lock:
+            truth = self._truth.get((panel, hole))
+            self._captures += 1
+            capture = self._captures
+        camera, tool = self.scenario.camera, self.scenario.tool
+        top = truth.top_diameter_mm if truth is not None else tool.pilot_diameter_mm
+        cut = truth.cut if truth is not None else 0
+        rng = np.random.default_rng([self.scenario.seed, panel, hole, cut, capture, 3])
+        offset = rng.normal(0.0, camera.centring_std_mm, 2)
+        rendered = render_countersink(camera, top_diameter_mm=top, hole_diameter_mm=tool.pilot_diameter_mm,
+                                      offset_mm=(float(offset[0]), float(offset[1])), rng=rng)
+        stamp = self.get_clock().now().to_msg()
+        image = Image(height=camera.height_px, width=camera.width_px, encoding='mono8', is_bigendian=0,
+                      step=camera.width_px)
+        image.data = rendered.image.tobytes()
+        info = camera_info(camera.width_px, camera.height_px, camera.mm_per_pixel)
+        for message in (image, info):
+            message.header.stamp = stamp
+            message.header.frame_id = FRAME_ID
+        self.get_logger().debug(f'captured {record_id or "(no record)"} of panel {panel} hole {hole}')
+        return image, info
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = Camera()
     try:
-        rclpy.spin(node)
+        rclpy.spin(node, executor=MultiThreadedExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,7 +1,7 @@
 """daq: the NI-style acquisition of each cut's signals.
 
 Interfaces (relative to the node's namespace): one cell_msgs/SensorBlock
-stream per channel, sensor-data QoS:
+stream per channel, best-effort with a deep queue (``SENSOR_QOS``):
 
 - ``~/accel_z`` and ``~/accel_x``: accelerometers on the spindle holder (feed
   axis) and on the pressure foot, ``accel_rate_hz`` (25.6 kHz);
@@ -9,26 +9,73 @@ stream per channel, sensor-data QoS:
 - ``~/spindle_power``: the power transducer, ``power_rate_hz``;
 - ``~/encoder``: the linear encoder showing clamp and stroke, ``encoder_rate_hz``.
 
-Blocks of ``block_size`` samples are stamped in simulated time. The signals
-come with the process model (issue #3); until then nothing is published.
+A record is triggered when the pressure foot starts to seat and lasts until
+the drive is home; its blocks of ``block_size`` samples carry the record id,
+the hole and cut, consecutive sample indices (no gaps) and stamps in
+simulated time, and are published as simulated time reaches their last
+sample (the part of the record before the trigger was noticed comes out at
+once, as a DAQ's pre-trigger buffer does). The last block of each channel
+has ``end_of_record``.
+
+Simulator side: the signals are synthesised from ``sim/cut_physics``
+(cell_sim.signals); a real cell's DAQ driver would publish the same streams.
 """
 
 from __future__ import annotations
 
+import array
+import dataclasses
+import threading
+
+import numpy as np
+import numpy.typing as npt
 import rclpy
-from cell_msgs.msg import SensorBlock
+from cell_msgs.msg import SensorBlock, SimCutPhysics
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
 
-CHANNEL_RATE_PARAMETERS = {
-    SensorBlock.CHANNEL_ACCEL_Z: 'accel_rate_hz',
-    SensorBlock.CHANNEL_ACCEL_X: 'accel_rate_hz',
-    SensorBlock.CHANNEL_AE_RMS: 'ae_rate_hz',
-    SensorBlock.CHANNEL_SPINDLE_POWER: 'power_rate_hz',
-    SensorBlock.CHANNEL_ENCODER: 'encoder_rate_hz',
-}
+from cell_sim.devices import declare_scenario
+from cell_sim.process_model import CutOutcome, PoseEffects, ProcessModel
+from cell_sim.signals import CHANNELS, UNITS, channel_range, synthesize
+
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+RATE_PARAMETERS = {'accel_z': 'accel_rate_hz', 'accel_x': 'accel_rate_hz', 'ae_rms': 'ae_rate_hz',
+                   'spindle_power': 'power_rate_hz', 'encoder': 'encoder_rate_hz'}
+FRAMES = {'accel_z': 'spindle_holder', 'accel_x': 'pressure_foot', 'ae_rms': 'pressure_foot',
+          'spindle_power': 'controller', 'encoder': 'pressure_foot'}
+# How often (wall time) the streams are brought up to simulated time, s.
+PUBLISH_PERIOD_S = 0.005
+
+
+@dataclasses.dataclass
+class _Stream:
+    samples: npt.NDArray[np.float32]
+    rate_hz: float
+    next_index: int = 0
+
+
+@dataclasses.dataclass
+class _Record:
+    physics: SimCutPhysics
+    start: Time
+    streams: dict[str, _Stream]
+
+
+def outcome_from_physics(model: ProcessModel, physics: SimCutPhysics) -> CutOutcome:
+    """The cut as the signal synthesis needs it, from the simulator's physics message."""
+    return CutOutcome(
+        site=model.site(physics.panel, physics.hole), cut=physics.cut, target_mm=physics.target_mm,
+        engage_depth_mm=physics.engage_depth_mm, depth_mm=physics.depth_mm, systematic_mm=0.0, load_mm=0.0,
+        random_mm=0.0, reclamp_mm=0.0,
+        pose=PoseEffects(physics.compliance_ratio, 0.0, physics.mode_frequency_hz, physics.mode_damping_ratio),
+        energy_factor=physics.energy_factor, ae_factor=physics.ae_factor,
+        bad_signal_kind=physics.bad_signal_kind, bad_signal_channel=physics.bad_signal_channel,
+        signal_seed=physics.signal_seed)
 
 
 class Daq(Node):
@@ -36,6 +83,8 @@ class Daq(Node):
 
     def __init__(self) -> None:
         super().__init__('daq')
+        self.scenario = declare_scenario(self)
+        self.model = ProcessModel(self.scenario)
         rates = {
             'accel_rate_hz': (25600.0, 'Accelerometer sample rate, Hz.'),
             'ae_rate_hz': (10000.0, 'AE RMS sample rate, Hz.'),
@@ -53,10 +102,74 @@ class Daq(Node):
             ParameterDescriptor(
                 description='Samples per published block.', read_only=True,
                 integer_range=[IntegerRange(from_value=16, to_value=65536)]))
+        self._block_size = int(self.get_parameter('block_size').value)
+        self._rates = {channel: float(self.get_parameter(name).value) for channel, name in RATE_PARAMETERS.items()}
         self._channel_publishers = {
-            channel: self.create_publisher(SensorBlock, f'~/{channel}', qos_profile_sensor_data)
-            for channel in CHANNEL_RATE_PARAMETERS
-        }
+            channel: self.create_publisher(SensorBlock, f'~/{channel}', SENSOR_QOS) for channel in CHANNELS}
+        self._lock = threading.Lock()
+        self._records: list[_Record] = []
+        self.blocks_published = 0
+        self.create_subscription(SimCutPhysics, 'sim/cut_physics', self._on_physics, 10)
+        self.create_timer(PUBLISH_PERIOD_S, self._publish_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_physics(self, physics: SimCutPhysics) -> None:
+        with self._lock:
+            for record in self._records:
+                if record.physics.record_id == physics.record_id and physics.abort_after_s > 0:
+                    self._truncate(record, physics.abort_after_s)
+                    return
+        signals = synthesize(self.scenario, outcome_from_physics(self.model, physics), self._rates)
+        streams = {channel: _Stream(values.astype(np.float32), self._rates[channel])
+                   for channel, values in signals.items()}
+        record = _Record(physics, Time.from_msg(physics.header.stamp, clock_type=self.get_clock().clock_type),
+                         streams)
+        with self._lock:
+            # One cut at a time: a new record closes any earlier one at once.
+            for earlier in self._records:
+                self._flush(earlier, until=None)
+            self._records = [record]
+
+    @staticmethod
+    def _truncate(record: _Record, after_s: float) -> None:
+        for stream in record.streams.values():
+            keep = max(int(after_s * stream.rate_hz), stream.next_index, 1)
+            stream.samples = stream.samples[:keep]
+
+    def _publish_due(self) -> None:
+        now = self.get_clock().now()
+        with self._lock:
+            for record in self._records:
+                self._flush(record, until=now)
+            self._records = [r for r in self._records
+                             if any(s.next_index < s.samples.size for s in r.streams.values())]
+
+    def _flush(self, record: _Record, until: Time | None) -> None:
+        """Publish every block of ``record`` whose last sample is not after ``until`` (None: all)."""
+        for channel, stream in record.streams.items():
+            total = stream.samples.size
+            available = total if until is None else min(
+                total, int((until - record.start).nanoseconds * 1e-9 * stream.rate_hz))
+            while stream.next_index < total:
+                end = min(stream.next_index + self._block_size, total)
+                if end > available or (end < total and end - stream.next_index < self._block_size):
+                    break
+                self._publish_block(record, channel, stream, end)
+
+    def _publish_block(self, record: _Record, channel: str, stream: _Stream, end: int) -> None:
+        physics, first = record.physics, stream.next_index
+        low, high = channel_range(self.scenario, channel)
+        block = SensorBlock(
+            channel=channel, unit=UNITS[channel], sample_rate_hz=stream.rate_hz,
+            first_sample_index=first, record_id=physics.record_id, panel=physics.panel, hole=physics.hole,
+            cut=physics.cut, end_of_record=end == stream.samples.size, range_min=low, range_max=high)
+        data = array.array('f')
+        data.frombytes(stream.samples[first:end].tobytes())
+        block.data = data
+        block.header.stamp = (record.start + Duration(nanoseconds=round(first * 1e9 / stream.rate_hz))).to_msg()
+        block.header.frame_id = FRAMES[channel]
+        self._channel_publishers[channel].publish(block)
+        stream.next_index = end
+        self.blocks_published += 1
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,12 +1,17 @@
-"""What the simulated devices' nodes share: joint names, QoS, placeholder goals."""
+"""What the simulated devices' nodes share: QoS, the scenario, waits in simulated time."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from typing import Any
 
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.action.server import ServerGoalHandle
+from rclpy.duration import Duration
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from cell_sim.scenario import Scenario, load_scenario
 
 JOINT_NAMES = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6')
 
@@ -14,21 +19,50 @@ JOINT_NAMES = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6')
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The truth of the holes: latched, and deep enough that a late camera or
+# evaluator gets a whole panel's worth.
+TRUTH_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=500,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# How finely an action's wait is cut to look at a cancel request, s (simulated).
+WAIT_STEP_S = 0.05
 
 
-def not_simulated_yet(action_type: Any, device: str) -> Callable[[ServerGoalHandle], Any]:
-    """An execute callback that aborts every goal with ``FAULT`` and says why.
+def declare_scenario(node: Node) -> Scenario:
+    """Declare ``scenario_file`` and ``seed`` and load the scenario they name."""
+    node.declare_parameter(
+        'scenario_file', '',
+        ParameterDescriptor(description='Scenario YAML merged over the shipped default (empty: the default).',
+                            read_only=True))
+    node.declare_parameter(
+        'seed', -1,
+        ParameterDescriptor(description="Seed of the campaign's random draws (-1: the scenario's).",
+                            read_only=True, integer_range=[IntegerRange(from_value=-1, to_value=2**31 - 1)]))
+    seed = int(node.get_parameter('seed').value)
+    overrides = {'seed': seed} if seed >= 0 else None
+    return load_scenario(str(node.get_parameter('scenario_file').value) or None, overrides=overrides)
 
-    Stands in for a device motion that the process model (issue #3) has not
-    simulated yet, so that a client gets an explicit answer, never a hang.
+
+def wait_sim(node: Node, seconds: float, goal_handle: ServerGoalHandle | None = None,
+             on_step: Callable[[float], None] | None = None) -> str:
+    """Wait ``seconds`` of simulated time; returns 'done', 'canceled' or 'shutdown'.
+
+    ``on_step(elapsed_s)`` is called at every step (for feedback).
     """
-
-    def execute(goal_handle: ServerGoalHandle) -> Any:
-        goal_handle.abort()
-        result = action_type.Result()
-        result.success = False
-        result.code = action_type.Result.FAULT
-        result.message = f'{device}: {action_type.__name__} is not simulated yet (issue #3)'
-        return result
-
-    return execute
+    clock = node.get_clock()
+    start = clock.now()
+    end = start + Duration(seconds=seconds)
+    while True:
+        now = clock.now()
+        if on_step is not None:
+            on_step((now - start).nanoseconds / 1e9)
+        if now >= end:
+            return 'done'
+        if goal_handle is not None and goal_handle.is_cancel_requested:
+            return 'canceled'
+        if not node.context.ok():
+            return 'shutdown'
+        step = min((end - now).nanoseconds / 1e9, WAIT_STEP_S)
+        if not clock.sleep_for(Duration(seconds=step)):
+            return 'shutdown'
+        time.sleep(0)  # let other threads run between steps

@@ -1,15 +1,22 @@
 """master_robot: the KR360 with the spindle end-effector, pressure foot and camera pivot.
 
-Interfaces (relative to the node's namespace):
+Interfaces (relative to the node's namespace), all timing in simulated time:
 
 - ``~/joint_states`` (sensor_msgs/JointState) and ``~/tcp_pose``
   (geometry_msgs/PoseStamped), streamed at ``state_rate_hz``;
 - ``~/status`` (cell_msgs/RobotStatus, latched): moving, hole, clamp, pivot;
-- actions ``~/move_to_hole`` (MoveToHole), ``~/clamp`` (Clamp) and
-  ``~/set_pivot`` (SetPivot).
+- action ``~/move_to_hole`` (MoveToHole): a timed move, then the vision
+  alignment on the hole; refused while clamped or with the pivot not in TOOL;
+- action ``~/clamp`` (Clamp): the pressure foot seats and reaches its force
+  (needs the slave in contact, the pivot in TOOL, no motion), or releases
+  (refused while a cut runs);
+- action ``~/set_pivot`` (SetPivot): TOOL <-> CAMERA, only unclamped.
+- subscriptions ``slave_robot/status`` and ``spindle_drive/status`` for those
+  interlocks.
 
-The motions themselves come with the process model (issue #3); until then a
-goal is accepted and ends with ``FAULT`` and a message saying so.
+The inspection overhead of the paper (7-8 s: release, pivot, capture, pivot
+back) is ``pivot_time_s`` twice plus the camera's capture and the clamp.
+Every action has feedback and honours cancel.
 """
 
 from __future__ import annotations
@@ -17,72 +24,141 @@ from __future__ import annotations
 import rclpy
 from cell_msgs.action import Clamp, MoveToHole, SetPivot
 from cell_msgs.msg import RobotStatus
-from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.action import ActionServer
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from rclpy.action import ActionServer, CancelResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
-from cell_sim.devices import JOINT_NAMES, LATCHED_QOS, not_simulated_yet
+from cell_sim.devices import LATCHED_QOS, wait_sim
+from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
-class MasterRobot(Node):
+class MasterRobot(RobotBase):
     """The master robot's controller as the graph sees it."""
 
     def __init__(self) -> None:
-        super().__init__('master_robot')
+        super().__init__('master_robot', slave=False)
         self.declare_parameter(
-            'state_rate_hz', 50.0,
-            ParameterDescriptor(
-                description='Rate of the joint-state and TCP-pose streams, Hz (simulated time).',
-                read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=500.0)]))
+            'pivot_time_s', 3.2,
+            ParameterDescriptor(description='Time to swing the pivot between TOOL and CAMERA, s.',
+                                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=20.0)]))
         self.declare_parameter(
-            'clamp_force_newton', 500.0,
-            ParameterDescriptor(
-                description='Default pressure-foot clamping force, N.',
-                floating_point_range=[FloatingPointRange(from_value=50.0, to_value=1500.0)]))
+            'align_time_s', 0.6,
+            ParameterDescriptor(description='Vision alignment on the hole after a move, s.',
+                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
         self.declare_parameter(
-            'pivot_time_s', 2.0,
-            ParameterDescriptor(
-                description='Time to swing the pivot between TOOL and CAMERA, s.',
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=20.0)]))
-
-        self._joint_states = self.create_publisher(JointState, '~/joint_states', 10)
-        self._tcp_pose = self.create_publisher(PoseStamped, '~/tcp_pose', 10)
-        self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
-        self._move = ActionServer(
-            self, MoveToHole, '~/move_to_hole', not_simulated_yet(MoveToHole, self.get_name()))
-        self._clamp = ActionServer(self, Clamp, '~/clamp', not_simulated_yet(Clamp, self.get_name()))
+            'release_time_s', 0.3,
+            ParameterDescriptor(description='Time to retract the pressure foot, s.',
+                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
+        self._slave_status: RobotStatus | None = None
+        self._spindle_status: RobotStatus | None = None
+        self.create_subscription(RobotStatus, 'slave_robot/status', self._on_slave, LATCHED_QOS)
+        self.create_subscription(RobotStatus, 'spindle_drive/status', self._on_spindle, LATCHED_QOS)
+        self._clamp = ActionServer(
+            self, Clamp, '~/clamp', self._execute_clamp, callback_group=self.group,
+            cancel_callback=lambda _: CancelResponse.ACCEPT)
         self._pivot = ActionServer(
-            self, SetPivot, '~/set_pivot', not_simulated_yet(SetPivot, self.get_name()))
-        period_s = 1.0 / float(self.get_parameter('state_rate_hz').value)
-        self._timer = self.create_timer(period_s, self._publish_state)
-        self._publish_status()
+            self, SetPivot, '~/set_pivot', self._execute_pivot, callback_group=self.group,
+            cancel_callback=lambda _: CancelResponse.ACCEPT)
 
-    def _publish_status(self) -> None:
-        status = RobotStatus(robot='master', pivot=RobotStatus.PIVOT_TOOL)
-        status.header.stamp = self.get_clock().now().to_msg()
-        self._status.publish(status)
+    def _on_slave(self, status: RobotStatus) -> None:
+        self._slave_status = status
 
-    def _publish_state(self) -> None:
-        stamp = self.get_clock().now().to_msg()
-        joints = JointState(name=list(JOINT_NAMES), position=[0.0] * len(JOINT_NAMES))
-        joints.header.stamp = stamp
-        self._joint_states.publish(joints)
-        pose = PoseStamped()
-        pose.header.stamp = stamp
-        pose.header.frame_id = 'cell'
-        pose.pose.orientation.w = 1.0
-        self._tcp_pose.publish(pose)
+    def _on_spindle(self, status: RobotStatus) -> None:
+        self._spindle_status = status
+
+    def refuse_move(self, goal: MoveToHole.Goal) -> tuple[int, str] | None:
+        if self.status.clamped:
+            return MoveToHole.Result.CLAMPED, 'the pressure foot clamps the panel: release it first'
+        if self.status.pivot != RobotStatus.PIVOT_TOOL:
+            return MoveToHole.Result.FAULT, 'the pivot is not in TOOL position'
+        return None
+
+    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> str:
+        goal_handle.publish_feedback(MoveToHole.Feedback(progress=1.0, phase='align'))
+        return wait_sim(self, seconds_parameter(self.get_parameter('align_time_s')), goal_handle)
+
+    def _execute_clamp(self, goal_handle: ServerGoalHandle) -> Clamp.Result:
+        goal = goal_handle.request
+        codes = Clamp.Result
+        if self.status.moving:
+            return self.end_goal(goal_handle, codes.BUSY, 'the robot is moving')
+        if goal.clamp:
+            return self._clamp_panel(goal_handle, goal.force_newton or self.scenario.process.clamp_force_newton)
+        spindle = self._spindle_status
+        if spindle is not None and spindle.cutting:
+            return self.end_goal(goal_handle, codes.CUT_RUNNING, 'a cut is running: the foot stays clamped')
+        if not self.status.clamped:
+            return self.end_goal(goal_handle, codes.OK, 'already released')
+        outcome = wait_sim(self, seconds_parameter(self.get_parameter('release_time_s')), goal_handle)
+        if outcome != 'done':
+            return self.end_goal(goal_handle, codes.CANCELED, f'release {outcome}', canceled=True)
+        self.publish_status(clamped=False, clamp_force_newton=0.0)
+        return self.end_goal(goal_handle, codes.OK, 'released')
+
+    def _clamp_panel(self, goal_handle: ServerGoalHandle, force: float) -> Clamp.Result:
+        codes = Clamp.Result
+        slave = self._slave_status
+        if self.status.hole == 0:
+            return self.end_goal(goal_handle, codes.FAULT, 'the master is not at a hole')
+        if slave is None or not slave.in_contact or (slave.panel, slave.hole) != (self.status.panel, self.status.hole):
+            return self.end_goal(goal_handle, codes.SLAVE_NOT_IN_CONTACT,
+                             'the slave is not in contact behind this hole')
+        if self.status.pivot != RobotStatus.PIVOT_TOOL:
+            return self.end_goal(goal_handle, codes.PIVOT_NOT_IN_TOOL, 'the pivot is not in TOOL position')
+        if self.status.clamped:
+            return self.end_goal(goal_handle, codes.OK, 'already clamped')
+        seat_s = self.scenario.process.clamp_time_s
+        self.publish_status(clamp_stamp=self.get_clock().now().to_msg())
+
+        def on_step(elapsed_s: float) -> None:
+            fraction = min(elapsed_s / seat_s, 1.0)
+            goal_handle.publish_feedback(Clamp.Feedback(
+                force_newton=force * fraction,
+                foot_position_mm=-self.scenario.process.foot_travel_mm * (1.0 - fraction)))
+
+        outcome = wait_sim(self, seat_s, goal_handle, on_step)
+        if outcome != 'done':
+            return self.end_goal(goal_handle, codes.CANCELED, f'clamp {outcome}', canceled=True)
+        self.publish_status(clamped=True, clamp_force_newton=force)
+        result = self.end_goal(goal_handle, codes.OK, f'clamped at {force:.0f} N')
+        result.force_newton = force
+        return result
+
+    def _execute_pivot(self, goal_handle: ServerGoalHandle) -> SetPivot.Result:
+        position = goal_handle.request.position
+        codes = SetPivot.Result
+        if position not in (SetPivot.Goal.TOOL, SetPivot.Goal.CAMERA):
+            return self.end_goal(goal_handle, codes.INVALID_POSITION, f'no pivot position {position}')
+        if self.status.clamped:
+            return self.end_goal(goal_handle, codes.CLAMPED, 'the pressure foot clamps the panel')
+        spindle = self._spindle_status
+        if spindle is not None and spindle.cutting:
+            return self.end_goal(goal_handle, codes.CUT_RUNNING, 'a cut is running')
+        target = RobotStatus.PIVOT_TOOL if position == SetPivot.Goal.TOOL else RobotStatus.PIVOT_CAMERA
+        if self.status.pivot == target:
+            result = self.end_goal(goal_handle, codes.OK, 'already there')
+            result.position = position
+            return result
+        self.publish_status(pivot=RobotStatus.PIVOT_MOVING, moving=True)
+        duration = seconds_parameter(self.get_parameter('pivot_time_s'))
+        outcome = wait_sim(self, duration, goal_handle, lambda elapsed: goal_handle.publish_feedback(
+            SetPivot.Feedback(progress=min(elapsed / duration, 1.0))))
+        if outcome != 'done':
+            # A stopped pivot swings back to where it came from (TOOL is the safe side).
+            self.publish_status(pivot=RobotStatus.PIVOT_TOOL, moving=False)
+            return self.end_goal(goal_handle, codes.CANCELED, f'pivot {outcome}', canceled=True)
+        self.publish_status(pivot=target, moving=False)
+        result = self.end_goal(goal_handle, codes.OK, 'in CAMERA position' if target else 'in TOOL position')
+        result.position = position
+        return result
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = MasterRobot()
     try:
-        rclpy.spin(node)
+        rclpy.spin(node, executor=MultiThreadedExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,15 +1,13 @@
 """slave_robot: the KR180 holding the anvil behind the panel.
 
-Interfaces (relative to the node's namespace):
+Interfaces (relative to the node's namespace), all timing in simulated time:
 
 - ``~/joint_states`` (sensor_msgs/JointState) and ``~/tcp_pose``
   (geometry_msgs/PoseStamped), streamed at ``state_rate_hz``;
 - ``~/status`` (cell_msgs/RobotStatus, latched): moving, hole, contact;
-- action ``~/move_to_hole`` (MoveToHole; with ``contact`` it advances until
-  the anvil touches the panel).
-
-The motion itself comes with the process model (issue #3); until then a goal
-is accepted and ends with ``FAULT`` and a message saying so.
+- action ``~/move_to_hole`` (MoveToHole): a timed move behind the hole; with
+  ``contact`` it then advances slowly until the anvil touches the panel.
+  Refused while the master clamps the panel.
 """
 
 from __future__ import annotations
@@ -17,61 +15,50 @@ from __future__ import annotations
 import rclpy
 from cell_msgs.action import MoveToHole
 from cell_msgs.msg import RobotStatus
-from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.action import ActionServer
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from rclpy.action.server import ServerGoalHandle
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
-from cell_sim.devices import JOINT_NAMES, LATCHED_QOS, not_simulated_yet
+from cell_sim.devices import LATCHED_QOS, wait_sim
+from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
-class SlaveRobot(Node):
+class SlaveRobot(RobotBase):
     """The slave robot's controller as the graph sees it."""
 
     def __init__(self) -> None:
-        super().__init__('slave_robot')
+        super().__init__('slave_robot', slave=True)
         self.declare_parameter(
-            'state_rate_hz', 50.0,
-            ParameterDescriptor(
-                description='Rate of the joint-state and TCP-pose streams, Hz (simulated time).',
-                read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=500.0)]))
-        self.declare_parameter(
-            'contact_speed_mm_per_s', 2.0,
-            ParameterDescriptor(
-                description='Speed of the final advance until the anvil touches the panel, mm/s.',
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=50.0)]))
+            'contact_time_s', 0.7,
+            ParameterDescriptor(description='Time of the slow advance until the anvil touches the panel, s.',
+                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=20.0)]))
+        self._master_status: RobotStatus | None = None
+        self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
 
-        self._joint_states = self.create_publisher(JointState, '~/joint_states', 10)
-        self._tcp_pose = self.create_publisher(PoseStamped, '~/tcp_pose', 10)
-        self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
-        self._move = ActionServer(
-            self, MoveToHole, '~/move_to_hole', not_simulated_yet(MoveToHole, self.get_name()))
-        period_s = 1.0 / float(self.get_parameter('state_rate_hz').value)
-        self._timer = self.create_timer(period_s, self._publish_state)
-        status = RobotStatus(robot='slave')
-        status.header.stamp = self.get_clock().now().to_msg()
-        self._status.publish(status)
+    def _on_master(self, status: RobotStatus) -> None:
+        self._master_status = status
 
-    def _publish_state(self) -> None:
-        stamp = self.get_clock().now().to_msg()
-        joints = JointState(name=list(JOINT_NAMES), position=[0.0] * len(JOINT_NAMES))
-        joints.header.stamp = stamp
-        self._joint_states.publish(joints)
-        pose = PoseStamped()
-        pose.header.stamp = stamp
-        pose.header.frame_id = 'cell'
-        pose.pose.orientation.w = 1.0
-        self._tcp_pose.publish(pose)
+    def refuse_move(self, goal: MoveToHole.Goal) -> tuple[int, str] | None:
+        master = self._master_status
+        if master is not None and master.clamped:
+            return MoveToHole.Result.CLAMPED, 'the master clamps the panel: the anvil must stay'
+        return None
+
+    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> str:
+        if not goal.contact:
+            return 'done'
+        goal_handle.publish_feedback(MoveToHole.Feedback(progress=1.0, phase='contact'))
+        outcome = wait_sim(self, seconds_parameter(self.get_parameter('contact_time_s')), goal_handle)
+        if outcome == 'done':
+            self.publish_status(in_contact=True)
+        return outcome
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = SlaveRobot()
     try:
-        rclpy.spin(node)
+        rclpy.spin(node, executor=MultiThreadedExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

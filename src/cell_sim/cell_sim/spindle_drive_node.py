@@ -1,82 +1,204 @@
-"""spindle_drive: the external feed drive that performs a cut.
+"""spindle_drive: the external feed drive that performs a cut, and the world it cuts.
 
-Interfaces (relative to the node's namespace):
+Interfaces (relative to the node's namespace), all timing in simulated time:
 
 - action ``~/countersink`` (cell_msgs/Countersink): target depth -> feedback
-  of tool position and thrust -> result. Interlocks refuse a goal with an
-  explicit code and message (target outside the soft limits, panel not
-  clamped, slave not in contact, pivot not in TOOL, robots moving, a cut
-  already running);
-- subscriptions ``master_robot/status`` and ``slave_robot/status``
-  (cell_msgs/RobotStatus) for those interlocks;
-- ``sim/hole_truth`` (cell_msgs/HoleTruth, latched): the simulator's truth,
-  for the camera and for evaluation only.
+  of tool position and thrust -> result. Interlocks, each refused with its
+  code and message: a cut already running, the target outside the soft
+  limits, robots moving, the panel not clamped, the slave not in contact, the
+  pivot not in TOOL, a goal for another hole than the robots are at;
+- ``~/status`` (cell_msgs/RobotStatus, latched): ``cutting``;
+- subscriptions ``master_robot/status`` and ``slave_robot/status``.
 
-The cut itself comes with the process model (issue #3); until then a goal is
-accepted and ends with ``FAULT`` and a message saying so.
+Simulator side (``sim/``, never read by the system under test):
+
+- ``sim/cut_physics`` (cell_msgs/SimCutPhysics) when a cut starts, for the DAQ;
+- ``sim/hole_truth`` (cell_msgs/HoleTruth, latched) after every cut: the hole's
+  real geometry and error terms, for the camera and for evaluation.
+
+The node owns the state of every hole (``process_model.CellWorld``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import threading
+
+import numpy as np
 import rclpy
 from cell_msgs.action import Countersink
-from cell_msgs.msg import HoleTruth, RobotStatus
+from cell_msgs.msg import HoleTruth, RobotStatus, SimCutPhysics
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.action import ActionServer
-from rclpy.executors import ExternalShutdownException
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.time import Time
 
-from cell_sim.devices import LATCHED_QOS, not_simulated_yet
+from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, wait_sim
+from cell_sim.interlocks import cut_interlock
+from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
+from cell_sim.signals import Timeline, cutting_state, stroke_mm, timeline
 
 
 class SpindleDrive(Node):
-    """The feed drive's controller as the graph sees it."""
+    """The feed drive's controller (and the simulated world's holes)."""
 
     def __init__(self) -> None:
         super().__init__('spindle_drive')
-        self.declare_parameter(
-            'spindle_speed_rpm', 4978.0,
-            ParameterDescriptor(
-                description='Spindle speed, rev/min.',
-                floating_point_range=[FloatingPointRange(from_value=500.0, to_value=20000.0)]))
-        self.declare_parameter(
-            'feed_rate_mm_per_min', 298.0,
-            ParameterDescriptor(
-                description='Feed rate of the drive while cutting, mm/min.',
-                floating_point_range=[FloatingPointRange(from_value=10.0, to_value=2000.0)]))
+        self.scenario = declare_scenario(self)
+        self.world = CellWorld(ProcessModel(self.scenario))
         self.declare_parameter(
             'min_target_depth_mm', 0.5,
-            ParameterDescriptor(
-                description='Soft limit: shallowest target depth accepted, mm.',
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
+            ParameterDescriptor(description='Soft limit: shallowest target depth accepted, mm.',
+                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
         self.declare_parameter(
             'max_target_depth_mm', 4.0,
-            ParameterDescriptor(
-                description='Soft limit: deepest target depth accepted, mm.',
-                floating_point_range=[FloatingPointRange(from_value=0.5, to_value=8.0)]))
-
-        self._master_status: RobotStatus | None = None
-        self._slave_status: RobotStatus | None = None
-        self.create_subscription(
-            RobotStatus, 'master_robot/status', self._on_master_status, LATCHED_QOS)
-        self.create_subscription(
-            RobotStatus, 'slave_robot/status', self._on_slave_status, LATCHED_QOS)
-        self._truth = self.create_publisher(HoleTruth, 'sim/hole_truth', LATCHED_QOS)
+            ParameterDescriptor(description='Soft limit: deepest target depth accepted, mm.',
+                                floating_point_range=[FloatingPointRange(from_value=0.5, to_value=8.0)]))
+        self._lock = threading.Lock()
+        self._cutting = False
+        self._master: RobotStatus | None = None
+        self._slave: RobotStatus | None = None
+        group = ReentrantCallbackGroup()
+        self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
+        self.create_subscription(RobotStatus, 'slave_robot/status', self._on_slave, LATCHED_QOS)
+        self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
+        self._physics = self.create_publisher(SimCutPhysics, 'sim/cut_physics', 10)
+        self._truth = self.create_publisher(HoleTruth, 'sim/hole_truth', TRUTH_QOS)
         self._countersink = ActionServer(
-            self, Countersink, '~/countersink', not_simulated_yet(Countersink, self.get_name()))
+            self, Countersink, '~/countersink', self._execute, callback_group=group,
+            goal_callback=lambda _: GoalResponse.ACCEPT, cancel_callback=lambda _: CancelResponse.ACCEPT)
+        self._publish_status()
 
-    def _on_master_status(self, status: RobotStatus) -> None:
-        self._master_status = status
+    def _on_master(self, status: RobotStatus) -> None:
+        self._master = status
 
-    def _on_slave_status(self, status: RobotStatus) -> None:
-        self._slave_status = status
+    def _on_slave(self, status: RobotStatus) -> None:
+        self._slave = status
+
+    def _publish_status(self) -> None:
+        status = RobotStatus(robot=self.get_name(), cutting=self._cutting)
+        status.header.stamp = self.get_clock().now().to_msg()
+        self._status.publish(status)
+
+    def interlock(self, goal: Countersink.Goal) -> tuple[int, str] | None:
+        """Why this cut must not start (code, message), or None (see cell_sim.interlocks)."""
+        limits = (float(self.get_parameter('min_target_depth_mm').value),
+                  float(self.get_parameter('max_target_depth_mm').value))
+        return cut_interlock(target_mm=goal.target_depth_mm, panel=goal.panel, hole=goal.hole, limits_mm=limits,
+                             cutting=self._cutting, master=self._master, slave=self._slave)
+
+    def _execute(self, goal_handle: ServerGoalHandle) -> Countersink.Result:
+        goal = goal_handle.request
+        with self._lock:
+            refusal = self.interlock(goal)
+            if refusal is None:
+                self._cutting = True
+        if refusal is not None:
+            goal_handle.abort()
+            return Countersink.Result(success=False, code=refusal[0], message=refusal[1])
+        try:
+            return self._cut(goal_handle, goal)
+        finally:
+            self._cutting = False
+            self._publish_status()
+
+    def _cut(self, goal_handle: ServerGoalHandle, goal: Countersink.Goal) -> Countersink.Result:
+        self._publish_status()
+        assert self._master is not None
+        record_start = Time.from_msg(self._master.clamp_stamp, clock_type=self.get_clock().clock_type)
+        started = self.get_clock().now()
+        outcome = self.world.cut(goal.panel, goal.hole, goal.target_depth_mm)
+        phases = timeline(self.scenario, goal.target_depth_mm)
+        # The record starts when the foot started to seat; the stroke starts now.
+        lead_s = max((started - record_start).nanoseconds / 1e9 - phases.clamp_end_s, 0.0)
+        physics = self._physics_message(goal, outcome, record_start)
+        self._physics.publish(physics)
+
+        def on_step(elapsed_s: float) -> None:
+            t = np.array([phases.clamp_end_s + elapsed_s])
+            _, thrust = cutting_state(self.scenario, outcome, t)
+            goal_handle.publish_feedback(Countersink.Feedback(
+                tool_position_mm=float(stroke_mm(self.scenario, goal.target_depth_mm, t)[0]),
+                thrust_newton=float(thrust[0]), phase=_phase(phases, float(t[0]))))
+
+        stroke_s = phases.retract_end_s - phases.clamp_end_s
+        result_of_wait = wait_sim(self, stroke_s, goal_handle, on_step)
+        aborted = result_of_wait != 'done'
+        if aborted:
+            elapsed = (self.get_clock().now() - started).nanoseconds / 1e9
+            outcome = self._abort_cut(outcome, phases.clamp_end_s + elapsed)
+            physics.abort_after_s = lead_s + phases.clamp_end_s + elapsed
+            physics.depth_mm = outcome.depth_mm
+            self._physics.publish(physics)
+        self._truth.publish(self._truth_message(goal, outcome, aborted))
+        duration_s = (self.get_clock().now() - started).nanoseconds / 1e9
+        if aborted:
+            message = f'cut {result_of_wait}: the drive retracted at {outcome.depth_mm:.3f} mm'
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+            return Countersink.Result(success=False, code=Countersink.Result.CANCELED, message=message,
+                                      cut_duration_s=duration_s)
+        goal_handle.succeed()
+        return Countersink.Result(
+            success=True, code=Countersink.Result.OK, message='cut complete',
+            stroke_depth_mm=goal.target_depth_mm, cut_duration_s=duration_s)
+
+    def _abort_cut(self, outcome: CutOutcome, at_s: float) -> CutOutcome:
+        """A cut stopped at ``at_s`` of its record reached only the depth the tip had then."""
+        tip = float(stroke_mm(self.scenario, outcome.target_mm, np.array([at_s]))[0]) + outcome.offset_mm
+        depth = min(outcome.depth_mm, max(tip, outcome.engage_depth_mm))
+        state = self.world.state(outcome.site.panel, outcome.site.hole)
+        state.depth_mm = depth
+        return dataclasses.replace(outcome, depth_mm=depth)
+
+    def _physics_message(self, goal: Countersink.Goal, outcome: CutOutcome, record_start: Time) -> SimCutPhysics:
+        message = SimCutPhysics(
+            record_id=goal.record_id, panel=goal.panel, hole=goal.hole, cut=outcome.cut,
+            target_mm=outcome.target_mm, engage_depth_mm=outcome.engage_depth_mm, depth_mm=outcome.depth_mm,
+            compliance_ratio=outcome.pose.compliance_ratio, mode_frequency_hz=outcome.pose.mode_frequency_hz,
+            mode_damping_ratio=outcome.pose.mode_damping_ratio, energy_factor=outcome.energy_factor,
+            ae_factor=outcome.ae_factor, bad_signal_kind=outcome.bad_signal_kind,
+            bad_signal_channel=outcome.bad_signal_channel, signal_seed=outcome.signal_seed)
+        message.header.stamp = record_start.to_msg()
+        message.header.frame_id = 'spindle'
+        return message
+
+    def _truth_message(self, goal: Countersink.Goal, outcome: CutOutcome, aborted: bool) -> HoleTruth:
+        model = self.world.model
+        truth = HoleTruth(
+            record_id=goal.record_id, panel=goal.panel, hole=goal.hole, cut=outcome.cut,
+            target_mm=outcome.target_mm, engage_depth_mm=outcome.engage_depth_mm, depth_mm=outcome.depth_mm,
+            top_diameter_mm=model.top_diameter_mm(outcome.depth_mm),
+            hole_diameter_mm=self.scenario.tool.pilot_diameter_mm,
+            systematic_mm=outcome.systematic_mm, load_mm=outcome.load_mm, random_mm=outcome.random_mm,
+            reclamp_mm=outcome.reclamp_mm, aborted=aborted,
+            bad_signal=bool(outcome.bad_signal_kind),
+            bad_signal_kind=(f'{outcome.bad_signal_kind}:{outcome.bad_signal_channel}'
+                             if outcome.bad_signal_kind else ''))
+        truth.header.stamp = self.get_clock().now().to_msg()
+        truth.header.frame_id = 'panel'
+        return truth
+
+
+def _phase(phases: Timeline, t: float) -> str:
+    names = (('clamp_end_s', 'clamp'), ('feed_start_s', 'approach'), ('feed_end_s', 'feed'),
+             ('dwell_end_s', 'dwell'), ('retract_end_s', 'retract'))
+    for attribute, name in names:
+        if t < getattr(phases, attribute):
+            return name
+    return 'home'
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = SpindleDrive()
     try:
-        rclpy.spin(node)
+        rclpy.spin(node, executor=MultiThreadedExecutor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,199 @@
+"""The process model: where each hole is, what error a cut makes, and the state of every hole.
+
+Depth reached by cut n of hole i (paper eqs. 1, 4, 6):
+
+    Y_n = T_n + B_i + L_n + Q_n (+ N_r for n > 1)
+
+- B_i, systematic and the same for every cut of a hole: the tool calibration
+  offset (first cuts mostly deeper than D1, paper Fig. 6), a smooth deflection
+  that depends on the robots' pose at the hole, a per-panel offset, and the
+  panel's condition;
+- L_n, the small load-dependent part: the thrust at the target depth pushes
+  the compliant robot back, so it differs between the cuts of a hole;
+- Q_n, random (material), and N_r, the re-clamp error of later cuts.
+
+The robots' compliance at a hole also sets the frequency and damping of the
+structural mode the accelerometers see, so the signals carry the information
+behind B_i. Every draw is seeded by (scenario seed, panel, hole, cut): the
+same hole gets the same errors whatever order the holes are cut in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from cell_sim.geometry import removal_area_mm2, top_diameter_mm
+from cell_sim.scenario import Scenario
+
+BAD_SIGNAL_KINDS = ('dropout', 'saturation', 'disconnected')
+BAD_SIGNAL_CHANNELS = ('accel_z', 'accel_x', 'ae_rms', 'spindle_power')
+
+
+@dataclasses.dataclass(frozen=True)
+class HoleSite:
+    """A pre-drilled hole: its number in the panel (1-based, row by row) and position."""
+
+    panel: int
+    hole: int
+    row: int
+    column: int
+    # Position on the panel relative to hole 1, mm, and normalised to [-1, 1] over the panel.
+    x_mm: float
+    y_mm: float
+    u: float
+    v: float
+
+    @property
+    def hole_id(self) -> str:
+        return f'p{self.panel:02d}_h{self.hole:02d}'
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseEffects:
+    """What the robots' configuration at a hole does to the cut."""
+
+    compliance_ratio: float  # 1 = nominal
+    deflection_mm: float
+    mode_frequency_hz: float
+    mode_damping_ratio: float
+
+
+@dataclasses.dataclass(frozen=True)
+class CutOutcome:
+    """One cut, as the simulator knows it (the truth)."""
+
+    site: HoleSite
+    cut: int
+    target_mm: float
+    engage_depth_mm: float
+    depth_mm: float
+    systematic_mm: float
+    load_mm: float
+    random_mm: float
+    reclamp_mm: float
+    pose: PoseEffects
+    energy_factor: float
+    ae_factor: float
+    bad_signal_kind: str
+    bad_signal_channel: str
+    signal_seed: int
+
+    @property
+    def offset_mm(self) -> float:
+        """Depth reached minus target: where the tool tip really is relative to the drive's scale."""
+        return self.depth_mm - self.target_mm
+
+
+class ProcessModel:
+    """The simulated cell's physics of depth, seeded by the scenario."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        rng = np.random.default_rng([scenario.seed, 1])
+        self._panel_offsets_mm = rng.normal(0.0, scenario.errors.panel_offset_std_mm,
+                                            size=scenario.layout.panels + 1)
+
+    def site(self, panel: int, hole: int) -> HoleSite:
+        """The hole ``hole`` (1-based, row by row) of ``panel`` (1-based)."""
+        layout = self.scenario.layout
+        if not 1 <= panel <= layout.panels:
+            raise ValueError(f'panel {panel} is outside 1..{layout.panels}')
+        if not 1 <= hole <= layout.holes_per_panel:
+            raise ValueError(f'hole {hole} is outside 1..{layout.holes_per_panel}')
+        row, column = divmod(hole - 1, layout.columns)
+        u = 2.0 * column / max(layout.columns - 1, 1) - 1.0
+        v = 2.0 * row / max(layout.rows - 1, 1) - 1.0
+        return HoleSite(panel, hole, row, column, column * layout.pitch_x_mm, row * layout.pitch_y_mm, u, v)
+
+    def pose_effects(self, site: HoleSite) -> PoseEffects:
+        """Compliance, deflection and structural mode of the robots at a hole.
+
+        The shape over the panel is smooth: the arm reaches further at larger
+        x, and the wrist configuration changes across the rows.
+        """
+        shape = float(np.clip(0.6 * site.u + 0.3 * (2.0 * site.v**2 - 1.0) + 0.2 * site.u * site.v, -1.0, 1.0))
+        errors, dynamics = self.scenario.errors, self.scenario.dynamics
+        ratio = 1.0 + errors.compliance_variation * shape
+        return PoseEffects(
+            compliance_ratio=ratio,
+            deflection_mm=errors.pose_deflection_mm * shape,
+            mode_frequency_hz=dynamics.mode_frequency_hz / math.sqrt(ratio),
+            mode_damping_ratio=dynamics.mode_damping_ratio * math.sqrt(ratio),
+        )
+
+    def systematic_mm(self, site: HoleSite) -> float:
+        """B_i: calibration + pose deflection + panel offset + panel condition, mm."""
+        condition = self.scenario.condition(site.panel)
+        return (self.scenario.errors.calibration_offset_mm + self.pose_effects(site).deflection_mm
+                + float(self._panel_offsets_mm[site.panel]) + condition.depth_offset_mm)
+
+    def thrust_newton(self, depth_mm: float) -> float:
+        """Thrust of the cone at full engagement to ``depth_mm``, N."""
+        tool = self.scenario.tool
+        return self.scenario.process.thrust_n_per_mm2 * float(removal_area_mm2(
+            depth_mm, pilot_diameter_mm=tool.pilot_diameter_mm, included_angle_deg=tool.included_angle_deg))
+
+    def cut(self, site: HoleSite, cut: int, target_mm: float, *, engage_depth_mm: float,
+            tool_cuts_before: int = 0) -> CutOutcome:
+        """The outcome of cut number ``cut`` of a hole whose cone is ``engage_depth_mm`` deep."""
+        errors, signals = self.scenario.errors, self.scenario.signals
+        condition = self.scenario.condition(site.panel)
+        rng = np.random.default_rng([self.scenario.seed, site.panel, site.hole, cut, 2])
+        pose = self.pose_effects(site)
+        random_mm = float(rng.normal(0.0, errors.random_std_mm))
+        reclamp_mm = float(rng.normal(0.0, errors.reclamp_std_mm)) if cut > 1 else 0.0
+        load_mm = -errors.load_compliance_mm_per_n * pose.compliance_ratio * self.thrust_newton(target_mm)
+        wear_rate = (condition.tool_wear_mm_per_cut if condition.tool_wear_mm_per_cut is not None
+                     else errors.tool_wear_mm_per_cut)
+        systematic_mm = self.systematic_mm(site) - wear_rate * tool_cuts_before
+        depth = target_mm + systematic_mm + load_mm + random_mm + reclamp_mm
+        kind, channel = '', ''
+        if rng.random() < signals.bad_signal_fraction:
+            kind = str(rng.choice(BAD_SIGNAL_KINDS))
+            channel = str(rng.choice(BAD_SIGNAL_CHANNELS))
+        energy_factor = condition.energy_factor * float(
+            np.clip(1.0 + rng.normal(0.0, signals.energy_variation), 0.5, 1.5))
+        return CutOutcome(
+            site=site, cut=cut, target_mm=target_mm, engage_depth_mm=engage_depth_mm,
+            # A cut never makes a cone shallower: a target above it cuts air.
+            depth_mm=max(depth, engage_depth_mm),
+            systematic_mm=systematic_mm, load_mm=load_mm, random_mm=random_mm, reclamp_mm=reclamp_mm,
+            pose=pose, energy_factor=energy_factor, ae_factor=condition.ae_factor,
+            bad_signal_kind=kind, bad_signal_channel=channel,
+            signal_seed=int(rng.integers(0, 2**31 - 1)))
+
+    def top_diameter_mm(self, depth_mm: float) -> float:
+        tool = self.scenario.tool
+        return top_diameter_mm(depth_mm, pilot_diameter_mm=tool.pilot_diameter_mm,
+                               included_angle_deg=tool.included_angle_deg)
+
+
+@dataclasses.dataclass
+class HoleState:
+    depth_mm: float = 0.0
+    cuts: int = 0
+
+
+class CellWorld:
+    """The state of every hole of the campaign: what has been cut so far."""
+
+    def __init__(self, model: ProcessModel) -> None:
+        self.model = model
+        self.holes: dict[tuple[int, int], HoleState] = {}
+        self.tool_cuts = 0
+
+    def state(self, panel: int, hole: int) -> HoleState:
+        return self.holes.setdefault((panel, hole), HoleState())
+
+    def cut(self, panel: int, hole: int, target_mm: float) -> CutOutcome:
+        """Cut a hole to ``target_mm`` (the drive's target) and remember the new depth."""
+        state = self.state(panel, hole)
+        outcome = self.model.cut(self.model.site(panel, hole), state.cuts + 1, target_mm,
+                                 engage_depth_mm=state.depth_mm, tool_cuts_before=self.tool_cuts)
+        state.depth_mm = outcome.depth_mm
+        state.cuts += 1
+        self.tool_cuts += 1
+        return outcome

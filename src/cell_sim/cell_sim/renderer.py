@@ -1,0 +1,127 @@
+"""The telecentric image of a countersunk hole (mono8).
+
+A telecentric lens sees the hole orthographically at a fixed scale
+(``mm_per_pixel``), whatever its distance. Under the coaxial light:
+
+- the bore (the pilot hole) is dark;
+- the machined cone ring is darker than the surface, its brightness varying
+  around the circumference with the fibre direction, with machining marks;
+- the CFRP surface shows the weave of its tows and resin gloss;
+- the top rim has fibre breakout and chipping: small outward bites;
+- the lens blurs the top rim (in focus) a little and the bore edge (2-3 mm
+  lower) more; the light is uneven; the sensor adds noise.
+
+Edges are drawn as Gaussian-blurred steps whose half-intensity lies exactly on
+the geometric circle, so the truth of a rendered image is known to a small
+fraction of a pixel: the rim of the cone (breakout aside) is a circle of the
+cone's top diameter, the bore edge one of the pilot diameter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+from scipy.special import ndtr
+
+from cell_sim.scenario import CameraModel
+
+SURFACE_LEVEL, CONE_LEVEL, BORE_LEVEL = 175.0, 95.0, 18.0
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderConditions:
+    """How an image is taken; the defaults of a scenario come from its camera section."""
+
+    light_level: float
+    light_gradient: float
+    noise_std: float
+    blur_sigma_px: float
+    bore_blur_sigma_px: float
+    breakout_severity: float
+
+    @classmethod
+    def from_camera(cls, camera: CameraModel, **changes: float) -> RenderConditions:
+        base = cls(camera.light_level, camera.light_gradient, camera.noise_std, camera.blur_sigma_px,
+                   camera.bore_blur_sigma_px, camera.breakout_severity)
+        return dataclasses.replace(base, **changes)
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderedHole:
+    """An image and the truth of what it shows."""
+
+    image: npt.NDArray[np.uint8]
+    mm_per_pixel: float
+    center_x_px: float
+    center_y_px: float
+    top_diameter_mm: float
+    hole_diameter_mm: float
+
+
+def _breakout_table_mm(severity: float, rng: np.random.Generator, bins: int = 4096) -> npt.NDArray[np.float32]:
+    """Outward bites of the rim (chips of fibre) as a function of angle, mm, over ``bins`` angles."""
+    angles = np.linspace(-math.pi, math.pi, bins, endpoint=False)
+    bite = np.zeros(bins)
+    for _ in range(rng.poisson(6.0 * severity)):
+        centre = rng.uniform(-math.pi, math.pi)
+        width = rng.uniform(0.02, 0.12)  # rad
+        depth = rng.uniform(0.01, 0.05) * severity / 0.5
+        distance = np.angle(np.exp(1j * (angles - centre)))
+        bite += depth * np.exp(-0.5 * (distance / width) ** 2)
+    return bite.astype(np.float32)
+
+
+def _texture(shape: tuple[int, int], mm_per_pixel: float, rng: np.random.Generator) -> npt.NDArray[np.float32]:
+    """CFRP weave with resin gloss, as a multiplicative factor around 1."""
+    height, width = shape
+    x = np.arange(width, dtype=np.float32) * mm_per_pixel
+    y = np.arange(height, dtype=np.float32) * mm_per_pixel
+    angle, wave = rng.uniform(0, math.pi), np.float32(2 * math.pi / 1.6)  # 1.6 mm tows
+    c, s = math.cos(angle), math.sin(angle)
+
+    def rotated_sine(ax: float, ay: float) -> npt.NDArray[np.float32]:
+        # sin(k (ax x + ay y)) = sin(k ax x) cos(k ay y) + cos(k ax x) sin(k ay y): two outer products.
+        px, py = wave * ax * x, wave * ay * y
+        return np.outer(np.cos(py), np.sin(px)) + np.outer(np.sin(py), np.cos(px))
+
+    weave = np.tanh(3.0 * rotated_sine(c, s) * rotated_sine(-s, c))
+    coarse = rng.normal(0.0, 1.0, (9, 9)).astype(np.float32)
+    gloss = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_CUBIC)
+    return (1.0 + 0.07 * weave + 0.05 * gloss).astype(np.float32)
+
+
+def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diameter_mm: float,
+                       offset_mm: tuple[float, float] = (0.0, 0.0), conditions: RenderConditions | None = None,
+                       rng: np.random.Generator | None = None) -> RenderedHole:
+    """Render one hole; ``offset_mm`` moves its centre off the optical axis (x right, y down)."""
+    conditions = conditions or RenderConditions.from_camera(camera)
+    rng = rng or np.random.default_rng()
+    height, width = camera.height_px, camera.width_px
+    scale = camera.mm_per_pixel
+    cx = (width - 1) / 2.0 + offset_mm[0] / scale
+    cy = (height - 1) / 2.0 + offset_mm[1] / scale
+    y, x = np.mgrid[0:height, 0:width].astype(np.float32)
+    radius_px, angles = cv2.cartToPolar(x - np.float32(cx), y - np.float32(cy))  # angles in [0, 2 pi)
+    bites = _breakout_table_mm(conditions.breakout_severity, rng)
+    bins = ((angles * (bites.size / (2 * math.pi))).astype(np.int32)) % bites.size
+    top_px = top_diameter_mm / 2.0 / scale + bites[bins] / scale
+    bore_px = hole_diameter_mm / 2.0 / scale
+    inside_top = ndtr((top_px - radius_px) / max(conditions.blur_sigma_px, 1e-3)).astype(np.float32)
+    inside_bore = ndtr((bore_px - radius_px) / max(conditions.bore_blur_sigma_px, 1e-3)).astype(np.float32)
+
+    fibre = rng.uniform(0, math.pi)
+    marks = np.sin(radius_px * (2 * math.pi * scale / 0.06) + rng.uniform(0, 2 * math.pi))  # 60 um feed marks
+    cone = CONE_LEVEL * (1.0 + 0.25 * np.cos(2.0 * (angles - fibre)) + 0.04 * marks)
+    surface = SURFACE_LEVEL * _texture((height, width), scale, rng)
+    image = surface + (cone - surface) * inside_top + (BORE_LEVEL - cone) * inside_bore
+
+    ramp = 1.0 + conditions.light_gradient * ((x - width / 2.0) / width + 0.5 * (y - height / 2.0) / height)
+    image *= conditions.light_level * ramp
+    image += np.float32(conditions.noise_std) * rng.standard_normal(image.shape, dtype=np.float32)
+    return RenderedHole(
+        image=np.clip(image, 0, 255).astype(np.uint8), mm_per_pixel=scale, center_x_px=cx, center_y_px=cy,
+        top_diameter_mm=top_diameter_mm, hole_diameter_mm=hole_diameter_mm)

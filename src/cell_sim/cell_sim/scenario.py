@@ -1,0 +1,255 @@
+"""Scenarios: every constant of the simulated cell, read from YAML with units and ranges.
+
+The shipped ``config/scenario_default.yaml`` holds every value (documented
+with its unit); a user scenario names only what it changes and is merged over
+it. Each section becomes a frozen dataclass; a missing, unknown or
+out-of-range key is a ScenarioError naming it.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import pathlib
+from typing import Any, TypeVar
+
+import yaml
+
+SCENARIO_FILE = 'scenario_default.yaml'
+
+
+def default_scenario_path() -> pathlib.Path:
+    """The shipped default scenario: in the installed package's share directory, else beside the source."""
+    try:
+        from ament_index_python.packages import get_package_share_directory  # noqa: PLC0415
+        installed = pathlib.Path(get_package_share_directory('cell_sim')) / 'config' / SCENARIO_FILE
+        if installed.is_file():
+            return installed
+    except (ImportError, LookupError, ValueError):
+        pass
+    return pathlib.Path(__file__).resolve().parent.parent / 'config' / SCENARIO_FILE
+
+
+class ScenarioError(ValueError):
+    """A scenario file is unreadable or a value is missing, unknown or out of range."""
+
+
+def _range(low: float, high: float) -> dict[str, tuple[float, float]]:
+    return {'range': (low, high)}
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    panels: int = dataclasses.field(metadata=_range(1, 100))
+    rows: int = dataclasses.field(metadata=_range(1, 50))
+    columns: int = dataclasses.field(metadata=_range(1, 50))
+    pitch_x_mm: float = dataclasses.field(metadata=_range(5.0, 500.0))
+    pitch_y_mm: float = dataclasses.field(metadata=_range(5.0, 500.0))
+    thickness_mm: float = dataclasses.field(metadata=_range(1.0, 50.0))
+    fixture_x_mm: float = dataclasses.field(metadata=_range(-5000.0, 5000.0))
+    fixture_y_mm: float = dataclasses.field(metadata=_range(-5000.0, 5000.0))
+    fixture_z_mm: float = dataclasses.field(metadata=_range(-5000.0, 5000.0))
+
+    @property
+    def holes_per_panel(self) -> int:
+        return self.rows * self.columns
+
+
+@dataclasses.dataclass(frozen=True)
+class Tool:
+    pilot_diameter_mm: float = dataclasses.field(metadata=_range(1.0, 20.0))
+    included_angle_deg: float = dataclasses.field(metadata=_range(60.0, 140.0))
+    flutes: int = dataclasses.field(metadata=_range(1, 8))
+
+
+@dataclasses.dataclass(frozen=True)
+class Process:
+    spindle_speed_rpm: float = dataclasses.field(metadata=_range(100.0, 30000.0))
+    feed_rate_mm_per_min: float = dataclasses.field(metadata=_range(10.0, 3000.0))
+    clamp_force_newton: float = dataclasses.field(metadata=_range(10.0, 5000.0))
+    home_position_mm: float = dataclasses.field(metadata=_range(-50.0, -0.5))
+    approach_gap_mm: float = dataclasses.field(metadata=_range(0.05, 10.0))
+    rapid_speed_mm_per_s: float = dataclasses.field(metadata=_range(1.0, 500.0))
+    dwell_s: float = dataclasses.field(metadata=_range(0.0, 5.0))
+    foot_travel_mm: float = dataclasses.field(metadata=_range(0.1, 20.0))
+    clamp_time_s: float = dataclasses.field(metadata=_range(0.05, 10.0))
+    thrust_n_per_mm2: float = dataclasses.field(metadata=_range(0.0, 50.0))
+
+    @property
+    def feed_mm_per_s(self) -> float:
+        return self.feed_rate_mm_per_min / 60.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Errors:
+    calibration_offset_mm: float = dataclasses.field(metadata=_range(-1.0, 1.0))
+    pose_deflection_mm: float = dataclasses.field(metadata=_range(0.0, 1.0))
+    compliance_variation: float = dataclasses.field(metadata=_range(0.0, 0.9))
+    panel_offset_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    load_compliance_mm_per_n: float = dataclasses.field(metadata=_range(0.0, 0.01))
+    random_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    reclamp_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    tool_wear_mm_per_cut: float = dataclasses.field(metadata=_range(0.0, 0.01))
+
+
+@dataclasses.dataclass(frozen=True)
+class Dynamics:
+    mode_frequency_hz: float = dataclasses.field(metadata=_range(1.0, 500.0))
+    mode_damping_ratio: float = dataclasses.field(metadata=_range(0.001, 0.5))
+    effector_mode_hz: float = dataclasses.field(metadata=_range(100.0, 12000.0))
+    effector_damping_ratio: float = dataclasses.field(metadata=_range(0.001, 0.5))
+
+
+@dataclasses.dataclass(frozen=True)
+class Signals:
+    idle_power_w: float = dataclasses.field(metadata=_range(0.0, 5000.0))
+    specific_energy_j_per_mm3: float = dataclasses.field(metadata=_range(0.01, 20.0))
+    power_lag_s: float = dataclasses.field(metadata=_range(0.0, 1.0))
+    power_noise_w: float = dataclasses.field(metadata=_range(0.0, 100.0))
+    energy_variation: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    ae_baseline_v: float = dataclasses.field(metadata=_range(0.0, 10.0))
+    ae_gain_v: float = dataclasses.field(metadata=_range(0.0, 10.0))
+    ae_exponent: float = dataclasses.field(metadata=_range(0.1, 2.0))
+    ae_burst_rate_per_s: float = dataclasses.field(metadata=_range(0.0, 10000.0))
+    ae_burst_amplitude_v: float = dataclasses.field(metadata=_range(0.0, 10.0))
+    ae_burst_decay_s: float = dataclasses.field(metadata=_range(0.0001, 1.0))
+    ae_noise_v: float = dataclasses.field(metadata=_range(0.0, 1.0))
+    accel_line_gain: float = dataclasses.field(metadata=_range(0.0, 10.0))
+    accel_baseline_m_s2: float = dataclasses.field(metadata=_range(0.0, 100.0))
+    accel_harmonics: int = dataclasses.field(metadata=_range(1, 10))
+    accel_mode_gain: float = dataclasses.field(metadata=_range(0.0, 10.0))
+    accel_noise_m_s2: float = dataclasses.field(metadata=_range(0.0, 100.0))
+    accel_range_m_s2: float = dataclasses.field(metadata=_range(1.0, 100000.0))
+    encoder_noise_mm: float = dataclasses.field(metadata=_range(0.0, 1.0))
+    bad_signal_fraction: float = dataclasses.field(metadata=_range(0.0, 1.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class PanelCondition:
+    panel: int = dataclasses.field(metadata=_range(1, 100))
+    energy_factor: float = dataclasses.field(default=1.0, metadata=_range(0.1, 10.0))
+    ae_factor: float = dataclasses.field(default=1.0, metadata=_range(0.1, 10.0))
+    depth_offset_mm: float = dataclasses.field(default=0.0, metadata=_range(-1.0, 1.0))
+    tool_wear_mm_per_cut: float | None = dataclasses.field(default=None, metadata=_range(0.0, 0.01))
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraModel:
+    width_px: int = dataclasses.field(metadata=_range(64, 8192))
+    height_px: int = dataclasses.field(metadata=_range(64, 8192))
+    mm_per_pixel: float = dataclasses.field(metadata=_range(0.001, 0.1))
+    centring_std_mm: float = dataclasses.field(metadata=_range(0.0, 5.0))
+    blur_sigma_px: float = dataclasses.field(metadata=_range(0.0, 50.0))
+    bore_blur_sigma_px: float = dataclasses.field(metadata=_range(0.0, 50.0))
+    noise_std: float = dataclasses.field(metadata=_range(0.0, 100.0))
+    light_level: float = dataclasses.field(metadata=_range(0.0, 5.0))
+    light_gradient: float = dataclasses.field(metadata=_range(0.0, 1.0))
+    breakout_severity: float = dataclasses.field(metadata=_range(0.0, 1.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    seed: int = dataclasses.field(metadata=_range(0, 2**32 - 1))
+    layout: Layout
+    tool: Tool
+    process: Process
+    errors: Errors
+    dynamics: Dynamics
+    signals: Signals
+    panel_conditions: tuple[PanelCondition, ...]
+    camera: CameraModel
+
+    def condition(self, panel: int) -> PanelCondition:
+        """The conditions of a panel (neutral unless the scenario names it)."""
+        for condition in self.panel_conditions:
+            if condition.panel == panel:
+                return condition
+        return PanelCondition(panel=panel)
+
+
+T = TypeVar('T')
+
+
+def _build(cls: type[T], content: Any, where: str) -> T:
+    if not isinstance(content, dict):
+        raise ScenarioError(f'{where}: expected a mapping, got {content!r}')
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(content) - set(fields))
+    if unknown:
+        raise ScenarioError(f'{where}: unknown key(s) {unknown}')
+    values: dict[str, Any] = {}
+    for name, field in fields.items():
+        here = f'{where}.{name}' if where else name
+        if name not in content:
+            if field.default is dataclasses.MISSING:
+                raise ScenarioError(f'{here}: missing')
+            continue
+        values[name] = _value(field, content[name], here)
+    return cls(**values)
+
+
+def _value(field: dataclasses.Field[Any], value: Any, where: str) -> Any:
+    kind = field.type if isinstance(field.type, str) else getattr(field.type, '__name__', '')
+    if kind.startswith('tuple[PanelCondition'):
+        if not isinstance(value, list):
+            raise ScenarioError(f'{where}: expected a list of panel conditions')
+        conditions = tuple(_build(PanelCondition, item, f'{where}[{i}]') for i, item in enumerate(value))
+        if len({c.panel for c in conditions}) != len(conditions):
+            raise ScenarioError(f'{where}: a panel is named twice')
+        return conditions
+    section = {'Layout': Layout, 'Tool': Tool, 'Process': Process, 'Errors': Errors,
+               'Dynamics': Dynamics, 'Signals': Signals, 'CameraModel': CameraModel}.get(kind)
+    if section is not None:
+        return _build(section, value, where)
+    if value is None and 'None' in kind:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f'{where}: expected a number, got {value!r}')
+    if kind.startswith('int') and not isinstance(value, int):
+        raise ScenarioError(f'{where}: expected an integer, got {value!r}')
+    low, high = field.metadata['range']
+    if not low <= value <= high:
+        raise ScenarioError(f'{where}: {value!r} is outside [{low}, {high}]')
+    return int(value) if kind.startswith('int') else float(value)
+
+
+def _merge(base: dict[str, Any], override: dict[str, Any], where: str = '') -> dict[str, Any]:
+    merged = copy.deepcopy(base)
+    for key, value in override.items():
+        here = f'{where}.{key}' if where else str(key)
+        if key not in merged:
+            raise ScenarioError(f'{here}: unknown key')
+        if isinstance(merged[key], dict) and isinstance(value, dict):
+            merged[key] = _merge(merged[key], value, here)
+        else:
+            merged[key] = value
+    return merged
+
+
+def _read(path: pathlib.Path) -> dict[str, Any]:
+    try:
+        content = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise ScenarioError(f'scenario {str(path)!r} cannot be read: {error.strerror}') from error
+    except yaml.YAMLError as error:
+        raise ScenarioError(f'scenario {str(path)!r} is not valid YAML: {error}') from error
+    if content is None:
+        return {}
+    if not isinstance(content, dict):
+        raise ScenarioError(f'scenario {str(path)!r} is not a mapping')
+    return content
+
+
+def load_scenario(path: str | pathlib.Path | None = None, *, overrides: dict[str, Any] | None = None) -> Scenario:
+    """The default scenario, with a user scenario file and then ``overrides`` merged over it."""
+    default = default_scenario_path()
+    content = _read(default)
+    try:
+        if path:
+            content = _merge(content, _read(pathlib.Path(path)))
+        if overrides:
+            content = _merge(content, overrides)
+        return _build(Scenario, content, '')
+    except ScenarioError as error:
+        source = path or default
+        raise ScenarioError(f'scenario {str(source)!r}: {error}') from error

@@ -1,0 +1,88 @@
+# The default scenario of the simulated cell: every constant of the process
+# model, with its unit. A user scenario file names only what it changes; it
+# is merged over this one (see cell_sim/scenario.py).
+seed: 2022                         # seeds every random draw of the campaign
+
+layout:                            # the CFRP panels and their pre-drilled holes (paper 4.2)
+  panels: 7                        # panels in a campaign
+  rows: 4                          # hole rows per panel (y)
+  columns: 11                      # hole columns per panel (x)
+  pitch_x_mm: 25.0                 # hole spacing along x, mm
+  pitch_y_mm: 45.0                 # hole spacing along y, mm
+  thickness_mm: 7.0                # panel thickness, mm
+  fixture_x_mm: 1200.0             # position of hole 1 in the cell frame, mm
+  fixture_y_mm: -300.0
+  fixture_z_mm: 900.0
+
+tool:                              # the two-flute countersink tool
+  pilot_diameter_mm: 4.8           # diameter of the pre-drilled hole, mm
+  included_angle_deg: 100.0        # cone angle, deg
+  flutes: 2
+
+process:                           # the machining parameters and the feed drive
+  spindle_speed_rpm: 4978.0        # rev/min: 82.97 Hz spindle line, 165.9 Hz tooth passing
+  feed_rate_mm_per_min: 298.0      # feed while cutting, mm/min (4.97 mm/s)
+  clamp_force_newton: 500.0        # pressure-foot force, N
+  home_position_mm: -5.0           # drive home: tool tip this far above the surface, mm
+  approach_gap_mm: 0.5             # rapid approach stops this far above the surface, mm
+  rapid_speed_mm_per_s: 25.0       # drive speed outside the cut, mm/s
+  dwell_s: 0.05                    # dwell at full depth, s
+  foot_travel_mm: 3.0              # encoder travel while the pressure foot seats, mm
+  clamp_time_s: 0.4                # time for the foot to seat and reach the force, s
+  thrust_n_per_mm2: 1.8            # thrust per mm^2 of removal area dV/dz, N/mm^2
+
+errors:                            # depth reached Y = T + B_i + Q (+ N_r on re-clamp), mm
+  calibration_offset_mm: 0.16      # tool length / cone apex calibration: first cuts deeper than D1
+  pose_deflection_mm: 0.05         # amplitude of the smooth pose-dependent deflection over the panel
+  compliance_variation: 0.35       # relative change of robot compliance over the panel (0 = uniform)
+  panel_offset_std_mm: 0.025       # per-panel offset (fixture, thickness), standard deviation
+  load_compliance_mm_per_n: 0.00015  # tool pushed back by the thrust: differs between the two cuts
+  random_std_mm: 0.015             # Q: random error of a cut (material), standard deviation
+  reclamp_std_mm: 0.006            # N_r: re-clamp error of cuts after the first, standard deviation
+  tool_wear_mm_per_cut: 0.0        # depth lost per cut by tool wear (0: the paper's negligible wear)
+
+dynamics:                          # robot structure as the accelerometers see it
+  mode_frequency_hz: 28.0          # first structural mode at nominal compliance, Hz
+  mode_damping_ratio: 0.04         # its damping at nominal compliance
+  effector_mode_hz: 2400.0         # end-effector resonance, Hz
+  effector_damping_ratio: 0.03
+
+signals:                           # what the sensors make of the cut
+  idle_power_w: 320.0              # spindle power while running without cutting, W
+  specific_energy_j_per_mm3: 1.1   # cutting energy of the CFRP per mm^3 removed, J/mm^3
+  power_lag_s: 0.04                # time constant of the power transducer, s
+  power_noise_w: 3.0               # power transducer noise, W rms
+  energy_variation: 0.04           # hole-to-hole variation of the specific energy (fraction, std)
+  ae_baseline_v: 0.05              # AE RMS without cutting, V
+  ae_gain_v: 0.012                 # AE RMS per (mm^3/s)^ae_exponent, V
+  ae_exponent: 0.75
+  ae_burst_rate_per_s: 30.0        # fibre-fracture bursts per second of cutting
+  ae_burst_amplitude_v: 0.6        # mean burst height, V
+  ae_burst_decay_s: 0.003          # burst decay time, s
+  ae_noise_v: 0.01                 # AE RMS noise, V rms
+  accel_line_gain: 0.04            # acceleration of the spindle and tooth lines per N of thrust, m/s^2/N
+  accel_baseline_m_s2: 0.8         # spindle imbalance line without load, m/s^2
+  accel_harmonics: 3               # harmonics of each line
+  accel_mode_gain: 0.02            # structural mode excitation per N of thrust, m/s^2/N
+  accel_noise_m_s2: 0.3            # accelerometer noise, m/s^2 rms
+  accel_range_m_s2: 500.0          # accelerometer input range +-, m/s^2
+  encoder_noise_mm: 0.001          # linear encoder noise, mm rms
+  bad_signal_fraction: 0.01        # fraction of cuts with bad signals (dropout, saturation, disconnect)
+
+panel_conditions:                  # panels that differ from the rest (the paper's panel 5)
+  - panel: 5
+    energy_factor: 1.25            # a different material batch: more energy per mm^3
+    ae_factor: 1.4                 # and more acoustic emission
+    depth_offset_mm: 0.03          # and a slightly different response of the cut
+
+camera:                            # the telecentric camera and its images
+  width_px: 1600
+  height_px: 1600
+  mm_per_pixel: 0.010              # object-side scale, mm/px (16 x 16 mm field)
+  centring_std_mm: 0.15            # hole centre off the optical axis, standard deviation, mm
+  blur_sigma_px: 1.2               # lens blur at focus (the top rim), px
+  bore_blur_sigma_px: 2.5          # the bore edge lies 2-3 mm below focus, px
+  noise_std: 3.0                   # sensor noise, grey levels rms
+  light_level: 1.0                 # exposure (1 = nominal)
+  light_gradient: 0.15             # uneven light across the field (fraction)
+  breakout_severity: 0.5           # fibre breakout and chipping on the rim (0 = none, 1 = heavy)
