@@ -27,6 +27,7 @@ EXPECTED: dict[tuple[str, str], dict[str, dict[str, str]]] = {
         'publishers': {f'{NS}/master_robot/joint_states': 'sensor_msgs/msg/JointState',
                        f'{NS}/master_robot/tcp_pose': 'geometry_msgs/msg/PoseStamped',
                        f'{NS}/master_robot/status': STATUS},
+        'subscriptions': {f'{NS}/slave_robot/status': STATUS, f'{NS}/spindle_drive/status': STATUS},
         'action_servers': {f'{NS}/master_robot/move_to_hole': 'cell_msgs/action/MoveToHole',
                            f'{NS}/master_robot/clamp': 'cell_msgs/action/Clamp',
                            f'{NS}/master_robot/set_pivot': 'cell_msgs/action/SetPivot'}},
@@ -34,14 +35,18 @@ EXPECTED: dict[tuple[str, str], dict[str, dict[str, str]]] = {
         'publishers': {f'{NS}/slave_robot/joint_states': 'sensor_msgs/msg/JointState',
                        f'{NS}/slave_robot/tcp_pose': 'geometry_msgs/msg/PoseStamped',
                        f'{NS}/slave_robot/status': STATUS},
+        'subscriptions': {f'{NS}/master_robot/status': STATUS},
         'action_servers': {f'{NS}/slave_robot/move_to_hole': 'cell_msgs/action/MoveToHole'}},
     ('cell_sim', 'spindle_drive'): {
-        'publishers': {f'{NS}/sim/hole_truth': 'cell_msgs/msg/HoleTruth'},
+        'publishers': {f'{NS}/sim/hole_truth': 'cell_msgs/msg/HoleTruth',
+                       f'{NS}/sim/cut_physics': 'cell_msgs/msg/SimCutPhysics',
+                       f'{NS}/spindle_drive/status': STATUS},
         'subscriptions': {f'{NS}/master_robot/status': STATUS, f'{NS}/slave_robot/status': STATUS},
         'action_servers': {f'{NS}/spindle_drive/countersink': 'cell_msgs/action/Countersink'}},
     ('cell_sim', 'daq'): {
         'publishers': {f'{NS}/daq/{channel}': SENSOR for channel in
-                       ('accel_z', 'accel_x', 'ae_rms', 'spindle_power', 'encoder')}},
+                       ('accel_z', 'accel_x', 'ae_rms', 'spindle_power', 'encoder')},
+        'subscriptions': {f'{NS}/sim/cut_physics': 'cell_msgs/msg/SimCutPhysics'}},
     ('cell_sim', 'camera'): {
         'publishers': {f'{NS}/camera/image': 'sensor_msgs/msg/Image',
                        f'{NS}/camera/camera_info': 'sensor_msgs/msg/CameraInfo'},

@@ -56,6 +56,7 @@ class GraphProbe:
         # A leading underscore hides the node from `ros2 node list`.
         self.node = rclpy.create_node(
             f'_{name}_{os.getpid()}', context=self.context, start_parameter_services=False)
+        self._action_clients: dict[tuple[Any, str], ActionClient] = {}
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name='graph probe', daemon=True)
@@ -74,6 +75,8 @@ class GraphProbe:
         """Destroy the node, shut the context down and join the executor thread."""
         if not self.context.ok():
             return
+        for client in self._action_clients.values():
+            client.destroy()
         self._executor.remove_node(self.node)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -176,24 +179,32 @@ class GraphProbe:
         GraphTimeoutError if the server is absent, rejects the goal, or does
         not finish in time (the goal is then canceled).
         """
-        client = ActionClient(self.node, action_type, name)
+        # Clients are kept: a new one would first have to be discovered by the server.
+        key = (action_type, name)
+        client = self._action_clients.get(key)
+        if client is None:
+            client = self._action_clients[key] = ActionClient(self.node, action_type, name)
+        deadline = time.monotonic() + timeout_s
+        if not client.wait_for_server(timeout_sec=timeout_s):
+            raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
+        on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
+        # rclpy's ActionClient registers a request only after sending it: a response taken by the
+        # executor thread in between is dropped. Sending from the executor thread avoids that race.
+        sent = self._in_executor(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), deadline)
+        accepted = self._wait_future(sent, deadline, f'action {name} did not answer the goal')
+        if not accepted.accepted:
+            raise GraphTimeoutError(f'action {name} rejected the goal')
         try:
-            deadline = time.monotonic() + timeout_s
-            if not client.wait_for_server(timeout_sec=timeout_s):
-                raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
-            on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
-            accepted = self._wait_future(client.send_goal_async(goal, feedback_callback=on_feedback),
-                                         deadline, f'action {name} did not answer the goal')
-            if not accepted.accepted:
-                raise GraphTimeoutError(f'action {name} rejected the goal')
-            try:
-                return self._wait_future(accepted.get_result_async(), deadline,
-                                         f'action {name} did not finish').result
-            except GraphTimeoutError:
-                accepted.cancel_goal_async()
-                raise
-        finally:
-            client.destroy()
+            result = self._in_executor(accepted.get_result_async, deadline)
+            return self._wait_future(result, deadline, f'action {name} did not finish').result
+        except GraphTimeoutError:
+            accepted.cancel_goal_async()
+            raise
+
+    def _in_executor(self, function: Callable[[], Any], deadline: float) -> Any:
+        """Run ``function`` in the executor's thread and return what it returns."""
+        task = self._executor.create_task(function)
+        return self._wait_future(task, deadline, 'the probe\'s executor did not run a task')
 
     def _wait_future(self, future: Any, deadline: float, what: str) -> Any:
         done = threading.Event()

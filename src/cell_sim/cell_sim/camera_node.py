@@ -37,7 +37,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
-from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, wait_sim
+from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, timed, wait_sim
 from cell_sim.renderer import render_countersink
 
 FRAME_ID = 'camera_optical'
@@ -73,7 +73,7 @@ class Camera(Node):
         self.create_subscription(HoleTruth, 'sim/hole_truth', self._on_truth, TRUTH_QOS)
         self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
         self._capture = ActionServer(
-            self, Capture, '~/capture', self._execute, callback_group=ReentrantCallbackGroup(),
+            self, Capture, '~/capture', timed(self, self._execute), callback_group=ReentrantCallbackGroup(),
             cancel_callback=lambda _: CancelResponse.ACCEPT)
 
     def _on_truth(self, truth: HoleTruth) -> None:
@@ -93,14 +93,18 @@ class Camera(Node):
         if master.hole == 0:
             goal_handle.abort()
             return Capture.Result(success=False, code=codes.FAULT, message='the camera is not over a hole')
-        outcome = wait_sim(self, float(self.get_parameter('exposure_time_s').value), goal_handle)
+        # Rendering takes wall time, during which simulated time runs on: it counts as exposure.
+        began = self.get_clock().now()
+        image, info = self._render(master.panel, master.hole, goal_handle.request.record_id)
+        spent_s = (self.get_clock().now() - began).nanoseconds / 1e9
+        outcome = wait_sim(self, max(float(self.get_parameter('exposure_time_s').value) - spent_s, 0.0),
+                           goal_handle)
         if outcome != 'done':
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
             else:
                 goal_handle.abort()
             return Capture.Result(success=False, code=codes.CANCELED, message=f'capture {outcome}')
-        image, info = self._render(master.panel, master.hole, goal_handle.request.record_id)
         self._image.publish(image)
         self._info.publish(info)
         goal_handle.succeed()

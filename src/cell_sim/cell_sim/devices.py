@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.action.server import ServerGoalHandle
@@ -41,6 +42,18 @@ def declare_scenario(node: Node) -> Scenario:
     seed = int(node.get_parameter('seed').value)
     overrides = {'seed': seed} if seed >= 0 else None
     return load_scenario(str(node.get_parameter('scenario_file').value) or None, overrides=overrides)
+
+
+def timed(node: Node, execute: Callable[[ServerGoalHandle], Any]) -> Callable[[ServerGoalHandle], Any]:
+    """Wrap an action's execute callback so that its result carries ``duration_s`` (simulated)."""
+
+    def run(goal_handle: ServerGoalHandle) -> Any:
+        began = node.get_clock().now()
+        result = execute(goal_handle)
+        result.duration_s = (node.get_clock().now() - began).nanoseconds / 1e9
+        return result
+
+    return run
 
 
 def wait_sim(node: Node, seconds: float, goal_handle: ServerGoalHandle | None = None,

@@ -29,7 +29,7 @@ from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
-from cell_sim.devices import LATCHED_QOS, wait_sim
+from cell_sim.devices import LATCHED_QOS, timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
@@ -55,10 +55,10 @@ class MasterRobot(RobotBase):
         self.create_subscription(RobotStatus, 'slave_robot/status', self._on_slave, LATCHED_QOS)
         self.create_subscription(RobotStatus, 'spindle_drive/status', self._on_spindle, LATCHED_QOS)
         self._clamp = ActionServer(
-            self, Clamp, '~/clamp', self._execute_clamp, callback_group=self.group,
+            self, Clamp, '~/clamp', timed(self, self._execute_clamp), callback_group=self.group,
             cancel_callback=lambda _: CancelResponse.ACCEPT)
         self._pivot = ActionServer(
-            self, SetPivot, '~/set_pivot', self._execute_pivot, callback_group=self.group,
+            self, SetPivot, '~/set_pivot', timed(self, self._execute_pivot), callback_group=self.group,
             cancel_callback=lambda _: CancelResponse.ACCEPT)
 
     def _on_slave(self, status: RobotStatus) -> None:

@@ -15,7 +15,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from cell_sim.devices import JOINT_NAMES, LATCHED_QOS, declare_scenario, wait_sim
+from cell_sim.devices import JOINT_NAMES, LATCHED_QOS, declare_scenario, timed, wait_sim
 from cell_sim.kinematics import distance_mm, interpolate, joint_angles_rad, tcp_position_mm
 from cell_sim.process_model import ProcessModel
 
@@ -53,7 +53,7 @@ class RobotBase(Node):
         self._tcp_pose = self.create_publisher(PoseStamped, '~/tcp_pose', 10)
         self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
         self._move = ActionServer(
-            self, MoveToHole, '~/move_to_hole', self._execute_move, callback_group=self.group,
+            self, MoveToHole, '~/move_to_hole', timed(self, self._execute_move), callback_group=self.group,
             cancel_callback=lambda _: CancelResponse.ACCEPT)
         self.create_timer(1.0 / float(self.get_parameter('state_rate_hz').value), self._publish_state)
         self.publish_status()
@@ -99,7 +99,6 @@ class RobotBase(Node):
         travel_s = distance_mm(start, end) / float(self.get_parameter('speed_mm_per_s').value)
         duration = travel_s + seconds_parameter(self.get_parameter('settle_time_s'))
         self.publish_status(moving=True, panel=0, hole=0, in_contact=False)
-        began = self.get_clock().now()
 
         def on_step(elapsed_s: float) -> None:
             fraction = min(elapsed_s / duration, 1.0) if duration > 0 else 1.0
@@ -116,7 +115,6 @@ class RobotBase(Node):
         self.position_mm = end
         self.publish_status(panel=goal.panel, hole=goal.hole)
         result = self.end_goal(goal_handle, MoveToHole.Result.OK, f'at panel {goal.panel} hole {goal.hole}')
-        result.duration_s = (self.get_clock().now() - began).nanoseconds / 1e9
         result.final_pose.header.frame_id = 'cell'
         result.final_pose.pose.position.x, result.final_pose.pose.position.y, result.final_pose.pose.position.z = (
             c / 1000.0 for c in end)

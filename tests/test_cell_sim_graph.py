@@ -1,0 +1,179 @@
+"""One full hole through the simulated cell's nodes: move, clamp, cut 1, unclamp, pivot,
+capture, pivot back, clamp, cut 2; the DAQ streams, the truth and the interlocks on the way."""
+
+from __future__ import annotations
+
+import collections
+import itertools
+import pathlib
+import textwrap
+import threading
+from collections.abc import Iterator
+
+import pytest
+from cell_msgs.action import Capture, Clamp, Countersink, MoveToHole, SetPivot
+from cell_msgs.msg import HoleTruth, SensorBlock
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from cell_bringup.graph import GraphProbe
+from cell_bringup.launcher import Launcher
+from cell_bringup.testing import GraphHarness
+from cell_sim.daq_node import SENSOR_QOS
+from cell_sim.devices import TRUTH_QOS
+from cell_sim.geometry import top_diameter_mm
+from cell_sim.scenario import load_scenario
+
+NS = '/hole'
+RATES = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
+BLOCK = 1024
+
+
+class Recorder:
+    """Keeps what arrives on the DAQ streams, the truth topic and /clock."""
+
+    def __init__(self, probe: GraphProbe) -> None:
+        self.lock = threading.Lock()
+        self.blocks: dict[str, list[SensorBlock]] = collections.defaultdict(list)
+        self.truth: list[HoleTruth] = []
+        self.clock_ns = 0
+        node = probe.node
+        self.subscriptions = [
+            node.create_subscription(SensorBlock, f'{NS}/daq/{channel}', self._on_block, SENSOR_QOS)
+            for channel in RATES]
+        self.subscriptions.append(node.create_subscription(HoleTruth, f'{NS}/sim/hole_truth', self._on_truth,
+                                                           TRUTH_QOS))
+        self.subscriptions.append(node.create_subscription(
+            Clock, '/clock', self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)))
+        self.node = node
+
+    def _on_block(self, block: SensorBlock) -> None:
+        with self.lock:
+            self.blocks[block.channel].append(block)
+
+    def _on_truth(self, truth: HoleTruth) -> None:
+        with self.lock:
+            self.truth.append(truth)
+
+    def _on_clock(self, clock: Clock) -> None:
+        self.clock_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
+
+    def close(self) -> None:
+        for subscription in self.subscriptions:
+            self.node.destroy_subscription(subscription)
+
+
+@pytest.fixture
+def cell(graph: GraphHarness, tmp_path: pathlib.Path) -> Iterator[tuple[Launcher, Recorder]]:
+    config = tmp_path / 'sim.yaml'
+    config.write_text(textwrap.dedent(f'''
+        namespace: {NS}
+        parameters: [{{use_sim_time: true}}]
+        nodes:
+          - {{package: cell_sim, executable: sim_clock, parameters: [{{use_sim_time: false, real_time_factor: 4.0}}]}}
+          - {{package: cell_sim, executable: master_robot}}
+          - {{package: cell_sim, executable: slave_robot}}
+          - {{package: cell_sim, executable: spindle_drive}}
+          - {{package: cell_sim, executable: daq}}
+          - {{package: cell_sim, executable: camera}}
+    '''))
+    recorder = Recorder(graph.probe)
+    launcher = graph.launch(config)
+    for action in ('master_robot/move_to_hole', 'slave_robot/move_to_hole', 'master_robot/clamp',
+                   'master_robot/set_pivot', 'spindle_drive/countersink', 'camera/capture'):
+        graph.probe.wait_for_action(f'{NS}/{action}', 20.0)
+    yield launcher, recorder
+    recorder.close()
+
+
+def act(probe: GraphProbe, action_type: type, name: str, **goal: object) -> object:
+    return probe.run_action(action_type, f'{NS}/{name}', action_type.Goal(**goal), timeout_s=60.0)
+
+
+def test_one_full_hole_through_the_nodes(graph: GraphHarness, cell: tuple[Launcher, Recorder]) -> None:
+    _, recorder = cell
+    probe = graph.probe
+    codes = Countersink.Result
+    # Refusals on the way: each interlock answers with its own code.
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole
+    assert act(probe, MoveToHole, 'slave_robot/move_to_hole', panel=1, hole=45).code == MoveToHole.Result.INVALID_HOLE
+    assert act(probe, MoveToHole, 'master_robot/move_to_hole', panel=1, hole=5).success
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.SLAVE_NOT_IN_CONTACT
+    assert act(probe, MoveToHole, 'slave_robot/move_to_hole', panel=1, hole=5, contact=True).success
+    assert act(probe, Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=1,
+               target_depth_mm=2.0).code == codes.NOT_CLAMPED
+    assert act(probe, Capture, 'camera/capture', record_id='r0').code == Capture.Result.PIVOT_NOT_IN_CAMERA
+
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).success
+    assert act(probe, SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.CAMERA).code == SetPivot.Result.CLAMPED
+    assert act(probe, MoveToHole, 'master_robot/move_to_hole', panel=1, hole=6).code == MoveToHole.Result.CLAMPED
+    assert act(probe, Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=1,
+               target_depth_mm=9.0).code == codes.TARGET_OUT_OF_LIMITS
+    cut1 = act(probe, Countersink, 'spindle_drive/countersink', record_id='p01_h05_c1', panel=1, hole=5, cut=1,
+               target_depth_mm=2.1)
+    assert cut1.success and cut1.stroke_depth_mm == pytest.approx(2.1)
+
+    # The inspection: release, pivot to the camera, capture, pivot back, clamp again.
+    inspection_began = recorder.clock_ns
+    steps = [act(probe, Clamp, 'master_robot/clamp', clamp=False),
+             act(probe, SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.CAMERA)]
+    assert act(probe, Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=2,
+               target_depth_mm=2.7).code == codes.NOT_CLAMPED
+    capture = act(probe, Capture, 'camera/capture', record_id='p01_h05_c1')
+    steps += [capture, act(probe, SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.TOOL),
+              act(probe, Clamp, 'master_robot/clamp', clamp=True)]
+    assert all(step.success for step in steps)
+    assert capture.image.encoding == 'mono8' and capture.image.width * capture.image.height >= 1.5e6
+    assert len(capture.image.data) == capture.image.step * capture.image.height
+    assert capture.camera_info.k[0] == pytest.approx(1.0 / load_scenario().camera.mm_per_pixel)
+    # The paper's inspection overhead is 7-8 s. Each device takes at least its own (simulated)
+    # time; more only by the machine's scheduling delays (seen up to ~0.6 s of simulated time at
+    # a real-time factor of 4 on 2 loaded cores) or, for the capture, the wall time of rendering.
+    nominal = {'release': 0.3, 'pivot': 3.2, 'capture': 0.6, 'pivot back': 3.2, 'clamp': 0.4}
+    assert 7.0 <= sum(nominal.values()) <= 8.0
+    for (name, seconds), step in zip(nominal.items(), steps, strict=True):
+        assert seconds - 0.05 <= step.duration_s <= seconds + (4.0 if name == 'capture' else 1.5), name
+    assert (recorder.clock_ns - inspection_began) / 1e9 >= 7.0
+
+    cut2 = act(probe, Countersink, 'spindle_drive/countersink', record_id='p01_h05_c2', panel=1, hole=5, cut=2,
+               target_depth_mm=2.65)
+    assert cut2.success
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=False).success
+
+    probe.wait_until(lambda: len(recorder.truth) >= 2 and all(
+        any(b.record_id == 'p01_h05_c2' and b.end_of_record for b in recorder.blocks[c]) for c in RATES),
+        20.0, 'the truth and the last blocks of cut 2')
+    check_truth(recorder.truth)
+    for record in ('p01_h05_c1', 'p01_h05_c2'):
+        for channel, rate in RATES.items():
+            check_stream([b for b in recorder.blocks[channel] if b.record_id == record], rate)
+
+
+def check_truth(truths: list[HoleTruth]) -> None:
+    first, second = truths[0], truths[1]
+    assert (first.cut, second.cut) == (1, 2)
+    assert second.engage_depth_mm == first.depth_mm
+    for truth in (first, second):
+        assert truth.depth_mm == pytest.approx(
+            truth.target_mm + truth.systematic_mm + truth.load_mm + truth.random_mm + truth.reclamp_mm)
+        assert truth.top_diameter_mm == pytest.approx(
+            top_diameter_mm(truth.depth_mm, pilot_diameter_mm=4.8, included_angle_deg=100.0))
+    assert first.systematic_mm == second.systematic_mm and first.reclamp_mm == 0.0
+
+
+def check_stream(blocks: list[SensorBlock], rate: float) -> None:
+    """Consecutive blocks, no gaps, the rate, stamps in simulated time, one end of record."""
+    assert blocks, 'no blocks'
+    indices = [b.first_sample_index for b in blocks]
+    assert indices == sorted(indices) and indices[0] == 0
+    for block, following in itertools.pairwise(blocks):
+        assert following.first_sample_index == block.first_sample_index + len(block.data)  # no gaps
+        assert len(block.data) == BLOCK
+        stamp = block.header.stamp.sec + block.header.stamp.nanosec * 1e-9
+        next_stamp = following.header.stamp.sec + following.header.stamp.nanosec * 1e-9
+        assert next_stamp - stamp == pytest.approx(BLOCK / rate, abs=2e-9)
+    assert [b.end_of_record for b in blocks].count(True) == 1 and blocks[-1].end_of_record
+    assert all(b.sample_rate_hz == rate for b in blocks)
+    assert {(b.panel, b.hole) for b in blocks} == {(1, 5)}
+    total = blocks[-1].first_sample_index + len(blocks[-1].data)
+    assert 1.0 < total / rate < 3.0  # a record lasts from the clamp to the drive's return
