@@ -18,6 +18,7 @@ help:
 	@echo "make setup   create .venv, install the pinned dependencies, colcon build"
 	@echo "make run     the main job: bring the default cell graph up, check every node, shut it down"
 	@echo "make test    every test: ruff, mypy, unit tests, graph tests"
+	@echo "make bench   the benchmarks of bench/ (each prints its figures, then one JSON line)"
 	@echo "make lock    regenerate requirements.txt from requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
 
@@ -38,7 +39,7 @@ run: setup
 test: setup lint unit-test graph-test
 
 lint: setup
-	$(IN_WS) ruff check src tests tools
+	$(IN_WS) ruff check src tests tools bench
 	$(IN_WS) mypy
 
 unit-test: setup
@@ -46,6 +47,9 @@ unit-test: setup
 
 graph-test: setup
 	$(IN_WS) python -m pytest tests
+
+bench: setup
+	@for script in bench/*_bench.py; do echo "== $$script"; $(IN_WS) python $$script; done
 
 lock:
 	tools/lock.sh

@@ -177,3 +177,46 @@ def check_stream(blocks: list[SensorBlock], rate: float) -> None:
     assert {(b.panel, b.hole) for b in blocks} == {(1, 5)}
     total = blocks[-1].first_sample_index + len(blocks[-1].data)
     assert 1.0 < total / rate < 3.0  # a record lasts from the clamp to the drive's return
+
+
+def test_a_canceled_cut_stops_short_and_closes_its_record(
+        graph: GraphHarness, cell: tuple[Launcher, Recorder]) -> None:
+    _, recorder = cell
+    probe = graph.probe
+    assert act(probe, MoveToHole, 'slave_robot/move_to_hole', panel=2, hole=30, contact=True).success
+    assert act(probe, MoveToHole, 'master_robot/move_to_hole', panel=2, hole=30).success
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).success
+    feedback: list[Countersink.Feedback] = []
+    handle = probe.send_goal(Countersink, f'{NS}/spindle_drive/countersink', Countersink.Goal(
+        record_id='p02_h30_c1', panel=2, hole=30, cut=1, target_depth_mm=2.4), feedback=feedback)
+    # Cancel while the tool is in the material.
+    probe.wait_until(lambda: any(f.phase == 'feed' and f.tool_position_mm > 0.8 for f in feedback), 30.0,
+                     'the tool did not reach the material')
+    assert probe.cancel_goal(handle).goals_canceling
+    result = probe.action_result(handle, 30.0)
+    assert not result.success and result.code == Countersink.Result.CANCELED
+    probe.wait_until(lambda: any(t.record_id == 'p02_h30_c1' for t in recorder.truth), 10.0, 'no truth')
+    truth = next(t for t in recorder.truth if t.record_id == 'p02_h30_c1')
+    assert truth.aborted and 0.5 < truth.depth_mm < 2.4 + truth.systematic_mm
+    # The record ends early, with its last block.
+    probe.wait_until(lambda: all(any(b.record_id == 'p02_h30_c1' and b.end_of_record for b in recorder.blocks[c])
+                                 for c in RATES), 10.0, 'the record was not closed')
+    for channel, rate in RATES.items():
+        blocks = [b for b in recorder.blocks[channel] if b.record_id == 'p02_h30_c1']
+        indices = [b.first_sample_index for b in blocks]
+        assert indices == list(range(0, indices[-1] + 1, 1024))
+        assert (indices[-1] + len(blocks[-1].data)) / rate < 1.3  # shorter than the full 1.5 s record
+    # The drive is free again and the foot can be released.
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=False).success
+
+
+def test_a_canceled_move_leaves_the_robot_between_holes(graph: GraphHarness, cell: tuple[Launcher, Recorder]) -> None:
+    probe = graph.probe
+    feedback: list[MoveToHole.Feedback] = []
+    handle = probe.send_goal(MoveToHole, f'{NS}/master_robot/move_to_hole', MoveToHole.Goal(panel=3, hole=44),
+                             feedback=feedback)
+    probe.wait_until(lambda: any(0.1 < f.progress < 0.9 for f in feedback), 30.0, 'no progress')
+    probe.cancel_goal(handle)
+    result = probe.action_result(handle, 30.0)
+    assert result.code == MoveToHole.Result.CANCELED
+    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole

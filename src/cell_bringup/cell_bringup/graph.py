@@ -179,6 +179,13 @@ class GraphProbe:
         GraphTimeoutError if the server is absent, rejects the goal, or does
         not finish in time (the goal is then canceled).
         """
+        deadline = time.monotonic() + timeout_s
+        handle = self.send_goal(action_type, name, goal, timeout_s, feedback)
+        return self.action_result(handle, max(deadline - time.monotonic(), 0.0))
+
+    def send_goal(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
+                  feedback: list[Any] | None = None) -> Any:
+        """Send a goal and return its accepted goal handle (for ``action_result`` or ``cancel_goal``)."""
         # Clients are kept: a new one would first have to be discovered by the server.
         key = (action_type, name)
         client = self._action_clients.get(key)
@@ -191,15 +198,26 @@ class GraphProbe:
         # rclpy's ActionClient registers a request only after sending it: a response taken by the
         # executor thread in between is dropped. Sending from the executor thread avoids that race.
         sent = self._in_executor(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), deadline)
-        accepted = self._wait_future(sent, deadline, f'action {name} did not answer the goal')
-        if not accepted.accepted:
+        handle = self._wait_future(sent, deadline, f'action {name} did not answer the goal')
+        if not handle.accepted:
             raise GraphTimeoutError(f'action {name} rejected the goal')
+        return handle
+
+    def action_result(self, handle: Any, timeout_s: float = 30.0) -> Any:
+        """The result of an accepted goal; cancels the goal if it does not finish in time."""
+        deadline = time.monotonic() + timeout_s
         try:
-            result = self._in_executor(accepted.get_result_async, deadline)
-            return self._wait_future(result, deadline, f'action {name} did not finish').result
+            result = self._in_executor(handle.get_result_async, deadline)
+            return self._wait_future(result, deadline, 'the action did not finish').result
         except GraphTimeoutError:
-            accepted.cancel_goal_async()
+            handle.cancel_goal_async()
             raise
+
+    def cancel_goal(self, handle: Any, timeout_s: float = 10.0) -> Any:
+        """Ask the server to cancel a goal; returns its CancelGoal response."""
+        deadline = time.monotonic() + timeout_s
+        future = self._in_executor(handle.cancel_goal_async, deadline)
+        return self._wait_future(future, deadline, 'the action did not answer the cancel request')
 
     def _in_executor(self, function: Callable[[], Any], deadline: float) -> Any:
         """Run ``function`` in the executor's thread and return what it returns."""
