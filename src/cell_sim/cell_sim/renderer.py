@@ -104,23 +104,31 @@ def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diam
     scale = camera.mm_per_pixel
     cx = (width - 1) / 2.0 + offset_mm[0] / scale
     cy = (height - 1) / 2.0 + offset_mm[1] / scale
-    y, x = np.mgrid[0:height, 0:width].astype(np.float32)
-    radius_px, angles = cv2.cartToPolar(x - np.float32(cx), y - np.float32(cy))  # angles in [0, 2 pi)
     bites = _breakout_table_mm(conditions.breakout_severity, rng)
-    bins = ((angles * (bites.size / (2 * math.pi))).astype(np.int32)) % bites.size
-    top_px = top_diameter_mm / 2.0 / scale + bites[bins] / scale
-    bore_px = hole_diameter_mm / 2.0 / scale
-    inside_top = ndtr((top_px - radius_px) / max(conditions.blur_sigma_px, 1e-3)).astype(np.float32)
-    inside_bore = ndtr((bore_px - radius_px) / max(conditions.bore_blur_sigma_px, 1e-3)).astype(np.float32)
+    image = SURFACE_LEVEL * _texture((height, width), scale, rng)
 
-    fibre = rng.uniform(0, math.pi)
-    marks = np.sin(radius_px * (2 * math.pi * scale / 0.06) + rng.uniform(0, 2 * math.pi))  # 60 um feed marks
-    cone = CONE_LEVEL * (1.0 + 0.25 * np.cos(2.0 * (angles - fibre)) + 0.04 * marks)
-    surface = SURFACE_LEVEL * _texture((height, width), scale, rng)
-    image = surface + (cone - surface) * inside_top + (BORE_LEVEL - cone) * inside_bore
+    # The hole only changes the pixels near it: draw it in its bounding box.
+    reach = (top_diameter_mm / 2.0 + float(bites.max())) / scale + 6.0 * conditions.blur_sigma_px + 2.0
+    x0, x1 = max(int(cx - reach), 0), min(int(cx + reach) + 2, width)
+    y0, y1 = max(int(cy - reach), 0), min(int(cy + reach) + 2, height)
+    if x0 < x1 and y0 < y1:
+        dx = np.arange(x0, x1, dtype=np.float32) - np.float32(cx)
+        dy = np.arange(y0, y1, dtype=np.float32) - np.float32(cy)
+        radius_px, angles = cv2.cartToPolar(*np.broadcast_arrays(dx[None, :], dy[:, None]))  # angles in [0, 2 pi)
+        bins = ((angles * (bites.size / (2 * math.pi))).astype(np.int32)) % bites.size
+        top_px = top_diameter_mm / 2.0 / scale + bites[bins] / scale
+        bore_px = hole_diameter_mm / 2.0 / scale
+        inside_top = ndtr((top_px - radius_px) / max(conditions.blur_sigma_px, 1e-3)).astype(np.float32)
+        inside_bore = ndtr((bore_px - radius_px) / max(conditions.bore_blur_sigma_px, 1e-3)).astype(np.float32)
+        fibre = rng.uniform(0, math.pi)
+        marks = np.sin(radius_px * np.float32(2 * math.pi * scale / 0.06) + np.float32(rng.uniform(0, 2 * math.pi)))
+        cone = CONE_LEVEL * (1.0 + 0.25 * np.cos(2.0 * (angles - np.float32(fibre))) + 0.04 * marks)
+        surface = image[y0:y1, x0:x1]
+        image[y0:y1, x0:x1] = surface + (cone - surface) * inside_top + (BORE_LEVEL - cone) * inside_bore
 
-    ramp = 1.0 + conditions.light_gradient * ((x - width / 2.0) / width + 0.5 * (y - height / 2.0) / height)
-    image *= conditions.light_level * ramp
+    ramp_x = conditions.light_gradient * (np.arange(width, dtype=np.float32) - width / 2.0) / width
+    ramp_y = 0.5 * conditions.light_gradient * (np.arange(height, dtype=np.float32) - height / 2.0) / height
+    image *= np.float32(conditions.light_level) * (1.0 + np.add.outer(ramp_y, ramp_x))
     image += np.float32(conditions.noise_std) * rng.standard_normal(image.shape, dtype=np.float32)
     return RenderedHole(
         image=np.clip(image, 0, 255).astype(np.uint8), mm_per_pixel=scale, center_x_px=cx, center_y_px=cy,
