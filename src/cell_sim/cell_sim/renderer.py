@@ -114,7 +114,10 @@ def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diam
     if x0 < x1 and y0 < y1:
         dx = np.arange(x0, x1, dtype=np.float32) - np.float32(cx)
         dy = np.arange(y0, y1, dtype=np.float32) - np.float32(cy)
-        radius_px, angles = cv2.cartToPolar(*np.broadcast_arrays(dx[None, :], dy[:, None]))  # angles in [0, 2 pi)
+        shape = (dy.size, dx.size)
+        xs = np.ascontiguousarray(np.broadcast_to(dx[None, :], shape))
+        ys = np.ascontiguousarray(np.broadcast_to(dy[:, None], shape))
+        radius_px, angles = cv2.cartToPolar(xs, ys)  # angles in [0, 2 pi)
         bins = ((angles * (bites.size / (2 * math.pi))).astype(np.int32)) % bites.size
         top_px = top_diameter_mm / 2.0 / scale + bites[bins] / scale
         bore_px = hole_diameter_mm / 2.0 / scale
