@@ -4,11 +4,13 @@ capture, pivot back, clamp, cut 2; the DAQ streams, the truth and the interlocks
 from __future__ import annotations
 
 import collections
+import dataclasses
 import itertools
 import pathlib
 import textwrap
 import threading
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 from cell_msgs.action import Capture, Clamp, Countersink, MoveToHole, SetPivot
@@ -23,8 +25,9 @@ from cell_sim.daq_node import SENSOR_QOS
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
 from cell_sim.scenario import load_scenario
+from cell_sim.signals import timeline
 
-NS = '/hole'
+NAMESPACES = itertools.count(1)
 RATES = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
 BLOCK = 1024
 
@@ -32,16 +35,17 @@ BLOCK = 1024
 class Recorder:
     """Keeps what arrives on the DAQ streams, the truth topic and /clock."""
 
-    def __init__(self, probe: GraphProbe) -> None:
+    def __init__(self, probe: GraphProbe, namespace: str) -> None:
+        self.namespace = namespace
         self.lock = threading.Lock()
         self.blocks: dict[str, list[SensorBlock]] = collections.defaultdict(list)
         self.truth: list[HoleTruth] = []
         self.clock_ns = 0
         node = probe.node
         self.subscriptions = [
-            node.create_subscription(SensorBlock, f'{NS}/daq/{channel}', self._on_block, SENSOR_QOS)
+            node.create_subscription(SensorBlock, f'{namespace}/daq/{channel}', self._on_block, SENSOR_QOS)
             for channel in RATES]
-        self.subscriptions.append(node.create_subscription(HoleTruth, f'{NS}/sim/hole_truth', self._on_truth,
+        self.subscriptions.append(node.create_subscription(HoleTruth, f'{namespace}/sim/hole_truth', self._on_truth,
                                                            TRUTH_QOS))
         self.subscriptions.append(node.create_subscription(
             Clock, '/clock', self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)))
@@ -63,11 +67,28 @@ class Recorder:
             self.node.destroy_subscription(subscription)
 
 
+@dataclasses.dataclass
+class Cell:
+    """The simulated cell of one test, in its own namespace."""
+
+    launcher: Launcher
+    recorder: Recorder
+    probe: GraphProbe
+    namespace: str
+
+    def act(self, action_type: Any, name: str, **goal: object) -> Any:
+        """Run an action (``name`` relative to the namespace) to its result."""
+        return self.probe.run_action(action_type, f'{self.namespace}/{name}', action_type.Goal(**goal),
+                                     timeout_s=60.0)
+
+
 @pytest.fixture
-def cell(graph: GraphHarness, tmp_path: pathlib.Path) -> Iterator[tuple[Launcher, Recorder]]:
+def cell(graph: GraphHarness, tmp_path: pathlib.Path) -> Iterator[Cell]:
+    # A namespace per test: the graph may still list the previous test's nodes for a while.
+    namespace = f'/hole{next(NAMESPACES)}'
     config = tmp_path / 'sim.yaml'
     config.write_text(textwrap.dedent(f'''
-        namespace: {NS}
+        namespace: {namespace}
         parameters: [{{use_sim_time: true}}]
         nodes:
           - {{package: cell_sim, executable: sim_clock, parameters: [{{use_sim_time: false, real_time_factor: 4.0}}]}}
@@ -77,51 +98,49 @@ def cell(graph: GraphHarness, tmp_path: pathlib.Path) -> Iterator[tuple[Launcher
           - {{package: cell_sim, executable: daq}}
           - {{package: cell_sim, executable: camera}}
     '''))
-    recorder = Recorder(graph.probe)
+    recorder = Recorder(graph.probe, namespace)
     launcher = graph.launch(config)
     for action in ('master_robot/move_to_hole', 'slave_robot/move_to_hole', 'master_robot/clamp',
                    'master_robot/set_pivot', 'spindle_drive/countersink', 'camera/capture'):
-        graph.probe.wait_for_action(f'{NS}/{action}', 20.0)
-    yield launcher, recorder
+        graph.probe.wait_for_action(f'{namespace}/{action}', 20.0)
+    yield Cell(launcher, recorder, graph.probe, namespace)
     recorder.close()
 
 
-def act(probe: GraphProbe, action_type: type, name: str, **goal: object) -> object:
-    return probe.run_action(action_type, f'{NS}/{name}', action_type.Goal(**goal), timeout_s=60.0)
 
 
-def test_one_full_hole_through_the_nodes(graph: GraphHarness, cell: tuple[Launcher, Recorder]) -> None:
-    _, recorder = cell
-    probe = graph.probe
+
+def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
+    recorder, probe = cell.recorder, cell.probe
     codes = Countersink.Result
     # Refusals on the way: each interlock answers with its own code.
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole
-    assert act(probe, MoveToHole, 'slave_robot/move_to_hole', panel=1, hole=45).code == MoveToHole.Result.INVALID_HOLE
-    assert act(probe, MoveToHole, 'master_robot/move_to_hole', panel=1, hole=5).success
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.SLAVE_NOT_IN_CONTACT
-    assert act(probe, MoveToHole, 'slave_robot/move_to_hole', panel=1, hole=5, contact=True).success
-    assert act(probe, Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=1,
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole
+    assert cell.act(MoveToHole, 'slave_robot/move_to_hole', panel=1, hole=45).code == MoveToHole.Result.INVALID_HOLE
+    assert cell.act(MoveToHole, 'master_robot/move_to_hole', panel=1, hole=5).success
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.SLAVE_NOT_IN_CONTACT
+    assert cell.act(MoveToHole, 'slave_robot/move_to_hole', panel=1, hole=5, contact=True).success
+    assert cell.act(Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=1,
                target_depth_mm=2.0).code == codes.NOT_CLAMPED
-    assert act(probe, Capture, 'camera/capture', record_id='r0').code == Capture.Result.PIVOT_NOT_IN_CAMERA
+    assert cell.act(Capture, 'camera/capture', record_id='r0').code == Capture.Result.PIVOT_NOT_IN_CAMERA
 
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).success
-    assert act(probe, SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.CAMERA).code == SetPivot.Result.CLAMPED
-    assert act(probe, MoveToHole, 'master_robot/move_to_hole', panel=1, hole=6).code == MoveToHole.Result.CLAMPED
-    assert act(probe, Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=1,
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=True).success
+    assert cell.act(SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.CAMERA).code == SetPivot.Result.CLAMPED
+    assert cell.act(MoveToHole, 'master_robot/move_to_hole', panel=1, hole=6).code == MoveToHole.Result.CLAMPED
+    assert cell.act(Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=1,
                target_depth_mm=9.0).code == codes.TARGET_OUT_OF_LIMITS
-    cut1 = act(probe, Countersink, 'spindle_drive/countersink', record_id='p01_h05_c1', panel=1, hole=5, cut=1,
+    cut1 = cell.act(Countersink, 'spindle_drive/countersink', record_id='p01_h05_c1', panel=1, hole=5, cut=1,
                target_depth_mm=2.1)
     assert cut1.success and cut1.stroke_depth_mm == pytest.approx(2.1)
 
     # The inspection: release, pivot to the camera, capture, pivot back, clamp again.
     inspection_began = recorder.clock_ns
-    steps = [act(probe, Clamp, 'master_robot/clamp', clamp=False),
-             act(probe, SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.CAMERA)]
-    assert act(probe, Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=2,
+    steps = [cell.act(Clamp, 'master_robot/clamp', clamp=False),
+             cell.act(SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.CAMERA)]
+    assert cell.act(Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=2,
                target_depth_mm=2.7).code == codes.NOT_CLAMPED
-    capture = act(probe, Capture, 'camera/capture', record_id='p01_h05_c1')
-    steps += [capture, act(probe, SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.TOOL),
-              act(probe, Clamp, 'master_robot/clamp', clamp=True)]
+    capture = cell.act(Capture, 'camera/capture', record_id='p01_h05_c1')
+    steps += [capture, cell.act(SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.TOOL),
+              cell.act(Clamp, 'master_robot/clamp', clamp=True)]
     assert all(step.success for step in steps)
     assert capture.image.encoding == 'mono8' and capture.image.width * capture.image.height >= 1.5e6
     assert len(capture.image.data) == capture.image.step * capture.image.height
@@ -135,10 +154,10 @@ def test_one_full_hole_through_the_nodes(graph: GraphHarness, cell: tuple[Launch
         assert seconds - 0.05 <= step.duration_s <= seconds + (4.0 if name == 'capture' else 1.5), name
     assert (recorder.clock_ns - inspection_began) / 1e9 >= 7.0
 
-    cut2 = act(probe, Countersink, 'spindle_drive/countersink', record_id='p01_h05_c2', panel=1, hole=5, cut=2,
+    cut2 = cell.act(Countersink, 'spindle_drive/countersink', record_id='p01_h05_c2', panel=1, hole=5, cut=2,
                target_depth_mm=2.65)
     assert cut2.success
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=False).success
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=False).success
 
     probe.wait_until(lambda: len(recorder.truth) >= 2 and all(
         any(b.record_id == 'p01_h05_c2' and b.end_of_record for b in recorder.blocks[c]) for c in RATES),
@@ -179,25 +198,24 @@ def check_stream(blocks: list[SensorBlock], rate: float) -> None:
     assert 1.0 < total / rate < 3.0  # a record lasts from the clamp to the drive's return
 
 
-def test_a_canceled_cut_stops_short_and_closes_its_record(
-        graph: GraphHarness, cell: tuple[Launcher, Recorder]) -> None:
-    _, recorder = cell
-    probe = graph.probe
-    assert act(probe, MoveToHole, 'slave_robot/move_to_hole', panel=2, hole=30, contact=True).success
-    assert act(probe, MoveToHole, 'master_robot/move_to_hole', panel=2, hole=30).success
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).success
+def test_a_canceled_cut_stops_short_and_closes_its_record(cell: Cell) -> None:
+    recorder, probe = cell.recorder, cell.probe
+    assert cell.act(MoveToHole, 'slave_robot/move_to_hole', panel=2, hole=30, contact=True).success
+    assert cell.act(MoveToHole, 'master_robot/move_to_hole', panel=2, hole=30).success
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=True).success
     feedback: list[Countersink.Feedback] = []
-    handle = probe.send_goal(Countersink, f'{NS}/spindle_drive/countersink', Countersink.Goal(
-        record_id='p02_h30_c1', panel=2, hole=30, cut=1, target_depth_mm=2.4), feedback=feedback)
-    # Cancel while the tool is in the material.
-    probe.wait_until(lambda: any(f.phase == 'feed' and f.tool_position_mm > 0.8 for f in feedback), 30.0,
+    target = 3.5
+    handle = probe.send_goal(Countersink, f'{cell.namespace}/spindle_drive/countersink', Countersink.Goal(
+        record_id='p02_h30_c1', panel=2, hole=30, cut=1, target_depth_mm=target), feedback=feedback)
+    # Cancel as soon as the tool is in the material (the feed to 3.5 mm lasts 0.8 s simulated).
+    probe.wait_until(lambda: any(f.phase == 'feed' and f.tool_position_mm > 0.3 for f in feedback), 30.0,
                      'the tool did not reach the material')
     assert probe.cancel_goal(handle).goals_canceling
     result = probe.action_result(handle, 30.0)
     assert not result.success and result.code == Countersink.Result.CANCELED
     probe.wait_until(lambda: any(t.record_id == 'p02_h30_c1' for t in recorder.truth), 10.0, 'no truth')
     truth = next(t for t in recorder.truth if t.record_id == 'p02_h30_c1')
-    assert truth.aborted and 0.5 < truth.depth_mm < 2.4 + truth.systematic_mm
+    assert truth.aborted and 0.3 < truth.depth_mm < target + truth.systematic_mm - 0.2
     # The record ends early, with its last block.
     probe.wait_until(lambda: all(any(b.record_id == 'p02_h30_c1' and b.end_of_record for b in recorder.blocks[c])
                                  for c in RATES), 10.0, 'the record was not closed')
@@ -205,18 +223,19 @@ def test_a_canceled_cut_stops_short_and_closes_its_record(
         blocks = [b for b in recorder.blocks[channel] if b.record_id == 'p02_h30_c1']
         indices = [b.first_sample_index for b in blocks]
         assert indices == list(range(0, indices[-1] + 1, 1024))
-        assert (indices[-1] + len(blocks[-1].data)) / rate < 1.3  # shorter than the full 1.5 s record
+        full_s = timeline(load_scenario(), target).end_s
+        assert (indices[-1] + len(blocks[-1].data)) / rate < full_s - 0.2  # shorter than the full record
     # The drive is free again and the foot can be released.
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=False).success
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=False).success
 
 
-def test_a_canceled_move_leaves_the_robot_between_holes(graph: GraphHarness, cell: tuple[Launcher, Recorder]) -> None:
-    probe = graph.probe
+def test_a_canceled_move_leaves_the_robot_between_holes(cell: Cell) -> None:
+    probe = cell.probe
     feedback: list[MoveToHole.Feedback] = []
-    handle = probe.send_goal(MoveToHole, f'{NS}/master_robot/move_to_hole', MoveToHole.Goal(panel=3, hole=44),
-                             feedback=feedback)
+    handle = probe.send_goal(MoveToHole, f'{cell.namespace}/master_robot/move_to_hole',
+                             MoveToHole.Goal(panel=3, hole=44), feedback=feedback)
     probe.wait_until(lambda: any(0.1 < f.progress < 0.9 for f in feedback), 30.0, 'no progress')
     probe.cancel_goal(handle)
     result = probe.action_result(handle, 30.0)
     assert result.code == MoveToHole.Result.CANCELED
-    assert act(probe, Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole
+    assert cell.act(Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole
