@@ -96,15 +96,18 @@ def test_executable_starts_with_its_interfaces_and_exits_0(
         graph: GraphHarness, package: str, executable: str, signum: int) -> None:
     path = find_executable(package, executable)
     assert path.parts[-3:] == ('lib', package, executable)  # where `ros2 run` looks
-    process = graph.start_node(package, executable, namespace=NS,
+    # A namespace per signal: the graph may still list the previous run's node for a while.
+    namespace = f'{NS}_{signal.Signals(signum).name.lower()}'
+    expected = {kind: {name.replace(f'{NS}/', f'{namespace}/', 1): type_name for name, type_name in names.items()}
+                for kind, names in EXPECTED[package, executable].items()}
+    process = graph.start_node(package, executable, namespace=namespace,
                                parameters=[{'use_sim_time': executable != 'sim_clock'}])
-    full_name = f'{NS}/{executable}'
+    full_name = f'{namespace}/{executable}'
     try:
-        graph.probe.wait_until(
-            lambda: not missing_interfaces(graph.probe, full_name, EXPECTED[package, executable]),
-            20.0, f'{full_name} shows its interfaces')
+        graph.probe.wait_until(lambda: not missing_interfaces(graph.probe, full_name, expected),
+                               20.0, f'{full_name} shows its interfaces')
     except GraphTimeoutError:
-        missing = missing_interfaces(graph.probe, full_name, EXPECTED[package, executable])
+        missing = missing_interfaces(graph.probe, full_name, expected)
         pytest.fail(f'{full_name} lacks {missing}')
     process.send_signal(signum)
     code = process.wait(timeout_s=10.0)

@@ -113,21 +113,22 @@ def test_cell_run_checks_the_default_graph_and_exits_0(cli: list[CellCli], probe
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_cell_launch_stops_every_node_on_a_signal(
         cli: list[CellCli], probe: GraphProbe, tmp_path: pathlib.Path, signum: int) -> None:
-    config = write_config(tmp_path, '''
-        namespace: /sig
+    namespace = f'/sig_{signal.Signals(signum).name.lower()}'  # the graph may still list an earlier run's nodes
+    config = write_config(tmp_path, f'''
+        namespace: {namespace}
         nodes:
-          - {package: cell_sim, executable: sim_clock}
-          - {package: gpr_service, executable: gpr}
+          - {{package: cell_sim, executable: sim_clock}}
+          - {{package: gpr_service, executable: gpr}}
     ''')
     cli.append(CellCli('launch', str(config)))
-    probe.wait_for_nodes({'/sig/sim_clock', '/sig/gpr'}, 30.0)
+    probe.wait_for_nodes({f'{namespace}/sim_clock', f'{namespace}/gpr'}, 30.0)
     children = child_pids(cli[-1].process.pid)
     assert len(children) == 2
     cli[-1].process.send_signal(signum)
     code, out, err = cli[-1].finish(timeout_s=30.0)
     assert code == 0, out + err
     assert not any(pid_alive(pid) for pid in children)
-    probe.wait_for_nodes_gone({'/sig/sim_clock', '/sig/gpr'}, 10.0)
+    probe.wait_for_nodes_gone({f'{namespace}/sim_clock', f'{namespace}/gpr'}, 10.0)
 
 
 def test_nodes_end_when_the_launcher_is_killed(

@@ -90,6 +90,8 @@ class Launcher:
                    stop: threading.Event | None = None) -> float:
         """Wait until every ``ready`` node is visible in the graph; return the seconds it took.
 
+        Returns early, without an error, once ``stop`` is set.
+
         Raises NodeNotReadyError naming the nodes that did not appear (and the
         ones that exited meanwhile, with their last output), and
         RequiredNodeExitedError if a required node exits while waiting.
@@ -102,8 +104,10 @@ class Launcher:
             missing = expected - probe.node_names()
             if not missing:
                 return time.monotonic() - began
+            if stop is not None and stop.is_set():
+                return time.monotonic() - began  # interrupted: the caller shuts down
             gone = any(node.finished for node in self._nodes if node.process.name in missing)
-            if gone or time.monotonic() - began > timeout_s or (stop is not None and stop.is_set()):
+            if gone or time.monotonic() - began > timeout_s:
                 break
             time.sleep(POLL_PERIOD_S * 2)
         details = []
