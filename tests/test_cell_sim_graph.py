@@ -13,8 +13,8 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from cell_msgs.action import Capture, Clamp, Countersink, MoveToHole, SetPivot
-from cell_msgs.msg import HoleTruth, SensorBlock
+from cell_msgs.action import Capture, Clamp, Countersink, Inspect, MoveToHole, SetPivot
+from cell_msgs.msg import CountersinkMeasurement, HoleTruth, SensorBlock
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -40,6 +40,7 @@ class Recorder:
         self.lock = threading.Lock()
         self.blocks: dict[str, list[SensorBlock]] = collections.defaultdict(list)
         self.truth: list[HoleTruth] = []
+        self.measurements: list[CountersinkMeasurement] = []
         self.clock_ns = 0
         node = probe.node
         self.subscriptions = [
@@ -47,6 +48,8 @@ class Recorder:
             for channel in RATES]
         self.subscriptions.append(node.create_subscription(HoleTruth, f'{namespace}/sim/hole_truth', self._on_truth,
                                                            TRUTH_QOS))
+        self.subscriptions.append(node.create_subscription(
+            CountersinkMeasurement, f'{namespace}/inspector/measurement', self._on_measurement, 10))
         self.subscriptions.append(node.create_subscription(
             Clock, '/clock', self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)))
         self.node = node
@@ -58,6 +61,10 @@ class Recorder:
     def _on_truth(self, truth: HoleTruth) -> None:
         with self.lock:
             self.truth.append(truth)
+
+    def _on_measurement(self, measurement: CountersinkMeasurement) -> None:
+        with self.lock:
+            self.measurements.append(measurement)
 
     def _on_clock(self, clock: Clock) -> None:
         self.clock_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
@@ -97,11 +104,12 @@ def cell(graph: GraphHarness, tmp_path: pathlib.Path) -> Iterator[Cell]:
           - {{package: cell_sim, executable: spindle_drive}}
           - {{package: cell_sim, executable: daq}}
           - {{package: cell_sim, executable: camera}}
+          - {{package: inspection, executable: inspector}}
     '''))
     recorder = Recorder(graph.probe, namespace)
     launcher = graph.launch(config)
     for action in ('master_robot/move_to_hole', 'slave_robot/move_to_hole', 'master_robot/clamp',
-                   'master_robot/set_pivot', 'spindle_drive/countersink', 'camera/capture'):
+                   'master_robot/set_pivot', 'spindle_drive/countersink', 'camera/capture', 'inspector/inspect'):
         graph.probe.wait_for_action(f'{namespace}/{action}', 20.0)
     yield Cell(launcher, recorder, graph.probe, namespace)
     recorder.close()
@@ -139,6 +147,11 @@ def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
     assert cell.act(Countersink, 'spindle_drive/countersink', record_id='r0', panel=1, hole=5, cut=2,
                target_depth_mm=2.7).code == codes.NOT_CLAMPED
     capture = cell.act(Capture, 'camera/capture', record_id='p01_h05_c1')
+    # The inspector measures the image the camera published, and measures on demand.
+    stamp = capture.image.header.stamp
+    published = probe.wait_until(lambda: next((m for m in recorder.measurements if m.header.stamp == stamp), None),
+                                 20.0, 'no measurement of the captured image')
+    inspected = cell.act(Inspect, 'inspector/inspect', record_id='p01_h05_c1', timeout_s=20.0)
     steps += [capture, cell.act(SetPivot, 'master_robot/set_pivot', position=SetPivot.Goal.TOOL),
               cell.act(Clamp, 'master_robot/clamp', clamp=True)]
     assert all(step.success for step in steps)
@@ -163,6 +176,9 @@ def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
         any(b.record_id == 'p01_h05_c2' and b.end_of_record for b in recorder.blocks[c]) for c in RATES),
         20.0, 'the truth and the last blocks of cut 2')
     check_truth(recorder.truth)
+    for measurement in (published, inspected.measurement):
+        assert measurement.valid, measurement.reason
+        assert measurement.depth_mm == pytest.approx(recorder.truth[0].depth_mm, abs=0.01)
     for record in ('p01_h05_c1', 'p01_h05_c2'):
         for channel, rate in RATES.items():
             check_stream([b for b in recorder.blocks[channel] if b.record_id == record], rate)

@@ -15,6 +15,7 @@
   <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>cell_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 
 import yaml
+from ament_index_python.packages import get_package_share_directory
 
 from cell_bringup.config import NodeSpec
 
@@ -23,6 +24,7 @@ OutputSink = Callable[[str], None]
 # inherits this guard skips setting up its library path. Children start
 # without it and bootstrap themselves.
 BOOTSTRAP_GUARD = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
+FASTDDS_PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
 OUTPUT_LINES_KEPT = 400
 PR_SET_PDEATHSIG = 1
 _libc = ctypes.CDLL(None, use_errno=True)
@@ -35,8 +37,21 @@ def child_environment(extra: Iterable[tuple[str, str]] | Mapping[str, str] = ())
     env['PYTHONUNBUFFERED'] = '1'
     env['RCUTILS_LOGGING_BUFFERED_STREAM'] = '0'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
+    profile = fastdds_profile()
+    if profile is not None:
+        env.setdefault(FASTDDS_PROFILE_VARIABLE, str(profile))
     env.update(dict(extra))
     return env
+
+
+def fastdds_profile() -> pathlib.Path | None:
+    """The cell's Fast DDS profile (large shared-memory segments for images), if installed."""
+    try:
+        share = pathlib.Path(get_package_share_directory('cell_bringup'))
+    except (LookupError, ValueError):
+        return None
+    profile = share / 'config' / 'fastdds.xml'
+    return profile if profile.is_file() else None
 
 
 def _die_with_parent() -> None:

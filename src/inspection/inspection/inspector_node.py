@@ -1,35 +1,66 @@
-"""inspector: measures the countersink in each camera image.
+"""inspector: measures the countersink in each camera image (inspection.measure).
 
 Interfaces (relative to the node's namespace):
 
 - subscriptions ``camera/image`` (sensor_msgs/Image, mono8) and
-  ``camera/camera_info`` (sensor_msgs/CameraInfo), sensor-data QoS;
-- ``~/measurement`` (cell_msgs/CountersinkMeasurement): one per image, with
-  the image's header;
-- action ``~/inspect`` (cell_msgs/Inspect): capture through ``camera/capture``
-  and return the measurement, within a timeout.
+  ``camera/camera_info`` (sensor_msgs/CameraInfo), sensor-data QoS; the scale
+  is the CameraInfo with the image's stamp and frame (``k[0]`` = pixels per mm,
+  the camera's convention); an image whose CameraInfo does not arrive within
+  ``camera_info_timeout_s`` is answered with REASON_BAD_SCALE;
+- ``~/measurement`` (cell_msgs/CountersinkMeasurement): one per image, with the
+  image's header; invalid measurements carry a reason and NaN for every figure;
+- action ``~/inspect`` (cell_msgs/Inspect): captures through ``camera/capture``
+  and returns the measurement; a camera that does not answer within the
+  goal's ``timeout_s`` (or ``inspect_timeout_s``) gives REASON_TIMEOUT.
 
-The measurement library comes with issue #4; until then every image is
-answered with ``valid = false`` and ``REASON_FIT_FAILED`` saying so, never a
-made-up number.
+It reads only images and their scale, never the simulator's truth.
 """
 
 from __future__ import annotations
 
+import collections
+import math
+import time
 from typing import Any
 
 import rclpy
 from cell_msgs.action import Capture, Inspect
 from cell_msgs.msg import CountersinkMeasurement
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionClient, ActionServer
 from rclpy.action.server import ServerGoalHandle
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, Image
 
-NOT_IMPLEMENTED = 'the measurement library is not implemented yet (issue #4)'
+from inspection.measure import MeasureConfig, Measurement, Reason, decode_mono8, measure_countersink
+from inspection.measure import scale_from_camera_info as scale_of
+
+INFO_KEPT = 32
+
+
+def to_message(measurement: Measurement, image: Image, tool_angle_deg: float) -> CountersinkMeasurement:
+    """The message of a measurement, with the image's header."""
+    message = CountersinkMeasurement(header=image.header, valid=measurement.valid,
+                                     reason_code=int(measurement.reason_code), reason=measurement.reason,
+                                     tool_angle_deg=tool_angle_deg)
+    for field in ('depth_mm', 'top_diameter_mm', 'hole_diameter_mm', 'center_x_px', 'center_y_px', 'ellipticity',
+                  'top_fit_residual_px', 'hole_fit_residual_px', 'mm_per_pixel', 'processing_time_ms'):
+        value = getattr(measurement, field)
+        # An invalid measurement reports nothing as a figure it did not measure.
+        setattr(message, field, float(value) if measurement.valid or field in ('mm_per_pixel',
+                                                                            'processing_time_ms') else math.nan)
+    message.top_edge_points = measurement.top_edge_points
+    message.hole_edge_points = measurement.hole_edge_points
+    return message
+
+
+def _key(header: Any) -> tuple[int, int, str]:
+    return header.stamp.sec, header.stamp.nanosec, header.frame_id
 
 
 class Inspector(Node):
@@ -37,53 +68,151 @@ class Inspector(Node):
 
     def __init__(self) -> None:
         super().__init__('inspector')
+        defaults = MeasureConfig()
         self.declare_parameter(
-            'tool_angle_deg', 100.0,
-            ParameterDescriptor(
-                description='Included angle of the countersink tool, deg.',
-                floating_point_range=[FloatingPointRange(from_value=60.0, to_value=140.0)]))
+            'tool_angle_deg', defaults.tool_angle_deg,
+            ParameterDescriptor(description='Included angle of the countersink tool, deg.',
+                                floating_point_range=[FloatingPointRange(from_value=60.0, to_value=140.0)]))
         self.declare_parameter(
-            'hole_diameter_range_mm', [4.0, 7.0],
+            'hole_diameter_range_mm', list(defaults.hole_diameter_range_mm),
             ParameterDescriptor(description='Accepted bore diameters [min, max], mm.'))
         self.declare_parameter(
-            'top_diameter_range_mm', [6.0, 15.0],
+            'top_diameter_range_mm', list(defaults.top_diameter_range_mm),
             ParameterDescriptor(description='Accepted top-rim diameters [min, max], mm.'))
         self.declare_parameter(
-            'max_ellipticity', 0.03,
-            ParameterDescriptor(
-                description='Largest 1 - minor/major of the top rim before the tool is judged '
-                            'not normal to the panel.',
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.5)]))
+            'max_ellipticity', defaults.max_ellipticity,
+            ParameterDescriptor(description='Largest 1 - minor/major of the rim before the tool is judged '
+                                            'not normal to the panel.',
+                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.5)]))
+        self.declare_parameter(
+            'max_edge_sigma_px', defaults.max_edge_sigma_px,
+            ParameterDescriptor(description='Largest blur of the rim (sigma of its edge), px.',
+                                floating_point_range=[FloatingPointRange(from_value=0.5, to_value=50.0)]))
+        self.declare_parameter(
+            'max_fit_residual_px', defaults.max_fit_residual_px,
+            ParameterDescriptor(description='Largest rms residual of the rim points from their circle, px.',
+                                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=20.0)]))
         self.declare_parameter(
             'inspect_timeout_s', 10.0,
-            ParameterDescriptor(
-                description='Default time limit of an Inspect goal, s.',
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=120.0)]))
+            ParameterDescriptor(description='Default time limit of an Inspect goal, s (wall time).',
+                                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=120.0)]))
+        self.declare_parameter(
+            'camera_info_timeout_s', 1.0,
+            ParameterDescriptor(description='How long an image waits for its CameraInfo, s (wall time).',
+                                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)]))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(lambda _: self._configure())
+        self._configure()
 
-        self._camera_info: CameraInfo | None = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._infos: collections.OrderedDict[tuple[int, int, str], CameraInfo] = collections.OrderedDict()
+        self._pending: list[tuple[Image, float]] = []
         self.create_subscription(Image, 'camera/image', self._on_image, qos_profile_sensor_data)
-        self.create_subscription(
-            CameraInfo, 'camera/camera_info', self._on_camera_info, qos_profile_sensor_data)
+        self.create_subscription(CameraInfo, 'camera/camera_info', self._on_camera_info, qos_profile_sensor_data)
         self._measurements = self.create_publisher(CountersinkMeasurement, '~/measurement', 10)
         self._capture = ActionClient(self, Capture, 'camera/capture')
         self._inspect = ActionServer(self, Inspect, '~/inspect', self._execute_inspect)
+        self.create_timer(0.05, self._expire_pending, clock=self._steady)
+
+    @staticmethod
+    def _validate(parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name.endswith('_range_mm'):
+                values = list(parameter.value or [])
+                if len(values) != 2 or not 0.0 < values[0] < values[1]:
+                    return SetParametersResult(successful=False,
+                                               reason=f'{parameter.name} must be [min, max] with 0 < min < max')
+        return SetParametersResult(successful=True)
+
+    def _configure(self) -> None:
+        value = self.get_parameter
+        self.config = MeasureConfig(
+            tool_angle_deg=float(value('tool_angle_deg').value),
+            hole_diameter_range_mm=tuple(float(v) for v in value('hole_diameter_range_mm').value),  # type: ignore[arg-type]
+            top_diameter_range_mm=tuple(float(v) for v in value('top_diameter_range_mm').value),  # type: ignore[arg-type]
+            max_ellipticity=float(value('max_ellipticity').value),
+            max_edge_sigma_px=float(value('max_edge_sigma_px').value),
+            max_fit_residual_px=float(value('max_fit_residual_px').value))
+
+    def measure(self, image: Image, camera_info: CameraInfo | None) -> CountersinkMeasurement:
+        """Measure one image with the scale of its CameraInfo (None: no scale)."""
+        pixels = decode_mono8(image.encoding, image.width, image.height, image.step, bytes(image.data))
+        if isinstance(pixels, Measurement):
+            result = pixels
+        elif camera_info is None:
+            result = Measurement(False, Reason.BAD_SCALE, 'no CameraInfo with the image\'s stamp and frame')
+        else:
+            result = measure_countersink(pixels, scale_of(list(camera_info.k)), self.config)
+        return to_message(result, image, self.config.tool_angle_deg)
 
     def _on_camera_info(self, camera_info: CameraInfo) -> None:
-        self._camera_info = camera_info
+        self._infos[_key(camera_info.header)] = camera_info
+        while len(self._infos) > INFO_KEPT:
+            self._infos.popitem(last=False)
+        waiting = [(image, t) for image, t in self._pending if _key(image.header) == _key(camera_info.header)]
+        self._pending = [item for item in self._pending if item not in waiting]
+        for image, _ in waiting:
+            self._measurements.publish(self.measure(image, camera_info))
 
     def _on_image(self, image: Image) -> None:
-        self._measurements.publish(self._measure(image))
+        camera_info = self._infos.get(_key(image.header))
+        if camera_info is None:
+            self._pending.append((image, time.monotonic()))
+            return
+        self._measurements.publish(self.measure(image, camera_info))
 
-    def _measure(self, image: Image) -> CountersinkMeasurement:
-        measurement = CountersinkMeasurement(header=image.header)
-        measurement.valid = False
-        measurement.reason_code = CountersinkMeasurement.REASON_FIT_FAILED
-        measurement.reason = NOT_IMPLEMENTED
-        return measurement
+    def _expire_pending(self) -> None:
+        limit = float(self.get_parameter('camera_info_timeout_s').value)
+        now = time.monotonic()
+        expired = [(image, t) for image, t in self._pending if now - t > limit]
+        self._pending = [item for item in self._pending if item not in expired]
+        for image, _ in expired:
+            self._measurements.publish(self.measure(image, None))
 
-    def _execute_inspect(self, goal_handle: ServerGoalHandle) -> Any:
-        goal_handle.abort()
-        return Inspect.Result(success=False, message=NOT_IMPLEMENTED)
+    async def _bounded(self, future: Future, deadline: float) -> Any:
+        """Await ``future`` until the monotonic ``deadline``; raise TimeoutError after it."""
+        done = Future()
+        future.add_done_callback(lambda _: done.done() or done.set_result(True))
+        timer = self.create_timer(max(deadline - time.monotonic(), 0.001),
+                                  lambda: done.done() or done.set_result(False), clock=self._steady)
+        try:
+            finished = await done
+        finally:
+            self.destroy_timer(timer)
+        if not finished:
+            raise TimeoutError
+        return future.result()
+
+    async def _execute_inspect(self, goal_handle: ServerGoalHandle) -> Inspect.Result:
+        goal = goal_handle.request
+        timeout_s = goal.timeout_s if goal.timeout_s > 0 else float(self.get_parameter('inspect_timeout_s').value)
+        deadline = time.monotonic() + timeout_s
+        failure = CountersinkMeasurement(valid=False, reason_code=CountersinkMeasurement.REASON_TIMEOUT)
+        try:
+            if not self._capture.server_is_ready():
+                raise TimeoutError
+            handle = await self._bounded(self._capture.send_goal_async(Capture.Goal(record_id=goal.record_id)),
+                                         deadline)
+            if not handle.accepted:
+                raise TimeoutError
+            try:
+                captured = (await self._bounded(handle.get_result_async(), deadline)).result
+            except TimeoutError:
+                handle.cancel_goal_async()
+                raise
+        except TimeoutError:
+            failure.reason = f'the camera did not deliver an image within {timeout_s:g} s'
+            goal_handle.abort()
+            return Inspect.Result(success=False, message=failure.reason, measurement=failure)
+        if not captured.success:
+            failure.reason_code = CountersinkMeasurement.REASON_CAPTURE_FAILED
+            failure.reason = f'the camera refused: {captured.message}'
+            goal_handle.abort()
+            return Inspect.Result(success=False, message=failure.reason, measurement=failure)
+        measurement = self.measure(captured.image, captured.camera_info)
+        goal_handle.succeed()
+        return Inspect.Result(success=measurement.valid, message=measurement.reason or 'measured',
+                              measurement=measurement)
 
 
 def main(args: list[str] | None = None) -> None:
