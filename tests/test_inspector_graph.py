@@ -48,6 +48,9 @@ class Bench:
         self.probe.wait_until(lambda: self.images.get_subscription_count() > 0
                               and self.infos.get_subscription_count() > 0
                               and self.subscription.get_publisher_count() > 0, 20.0, 'the inspector is connected')
+        # Matched on our side is not yet matched on the inspector's: a best-effort sample sent
+        # before it is, is dropped. Give discovery a moment.
+        time.sleep(0.5)
 
     def send(self, pixels: np.ndarray, *, encoding: str = 'mono8', with_info: bool = True,
              info_first: bool = False) -> tuple[int, int]:

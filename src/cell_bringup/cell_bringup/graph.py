@@ -27,6 +27,8 @@ from cell_bringup.errors import GraphTimeoutError
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 POLL_PERIOD_S = 0.05
+# Time for the far side of a new connection to discover us, s (see send_goal).
+SETTLE_S = 0.5
 T = TypeVar('T')
 
 
@@ -161,6 +163,7 @@ class GraphProbe:
             deadline = time.monotonic() + timeout_s
             if not client.wait_for_service(timeout_sec=timeout_s):
                 raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
+            time.sleep(SETTLE_S)  # as for actions: let the server discover our reply reader
             future = client.call_async(request)
             done = threading.Event()
             future.add_done_callback(lambda _: done.set())
@@ -189,11 +192,16 @@ class GraphProbe:
         # Clients are kept: a new one would first have to be discovered by the server.
         key = (action_type, name)
         client = self._action_clients.get(key)
+        fresh = client is None
         if client is None:
             client = self._action_clients[key] = ActionClient(self.node, action_type, name)
         deadline = time.monotonic() + timeout_s
         if not client.wait_for_server(timeout_sec=timeout_s):
             raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
+        if fresh:
+            # "Available" means we see the server; its side may not see our reply readers yet,
+            # and a reply sent before it does is lost. Give discovery a moment on first use.
+            time.sleep(SETTLE_S)
         on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
         # rclpy's ActionClient registers a request only after sending it: a response taken by the
         # executor thread in between is dropped. Sending from the executor thread avoids that race.
