@@ -12,9 +12,9 @@ stream per channel, best-effort with a deep queue (``SENSOR_QOS``):
 A record is triggered when the pressure foot starts to seat and lasts until
 the drive is home; its blocks of ``block_size`` samples carry the record id,
 the hole and cut, consecutive sample indices (no gaps) and stamps in
-simulated time, and are published as simulated time reaches their last
-sample (the part of the record before the trigger was noticed comes out at
-once, as a DAQ's pre-trigger buffer does). The last block of each channel
+simulated time, and are published ``latency_s`` after simulated time reaches
+their last sample (the part of the record before the trigger was noticed
+comes out at once, as a DAQ's pre-trigger buffer does). The last block of each channel
 has ``end_of_record``.
 
 Simulator side: the signals are synthesised from ``sim/cut_physics``
@@ -102,6 +102,13 @@ class Daq(Node):
             ParameterDescriptor(
                 description='Samples per published block.', read_only=True,
                 integer_range=[IntegerRange(from_value=16, to_value=65536)]))
+        self.declare_parameter(
+            'latency_s', 0.25,
+            ParameterDescriptor(
+                description='A block is published this long after its last sample, s (simulated): the '
+                            'acquisition buffer, which lets a cut stopped short truncate its record in time.',
+                read_only=True, floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
+        self._latency = Duration(seconds=float(self.get_parameter('latency_s').value))
         self._block_size = int(self.get_parameter('block_size').value)
         self._rates = {channel: float(self.get_parameter(name).value) for channel, name in RATE_PARAMETERS.items()}
         self._channel_publishers = {
@@ -136,7 +143,7 @@ class Daq(Node):
             stream.samples = stream.samples[:keep]
 
     def _publish_due(self) -> None:
-        now = self.get_clock().now()
+        now = self.get_clock().now() - self._latency
         with self._lock:
             for record in self._records:
                 self._flush(record, until=now)
