@@ -26,6 +26,7 @@ from __future__ import annotations
 import array
 import dataclasses
 import threading
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -143,7 +144,7 @@ class Daq(Node):
             stream.samples = stream.samples[:keep]
 
     def _publish_due(self) -> None:
-        now = self.get_clock().now() - self._latency
+        now = cast(Time, self.get_clock().now() - self._latency)  # rclpy types Time - Duration loosely
         with self._lock:
             for record in self._records:
                 self._flush(record, until=now)
