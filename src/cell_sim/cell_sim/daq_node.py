@@ -26,7 +26,6 @@ from __future__ import annotations
 import array
 import dataclasses
 import threading
-from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -121,11 +120,13 @@ class Daq(Node):
         self.create_timer(PUBLISH_PERIOD_S, self._publish_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_physics(self, physics: SimCutPhysics) -> None:
-        with self._lock:
-            for record in self._records:
-                if record.physics.record_id == physics.record_id and physics.abort_after_s > 0:
-                    self._truncate(record, physics.abort_after_s)
-                    return
+        if physics.abort_after_s > 0:
+            # A cut stopped short: cut its record there (unless it is already all out).
+            with self._lock:
+                for record in self._records:
+                    if record.physics.record_id == physics.record_id:
+                        self._truncate(record, physics.abort_after_s)
+            return
         signals = synthesize(self.scenario, outcome_from_physics(self.model, physics), self._rates)
         streams = {channel: _Stream(values.astype(np.float32), self._rates[channel])
                    for channel, values in signals.items()}
@@ -144,7 +145,7 @@ class Daq(Node):
             stream.samples = stream.samples[:keep]
 
     def _publish_due(self) -> None:
-        now = cast(Time, self.get_clock().now() - self._latency)  # rclpy types Time - Duration loosely
+        now = self.get_clock().now()
         with self._lock:
             for record in self._records:
                 self._flush(record, until=now)
@@ -155,8 +156,9 @@ class Daq(Node):
         """Publish every block of ``record`` whose last sample is not after ``until`` (None: all)."""
         for channel, stream in record.streams.items():
             total = stream.samples.size
-            available = total if until is None else min(
-                total, int((until - record.start).nanoseconds * 1e-9 * stream.rate_hz))
+            # Simulated time can be near 0 at start: subtract the latency in nanoseconds, not as a Time.
+            elapsed_ns = 0 if until is None else (until - record.start).nanoseconds - self._latency.nanoseconds
+            available = total if until is None else min(total, int(max(elapsed_ns, 0) * 1e-9 * stream.rate_hz))
             while stream.next_index < total:
                 end = min(stream.next_index + self._block_size, total)
                 if end > available or (end < total and end - stream.next_index < self._block_size):
