@@ -25,6 +25,7 @@ from cell_sim.daq_node import SENSOR_QOS
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
 from cell_sim.scenario import load_scenario
+from cell_sim.signals import timeline
 
 NAMESPACES = itertools.count(1)
 RATES = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
@@ -231,13 +232,15 @@ def test_a_canceled_cut_stops_short_and_closes_its_record(cell: Cell) -> None:
     probe.wait_until(lambda: any(t.record_id == 'p02_h30_c1' for t in recorder.truth), 10.0, 'no truth')
     truth = next(t for t in recorder.truth if t.record_id == 'p02_h30_c1')
     assert truth.aborted and truth.depth_mm < target + truth.systematic_mm - 0.2
-    # The record is closed, with its last block. (Known defect, issue #3: its length is not yet cut at the abort.)
+    # The record ends early, with its last block.
     probe.wait_until(lambda: all(any(b.record_id == 'p02_h30_c1' and b.end_of_record for b in recorder.blocks[c])
                                  for c in RATES), 10.0, 'the record was not closed')
-    for channel in RATES:
+    full_s = timeline(load_scenario(), target).end_s
+    for channel, rate in RATES.items():
         blocks = [b for b in recorder.blocks[channel] if b.record_id == 'p02_h30_c1']
         indices = [b.first_sample_index for b in blocks]
         assert indices == list(range(0, indices[-1] + 1, 1024))
+        assert (indices[-1] + len(blocks[-1].data)) / rate < full_s - 0.2  # shorter than the full record
     # The drive is free again and the foot can be released.
     assert cell.act(Clamp, 'master_robot/clamp', clamp=False).success
 

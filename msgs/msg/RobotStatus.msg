@@ -15,7 +15,7 @@ uint32 hole
 # Master: pressure foot and pivot. Slave: unused.
 bool clamped
 float64 clamp_force_newton
-# When the pressure foot last started to seat (the DAQ's acquisition trigger).
+# When the pressure foot last started to seat.
 builtin_interfaces/Time clamp_stamp
 uint8 pivot
 # Slave: the anvil touches the back of the panel. Master: unused.

@@ -2,8 +2,9 @@
 # one cut, published by the simulated feed drive when the cut starts. A real
 # cell has no such topic; nodes of the system under test never read it.
 #
-# header.stamp is the start of the acquisition record (the pressure foot
-# started to seat: the trigger); the DAQ streams the record from there.
+# header.stamp is the start of the acquisition record: the clamp segment (the
+# foot seating, the trigger) that ends as the stroke starts; the DAQ streams
+# the record from there.
 std_msgs/Header header
 string record_id
 uint32 panel

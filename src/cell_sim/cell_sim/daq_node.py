@@ -115,7 +115,6 @@ class Daq(Node):
             channel: self.create_publisher(SensorBlock, f'~/{channel}', SENSOR_QOS) for channel in CHANNELS}
         self._lock = threading.Lock()
         self._records: list[_Record] = []
-        self.blocks_published = 0
         self.create_subscription(SimCutPhysics, 'sim/cut_physics', self._on_physics, 10)
         self.create_timer(PUBLISH_PERIOD_S, self._publish_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -179,7 +178,6 @@ class Daq(Node):
         block.header.frame_id = FRAMES[channel]
         self._channel_publishers[channel].publish(block)
         stream.next_index = end
-        self.blocks_published += 1
 
 
 def main(args: list[str] | None = None) -> None:

@@ -108,12 +108,13 @@ class SpindleDrive(Node):
     def _cut(self, goal_handle: ServerGoalHandle, goal: Countersink.Goal) -> Countersink.Result:
         self._publish_status()
         assert self._master is not None
-        record_start = Time.from_msg(self._master.clamp_stamp, clock_type=self.get_clock().clock_type)
         started = self.get_clock().now()
         outcome = self.world.cut(goal.panel, goal.hole, goal.target_depth_mm)
         phases = timeline(self.scenario, goal.target_depth_mm)
-        # The record starts when the foot started to seat; the stroke starts now.
-        lead_s = max((started - record_start).nanoseconds / 1e9 - phases.clamp_end_s, 0.0)
+        # The record's time base puts the stroke where it really starts (now): its clamp segment
+        # is the foot's seating just before (any pause between clamp and cut is not recorded).
+        record_start = Time(nanoseconds=max(started.nanoseconds - round(phases.clamp_end_s * 1e9), 0),
+                            clock_type=started.clock_type)
         physics = self._physics_message(goal, outcome, record_start)
         self._physics.publish(physics)
 
@@ -130,7 +131,7 @@ class SpindleDrive(Node):
         if aborted:
             elapsed = (self.get_clock().now() - started).nanoseconds / 1e9
             outcome = self._abort_cut(outcome, phases.clamp_end_s + elapsed)
-            physics.abort_after_s = lead_s + phases.clamp_end_s + elapsed
+            physics.abort_after_s = phases.clamp_end_s + elapsed
             physics.depth_mm = outcome.depth_mm
             self._physics.publish(physics)
         self._truth.publish(self._truth_message(goal, outcome, aborted))
