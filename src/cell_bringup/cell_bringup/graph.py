@@ -58,7 +58,9 @@ class GraphProbe:
         # A leading underscore hides the node from `ros2 node list`.
         self.node = rclpy.create_node(
             f'_{name}_{os.getpid()}', context=self.context, start_parameter_services=False)
+        # Clients are kept: a new one must first be discovered by its server (see send_goal).
         self._action_clients: dict[tuple[Any, str], ActionClient] = {}
+        self._service_clients: dict[tuple[Any, str], Any] = {}
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name='graph probe', daemon=True)
@@ -79,6 +81,8 @@ class GraphProbe:
             return
         for client in self._action_clients.values():
             client.destroy()
+        for service_client in self._service_clients.values():
+            self.node.destroy_client(service_client)
         self._executor.remove_node(self.node)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -158,21 +162,22 @@ class GraphProbe:
 
     def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0) -> Any:
         """Call a service and return its response, waiting at most ``timeout_s`` in all."""
-        client = self.node.create_client(service_type, name)
-        try:
-            deadline = time.monotonic() + timeout_s
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
+        key = (service_type, name)
+        client = self._service_clients.get(key)
+        fresh = client is None
+        if client is None:
+            client = self._service_clients[key] = self.node.create_client(service_type, name)
+        deadline = time.monotonic() + timeout_s
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
+        if fresh:
             time.sleep(SETTLE_S)  # as for actions: let the server discover our reply reader
-            future = client.call_async(request)
-            done = threading.Event()
-            future.add_done_callback(lambda _: done.set())
-            if not done.wait(max(deadline - time.monotonic(), 0.0)):
-                client.remove_pending_request(future)
-                raise GraphTimeoutError(f'service {name} did not answer within {timeout_s:g} s')
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+        future = client.call_async(request)
+        try:
+            return self._wait_future(future, deadline, f'service {name} did not answer within {timeout_s:g} s')
+        except GraphTimeoutError:
+            client.remove_pending_request(future)
+            raise
 
     def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
                    feedback: list[Any] | None = None) -> Any:
@@ -189,7 +194,6 @@ class GraphProbe:
     def send_goal(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
                   feedback: list[Any] | None = None) -> Any:
         """Send a goal and return its accepted goal handle (for ``action_result`` or ``cancel_goal``)."""
-        # Clients are kept: a new one would first have to be discovered by the server.
         key = (action_type, name)
         client = self._action_clients.get(key)
         fresh = client is None
