@@ -105,8 +105,9 @@ def test_cell_run_checks_the_default_graph_and_exits_0(cli: list[CellCli], probe
     cli.append(CellCli('run'))
     code, out, err = cli[-1].finish(timeout_s=120.0)
     assert code == 0, out + err
-    # Nodes announce that they leave; the graph forgets them within moments.
-    probe.wait_until(lambda: not {n for n in probe.node_names() if n.startswith('/cell/')}, 10.0,
+    # Nodes announce that they leave and the graph forgets them within moments; when an
+    # announcement is lost, within the DDS lease (20 s). The previous test used /cell too.
+    probe.wait_until(lambda: not {n for n in probe.node_names() if n.startswith('/cell/')}, 30.0,
                      'nodes of `cell run` stayed in the graph')
 
 
