@@ -15,6 +15,7 @@ from cell_msgs.msg import CountersinkMeasurement
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
+from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import GraphHarness
 from cell_sim.camera_node import camera_info
@@ -24,6 +25,7 @@ from cell_sim.scenario import load_scenario
 
 CAMERA = load_scenario().camera
 NAMESPACES = itertools.count(1)
+WARM_UP_STAMP = 1_000_000
 
 
 class Bench:
@@ -49,8 +51,22 @@ class Bench:
                               and self.infos.get_subscription_count() > 0
                               and self.subscription.get_publisher_count() > 0, 20.0, 'the inspector is connected')
         # Matched on our side is not yet matched on the inspector's: a best-effort sample sent
-        # before it is, is dropped. Give discovery a moment.
-        time.sleep(0.5)
+        # before it is, is dropped. Warm the path up until one small image gets its measurement
+        # through, then forget the warm-up (its stamps are far from the tests' own).
+        self.stamp = itertools.count(WARM_UP_STAMP)
+        deadline = time.monotonic() + 20.0
+        while True:
+            stamp = self.send(np.zeros((8, 8), np.uint8), encoding='rgb8')
+            try:
+                self.measurement_of(stamp, timeout_s=1.0)
+                break
+            except GraphTimeoutError:
+                if time.monotonic() > deadline:
+                    raise
+        time.sleep(0.5)  # a delayed warm-up measurement lands now, not during the test
+        with self.lock:
+            self.received.clear()
+        self.stamp = itertools.count(1)
 
     def send(self, pixels: np.ndarray, *, encoding: str = 'mono8', with_info: bool = True,
              info_first: bool = False) -> tuple[int, int]:
