@@ -1,0 +1,601 @@
+"""Exact GP regression of a cut's depth from its features (paper appendix A.1, section 3.3).
+
+No rclpy here: the ``gpr`` node is a thin adapter around :class:`GprModel`.
+
+A fit has the two stages of the paper's table 2 (lines 12-13):
+
+A. **Selection.** An ARD squared-exponential GP (eq. 12) on all ``d`` features is fitted by
+   maximum marginal likelihood. Relevance of feature i is ``1 / l_i**2``. The newly selected
+   features are the most relevant ones holding ``relevance_mass`` of the total relevance, at
+   least ``min_feature_subset`` and at most ``max_feature_subset`` of them. The feature subset
+   (FS) *grows*: it is the previous FS plus the newly selected ones ("the current FS is updated to
+   include the newly selected features"); only above ``max_feature_subset`` are the least
+   relevant dropped.
+B. **Working model.** An ARD-SE GP on the FS only, fitted the same way; its posterior answers
+   the predictions (faster and better conditioned than the 230-feature model).
+
+Predictions carry two standard deviations: ``std_f`` of the latent function (eq. 13, the part
+that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. **The
+inspection decision uses std_f** (the natural reading of eq. 13; a threshold on std_y could never
+fall below the noise). std_y is the one to use for tolerance risk and calibration.
+
+Numerics and conventions:
+
+- float64 on the CPU. Inputs are z-scored with statistics fixed at the first fit of a dataset
+  (so lengthscales stay comparable across refits); the target is standardised at every fit.
+- Kernel, likelihood, priors and constraints are GPyTorch modules (ScaleKernel(RBFKernel) with
+  ARD, GaussianLikelihood). The objective is GPyTorch's ExactMarginalLogLikelihood (log
+  evidence plus log priors, over N), evaluated with one Cholesky of the dense N x N matrix
+  (``kernel.forward`` + ``psd_safe_cholesky``) and its gradient in closed form; a unit test
+  checks both against ``gpytorch.mlls.ExactMarginalLogLikelihood``. At N = 280 this takes 7 ms
+  (d = 230) and 4 ms (d = 40) per evaluation against 10 and 7 ms through GPyTorch's lazy
+  tensors, and exact predictive variances take 0.4 ms against 4 ms for ``ExactGP.__call__``
+  (whose fast path, LOVE, is approximate).
+- Priors (where data are few): log-normal on lengthscales with the dimension-scaled location of
+  BoTorch (sqrt(2) + ln(d)/2, scale sqrt(3)), LogNormal(0, 1) on the outputscale and
+  LogNormal(-4, 1) on the standardised noise variance. The noise never falls below
+  ``noise_floor_mm`` (the inspection's repeatability): with hundreds of hyperparameters the fitted
+  noise otherwise comes out too small and the intervals too narrow.
+- Optimiser: L-BFGS-B (scipy) on the log-hyperparameters within bounds. A refit starts from the
+  previous hyperparameters (a warm start, ``warm_maxiter`` iterations); a cold fit from the
+  default and a jittered start (best of ``restarts``) runs at the first fit, after ``replace``,
+  and whenever the dataset has grown by ``cold_refit_growth`` since the last cold fit, because
+  warm starts lock solutions in.
+- A failed Cholesky is retried with growing jitter (GPyTorch's ``psd_safe_cholesky``); an
+  evaluation that still fails counts as a very bad point for the optimiser; a fit whose final
+  factorisation fails keeps the previous fit. No prediction is ever NaN: the variance is clamped
+  at zero and a non-finite result raises :class:`GprError`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import threadpoolctl
+import torch
+from gpytorch.constraints import GreaterThan, Positive
+from gpytorch.kernels import RBFKernel, ScaleKernel
+from gpytorch.likelihoods import GaussianLikelihood
+from gpytorch.priors import LogNormalPrior
+from linear_operator.utils.cholesky import psd_safe_cholesky
+from linear_operator.utils.errors import NanError, NotPSDError
+from scipy.optimize import minimize
+
+DTYPE = torch.float64
+LOG_LENGTHSCALE_BOUNDS = (math.log(1e-2), math.log(1e4))
+LOG_OUTPUTSCALE_BOUNDS = (math.log(1e-3), math.log(1e2))
+LOG_NOISE_BOUNDS = (math.log(1e-12), math.log(4.0))  # above the floor, standardised units
+
+
+class GprError(ValueError):
+    """A request the model cannot answer; the message says why (the model is unchanged)."""
+
+
+@dataclass(frozen=True)
+class GprConfig:
+    """Fitting parameters of one model (the node's parameters of the same names)."""
+
+    min_feature_subset: int = 20
+    max_feature_subset: int = 40
+    relevance_mass: float = 0.95
+    min_fit_samples: int = 10
+    noise_floor_mm: float = 0.005
+    warm_maxiter: int = 12
+    working_warm_maxiter: int = 30
+    cold_maxiter: int = 300
+    restarts: int = 2
+    cold_refit_growth: float = 0.25
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.min_feature_subset >= 1, 'min_feature_subset must be >= 1'),
+            (self.max_feature_subset >= self.min_feature_subset, 'max_feature_subset must be >= min_feature_subset'),
+            (0.0 < self.relevance_mass <= 1.0, 'relevance_mass must be in (0, 1]'),
+            (self.min_fit_samples >= 2, 'min_fit_samples must be >= 2'),
+            (self.noise_floor_mm > 0.0, 'noise_floor_mm must be > 0'),
+            (min(self.warm_maxiter, self.working_warm_maxiter, self.cold_maxiter) >= 1, 'maxiter must be >= 1'),
+            (self.restarts >= 1, 'restarts must be >= 1'),
+            (self.cold_refit_growth > 0.0, 'cold_refit_growth must be > 0'),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise GprError(message)
+
+
+@dataclass
+class Hyper:
+    """Hyperparameters of one ARD-SE GP on standardised data (values, not raw)."""
+
+    lengthscale: np.ndarray
+    outputscale: float
+    noise: float  # standardised variance, floor included
+
+    def to_state(self, prefix: str) -> dict[str, np.ndarray]:
+        return {f'{prefix}_lengthscale': self.lengthscale, f'{prefix}_outputscale': np.array(self.outputscale),
+                f'{prefix}_noise': np.array(self.noise)}
+
+    @classmethod
+    def from_state(cls, state: dict[str, np.ndarray], prefix: str) -> Hyper:
+        return cls(np.asarray(state[f'{prefix}_lengthscale'], float), float(state[f'{prefix}_outputscale']),
+                   float(state[f'{prefix}_noise']))
+
+
+def make_modules(d: int, noise_floor: float) -> tuple[ScaleKernel, GaussianLikelihood]:
+    """The GPyTorch kernel and likelihood of an ARD-SE GP on ``d`` standardised features."""
+    exp = {'transform': torch.exp, 'inv_transform': torch.log}
+    kernel = ScaleKernel(
+        RBFKernel(ard_num_dims=d, lengthscale_prior=LogNormalPrior(math.sqrt(2.0) + math.log(d) / 2, math.sqrt(3.0)),
+                  lengthscale_constraint=Positive(**exp)),
+        outputscale_prior=LogNormalPrior(0.0, 1.0), outputscale_constraint=Positive(**exp))
+    likelihood = GaussianLikelihood(noise_prior=LogNormalPrior(-4.0, 1.0),
+                                    noise_constraint=GreaterThan(noise_floor, **exp))
+    return kernel.to(DTYPE), likelihood.to(DTYPE)
+
+
+def set_hyper(kernel: ScaleKernel, likelihood: GaussianLikelihood, hyper: Hyper) -> None:
+    kernel.base_kernel.lengthscale = torch.as_tensor(hyper.lengthscale, dtype=DTYPE).reshape(1, -1)
+    kernel.outputscale = torch.as_tensor(hyper.outputscale, dtype=DTYPE)
+    floor = likelihood.noise_covar.raw_noise_constraint.lower_bound.item()
+    likelihood.noise = torch.as_tensor([max(hyper.noise, floor * (1 + 1e-9))], dtype=DTYPE)
+
+
+def get_hyper(kernel: ScaleKernel, likelihood: GaussianLikelihood) -> Hyper:
+    with torch.no_grad():
+        return Hyper(kernel.base_kernel.lengthscale.reshape(-1).numpy().copy(), float(kernel.outputscale.item()),
+                     float(likelihood.noise.item()))
+
+
+def log_prior(kernel: ScaleKernel, likelihood: GaussianLikelihood) -> torch.Tensor:
+    """Sum of the log densities of every prior registered on the modules (as GPyTorch's MLL adds)."""
+    total = torch.zeros((), dtype=DTYPE)
+    for owner in (kernel, likelihood):
+        for _, module, prior, closure, _ in owner.named_priors():
+            total = total + prior.log_prob(closure(module)).sum()
+    return total
+
+
+def negative_objective(kernel: ScaleKernel, likelihood: GaussianLikelihood, x: torch.Tensor,
+                       y: torch.Tensor, backward: bool = False) -> float:
+    """-(log p(y | x) + log priors) / N: GPyTorch's ExactMarginalLogLikelihood with a zero mean.
+
+    With ``backward`` the gradients land in the modules' raw parameters. The gradient of the
+    evidence term is the closed form dL/dK = (K^-1 - alpha alpha^T) / 2 (Rasmussen and Williams,
+    eq. 5.9) chained through the kernel by autograd: 30 % cheaper than differentiating the Cholesky.
+    """
+    n = x.shape[0]
+    covariance = kernel.forward(x, x) + likelihood.noise * torch.eye(n, dtype=DTYPE)
+    with torch.no_grad():
+        chol = psd_safe_cholesky(covariance.detach())
+        alpha = torch.cholesky_solve(y.unsqueeze(-1), chol).squeeze(-1)
+        evidence = 0.5 * (y @ alpha) + torch.log(torch.diagonal(chol)).sum() + 0.5 * n * math.log(2 * math.pi)
+    prior = log_prior(kernel, likelihood)
+    if backward:
+        with torch.no_grad():
+            weight = (torch.cholesky_inverse(chol) - torch.outer(alpha, alpha)) * (0.5 / n)
+        covariance.backward(weight)
+        (-prior / n).backward()
+    return (evidence.item() - prior.item()) / n
+
+
+def fit_hyper(x: torch.Tensor, y: torch.Tensor, starts: list[Hyper], noise_floor: float,
+              maxiter: int) -> tuple[Hyper, float]:
+    """Maximise the objective from each start; return the best hyperparameters and objective."""
+    d = x.shape[1]
+    kernel, likelihood = make_modules(d, noise_floor)
+    raws = [kernel.base_kernel.raw_lengthscale, kernel.raw_outputscale, likelihood.noise_covar.raw_noise]
+    bounds = [LOG_LENGTHSCALE_BOUNDS] * d + [LOG_OUTPUTSCALE_BOUNDS, LOG_NOISE_BOUNDS]
+
+    def evaluate(vector: np.ndarray) -> tuple[float, np.ndarray]:
+        with torch.no_grad():
+            offset = 0
+            for raw in raws:
+                raw.copy_(torch.as_tensor(vector[offset:offset + raw.numel()], dtype=DTYPE).view_as(raw))
+                offset += raw.numel()
+        for raw in raws:
+            raw.grad = None
+        try:
+            loss = negative_objective(kernel, likelihood, x, y, backward=True)
+        except (NotPSDError, NanError):
+            return 1e10, np.zeros_like(vector)
+        gradient = np.concatenate([raw.grad.reshape(-1).numpy() for raw in raws])
+        if not (math.isfinite(loss) and np.all(np.isfinite(gradient))):
+            return 1e10, np.zeros_like(vector)
+        return loss, gradient
+
+    best: tuple[Hyper, float] | None = None
+    for start in starts:
+        set_hyper(kernel, likelihood, start)
+        vector = np.concatenate([raw.detach().reshape(-1).numpy() for raw in raws])
+        vector = np.clip(vector, [b[0] for b in bounds], [b[1] for b in bounds])
+        result = minimize(evaluate, vector, jac=True, method='L-BFGS-B', bounds=bounds,
+                          options={'maxiter': maxiter})
+        value, _ = evaluate(result.x)
+        if math.isfinite(value) and value < 1e10 and (best is None or value < best[1]):
+            best = (get_hyper(kernel, likelihood), value)
+    if best is None:
+        raise GprError('every start of the fit failed (the kernel matrix is not positive definite)')
+    return best
+
+
+class FittedGp:
+    """An immutable fitted working model: answers predictions (eq. 13) in millimetres."""
+
+    def __init__(self, *, features: np.ndarray, x_mean: np.ndarray, x_std: np.ndarray, y_mean: float,
+                 y_std: float, hyper: Hyper, x_train: np.ndarray, y_train: np.ndarray, noise_floor: float,
+                 version: int) -> None:
+        self.features = np.asarray(features, np.int64)
+        self.x_mean, self.x_std = x_mean[self.features], x_std[self.features]
+        self.y_mean, self.y_std = y_mean, y_std
+        self.hyper, self.noise_floor = hyper, noise_floor
+        self.version = version
+        self.dataset_size = int(x_train.shape[0])
+        self.kernel, self.likelihood = make_modules(len(self.features), noise_floor)
+        set_hyper(self.kernel, self.likelihood, hyper)
+        self.kernel.eval()
+        with torch.no_grad():
+            self._x = torch.as_tensor(self._standardise(x_train))
+            z = torch.as_tensor((y_train - y_mean) / y_std)
+            n = self._x.shape[0]
+            covariance = self.kernel.forward(self._x, self._x) + self.likelihood.noise * torch.eye(n, dtype=DTYPE)
+            try:
+                self._chol = psd_safe_cholesky(covariance)
+            except (NotPSDError, NanError) as error:
+                raise GprError(f'the fitted kernel matrix cannot be factorised: {error}') from error
+            self._alpha = torch.cholesky_solve(z.unsqueeze(-1), self._chol).squeeze(-1)
+            # log p(y | x) in mm units (the working model's evidence, without the priors)
+            self.log_marginal_likelihood = float(
+                -0.5 * (z @ self._alpha) - torch.log(torch.diagonal(self._chol)).sum()
+                - 0.5 * n * math.log(2 * math.pi) - n * math.log(y_std))
+            self._outputscale = self.kernel.outputscale.item()
+            self._noise = self.likelihood.noise.item()
+
+    def _standardise(self, x: np.ndarray) -> np.ndarray:
+        return (x[:, self.features] - self.x_mean) / self.x_std
+
+    def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Mean, std of f and std of y (mm) for the rows of ``x`` (all ``d`` columns)."""
+        with torch.no_grad():
+            xs = torch.as_tensor(self._standardise(np.asarray(x, float)))
+            cross = self.kernel.forward(xs, self._x)
+            mean = cross @ self._alpha
+            v = torch.linalg.solve_triangular(self._chol, cross.T, upper=False)
+            var_f = (self._outputscale - (v * v).sum(0)).clamp_min(0.0)
+        mean_mm = mean.numpy() * self.y_std + self.y_mean
+        std_f = np.sqrt(var_f.numpy()) * self.y_std
+        std_y = np.sqrt(var_f.numpy() + self._noise) * self.y_std
+        if not (np.all(np.isfinite(mean_mm)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))):
+            raise GprError('the prediction is not finite (features far outside the training data?)')
+        return mean_mm, std_f, std_y
+
+    @property
+    def noise_std_mm(self) -> float:
+        return math.sqrt(self._noise) * self.y_std
+
+
+@dataclass
+class FitReport:
+    """What a fit did: its kind, time, selection and quality figures."""
+
+    version: int
+    cold: bool
+    fit_time_s: float
+    dataset_size: int
+    selected: list[int]
+    newly_selected: list[int]
+    selection_overlap: float  # Jaccard index of this and the previous FS
+    log_marginal_likelihood: float  # of the working model, in mm units
+    noise_std_mm: float
+
+
+@dataclass
+class _FitState:
+    x_mean: np.ndarray | None = None
+    x_std: np.ndarray | None = None
+    hyper_all: Hyper | None = None
+    hyper_working: Hyper | None = None
+    selected: list[int] = field(default_factory=list)
+    cold_size: int = 0
+
+
+class GprModel:
+    """One named model: its labelled dataset, the fitting state and the current fit.
+
+    Not thread-safe for writers: one ``add``/``fit``/``reset`` at a time. ``fitted`` is replaced
+    atomically at the end of a fit, so readers may predict from it while another thread fits.
+    """
+
+    def __init__(self, name: str, config: GprConfig | None = None) -> None:
+        self.name = name
+        self.config = config or GprConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        self.ids: list[str] = []
+        self.x = np.zeros((0, 0))
+        self.y = np.zeros(0)
+        self.feature_names: list[str] = []
+        self.version = 0
+        self.fitted: FittedGp | None = None
+        self.state = _FitState()
+        self.last_report: FitReport | None = None
+
+    @property
+    def size(self) -> int:
+        return len(self.ids)
+
+    @property
+    def num_features(self) -> int:
+        return len(self.feature_names)
+
+    # ----- requests
+
+    def check_rows(self, num_features: int, flat: Any, names: list[str], rows: int | None = None,
+                   expected: list[str] | None = None) -> np.ndarray:
+        """The request's feature rows as an (n, d) array, or GprError saying what is wrong.
+
+        ``expected`` are the column names the rows must have (default: the model's, if any).
+        """
+        expected = self.feature_names if expected is None else expected
+        values = np.asarray(flat, dtype=float).reshape(-1)
+        if num_features == 0:
+            raise GprError('num_features is 0')
+        if values.size == 0:
+            raise GprError('no feature rows in the request')
+        if values.size % num_features:
+            raise GprError(f'{values.size} feature values are not a whole number of rows of {num_features}')
+        x = values.reshape(-1, num_features)
+        if rows is not None and x.shape[0] != rows:
+            raise GprError(f'{x.shape[0]} feature rows but {rows} sample ids')
+        if expected and num_features != len(expected):
+            raise GprError(f'wrong feature count: {num_features}, model {self.name!r} has {len(expected)}')
+        if names and len(names) != num_features:
+            raise GprError(f'{len(names)} feature names for {num_features} features')
+        if names and expected and list(names) != expected:
+            column = next(i for i, (a, b) in enumerate(zip(names, expected, strict=True)) if a != b)
+            raise GprError(f'feature names differ from the model\'s at column {column}: '
+                           f'{names[column]!r}, expected {expected[column]!r}')
+        bad = np.argwhere(~np.isfinite(x))
+        if bad.size:
+            row, column = bad[0]
+            label = (expected or names or [str(i) for i in range(num_features)])[column]
+            raise GprError(f'{len(bad)} non-finite feature values (first: row {row}, feature {label!r} = '
+                           f'{x[row, column]})')
+        return x
+
+    def add(self, ids: list[str], flat: Any, num_features: int, targets: Any, names: list[str], *,
+            replace: bool = False) -> None:
+        """Append (or with ``replace``, substitute) labelled rows; refuse bad ones, changing nothing."""
+        names = list(names)
+        if not ids:
+            raise GprError('no sample ids in the request')
+        if (replace or not self.feature_names) and not names:
+            raise GprError('feature_names are required on the first Train of a model and with replace')
+        if len(set(names)) != len(names):
+            raise GprError('feature names are not unique')
+        x = self.check_rows(num_features, flat, names, rows=len(ids), expected=names if replace else None)
+        y = np.asarray(targets, dtype=float).reshape(-1)
+        if y.size != len(ids):
+            raise GprError(f'{y.size} targets for {len(ids)} sample ids')
+        if not np.all(np.isfinite(y)):
+            raise GprError(f'non-finite target for sample {ids[int(np.argmin(np.isfinite(y)))]!r}')
+        if any(not i for i in ids):
+            raise GprError('an empty sample id')
+        seen = set() if replace else set(self.ids)
+        for sample in ids:
+            if sample in seen:
+                raise GprError(f'duplicate sample id {sample!r}')
+            seen.add(sample)
+        if replace:
+            self.reset_dataset(names)
+        elif not self.feature_names:
+            self.feature_names = names
+        self.ids.extend(ids)
+        self.x = x.copy() if self.x.size == 0 else np.vstack([self.x, x])
+        self.y = np.concatenate([self.y, y])
+
+    def train(self, ids: list[str], flat: Any, num_features: int, targets: Any, names: list[str], *,
+              replace: bool = False, defer_fit: bool = False) -> FitReport | None:
+        """Add labelled rows and refit (table 2, lines 12-13), or only add them with ``defer_fit``.
+
+        A refused request (GprError before anything changed) leaves the model as it was. If the
+        rows were good but the fit fails, the rows stay and the previous fit keeps answering.
+        """
+        after = len(ids) + (0 if replace else self.size)
+        if not defer_fit and after < self.config.min_fit_samples:
+            raise GprError(f'too few samples to fit: {after} < min_fit_samples {self.config.min_fit_samples} '
+                           f'(send them with defer_fit to collect them first)')
+        self.add(ids, flat, num_features, targets, names, replace=replace)
+        if defer_fit:
+            return None
+        try:
+            return self.fit(cold=True if replace else None)
+        except GprError as error:
+            raise GprError(f'the {len(ids)} rows were added (dataset {self.size}) but the fit failed: {error}; '
+                           f'predictions still come from version {self.fitted.version if self.fitted else "none"}'
+                           ) from error
+
+    def reset_dataset(self, names: list[str]) -> None:
+        version = self.version
+        self.reset()
+        self.version = version  # versions never repeat within a model's life
+        self.feature_names = names
+
+    def predict(self, flat: Any, num_features: int, names: list[str]) -> tuple[FittedGp, tuple[np.ndarray, ...]]:
+        """The current fit and its mean, std_f, std_y for the request's rows."""
+        fitted = self.fitted
+        if fitted is None:
+            raise GprError(f'model {self.name!r} has not been fitted yet (dataset {self.size} rows, '
+                           f'a fit needs {self.config.min_fit_samples})')
+        x = self.check_rows(num_features, flat, list(names))
+        return fitted, fitted.predict(x)
+
+    # ----- fitting
+
+    def needs_cold_fit(self) -> bool:
+        state = self.state
+        return (state.hyper_all is None or state.cold_size == 0
+                or self.size >= state.cold_size * (1.0 + self.config.cold_refit_growth))
+
+    def fit(self, cold: bool | None = None) -> FitReport:
+        """Both stages on the whole dataset; the new fit replaces ``fitted`` when it succeeds."""
+        config = self.config
+        if self.size < config.min_fit_samples:
+            raise GprError(f'too few samples to fit: {self.size} < min_fit_samples {config.min_fit_samples}')
+        began = time.perf_counter()
+        cold = self.needs_cold_fit() if cold is None else cold
+        state = self.state
+        if state.x_mean is None or state.x_std is None:
+            state.x_mean = self.x.mean(0)
+            spread = self.x.std(0)
+            state.x_std = np.where(spread > 1e-12 * np.maximum(1.0, np.abs(state.x_mean)), spread, 1.0)
+        y_mean, y_std = float(self.y.mean()), float(self.y.std())
+        y_std = y_std if y_std > config.noise_floor_mm else config.noise_floor_mm
+        floor = (config.noise_floor_mm / y_std) ** 2
+        x = torch.as_tensor((self.x - state.x_mean) / state.x_std)
+        y = torch.as_tensor((self.y - y_mean) / y_std)
+        rng = np.random.default_rng([config.seed, self.size])
+        d = x.shape[1]
+
+        if d <= config.min_feature_subset:
+            selected, newly, hyper_all = list(range(d)), list(range(d)), None
+        else:
+            default = Hyper(np.full(d, math.sqrt(d)), 1.0, max(0.1, 2 * floor))
+            if cold:
+                starts = [default] + [Hyper(default.lengthscale * np.exp(rng.normal(0, 0.5, d)), 1.0, 0.1)
+                                      for _ in range(config.restarts - 1)]
+                if state.hyper_all is not None:
+                    starts.append(state.hyper_all)
+                hyper_all, _ = fit_hyper(x, y, starts, floor, config.cold_maxiter)
+            else:
+                assert state.hyper_all is not None
+                hyper_all, _ = fit_hyper(x, y, [state.hyper_all], floor, config.warm_maxiter)
+            newly = select_features(hyper_all.lengthscale, config)
+            selected = grow_subset(state.selected, newly, hyper_all.lengthscale, config.max_feature_subset)
+
+        xs = x[:, selected]
+        previous = dict(zip(state.selected, state.hyper_working.lengthscale, strict=True)) \
+            if state.hyper_working is not None else {}
+        source = hyper_all.lengthscale if hyper_all is not None else np.full(d, math.sqrt(d))
+        start = Hyper(np.array([previous.get(i, source[i]) for i in selected]),
+                      state.hyper_working.outputscale if state.hyper_working else 1.0,
+                      state.hyper_working.noise if state.hyper_working else max(0.1, 2 * floor))
+        starts = [start]
+        if cold:
+            starts.append(Hyper(np.full(len(selected), math.sqrt(len(selected))), 1.0, max(0.1, 2 * floor)))
+        hyper_working, _ = fit_hyper(xs, y, starts, floor,
+                                     config.cold_maxiter if cold else config.working_warm_maxiter)
+        fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,
+                          y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=floor,
+                          version=self.version + 1)
+        overlap = _jaccard(state.selected, selected)
+        state.hyper_all, state.hyper_working, state.selected = hyper_all, hyper_working, selected
+        if cold:
+            state.cold_size = self.size
+        self.version += 1
+        self.fitted = fitted
+        self.last_report = FitReport(self.version, cold, time.perf_counter() - began, self.size, selected, newly,
+                                     overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm)
+        return self.last_report
+
+    # ----- persistence (see store.py for the file)
+
+    def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """(JSON-able metadata, arrays) holding everything needed to answer exactly as now."""
+        meta: dict[str, Any] = {'name': self.name, 'config': asdict(self.config), 'version': self.version,
+                                'feature_names': self.feature_names, 'selected': self.state.selected,
+                                'cold_size': self.state.cold_size}
+        arrays = {'ids': np.array(self.ids, dtype=str), 'x': self.x, 'y': self.y}
+        state = self.state
+        if state.x_mean is not None and state.x_std is not None:
+            arrays.update(x_mean=state.x_mean, x_std=state.x_std)
+        if state.hyper_all is not None:
+            arrays.update(state.hyper_all.to_state('all'))
+        if state.hyper_working is not None:
+            arrays.update(state.hyper_working.to_state('working'))
+        fitted = self.fitted
+        if fitted is not None:
+            meta['fitted'] = {'version': fitted.version, 'dataset_size': fitted.dataset_size,
+                              'y_mean': fitted.y_mean, 'y_std': fitted.y_std, 'noise_floor': fitted.noise_floor,
+                              'features': fitted.features.tolist()}
+            arrays.update(fitted.hyper.to_state('fitted'))
+        if self.last_report is not None:
+            meta['last_report'] = asdict(self.last_report)
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> GprModel:
+        model = cls(str(meta['name']), GprConfig(**meta['config']))
+        model.ids = [str(i) for i in arrays['ids']]
+        model.x, model.y = np.asarray(arrays['x'], float), np.asarray(arrays['y'], float)
+        if model.x.shape[0] != len(model.ids) or model.y.shape[0] != len(model.ids):
+            raise GprError('the dataset arrays disagree in length')
+        model.feature_names = list(meta['feature_names'])
+        model.version = int(meta['version'])
+        state = model.state
+        state.selected, state.cold_size = [int(i) for i in meta['selected']], int(meta['cold_size'])
+        if 'x_mean' in arrays:
+            state.x_mean, state.x_std = np.asarray(arrays['x_mean'], float), np.asarray(arrays['x_std'], float)
+        if 'all_lengthscale' in arrays:
+            state.hyper_all = Hyper.from_state(arrays, 'all')
+        if 'working_lengthscale' in arrays:
+            state.hyper_working = Hyper.from_state(arrays, 'working')
+        fitted = meta.get('fitted')
+        if fitted is not None:
+            size = int(fitted['dataset_size'])
+            assert state.x_mean is not None and state.x_std is not None
+            model.fitted = FittedGp(
+                features=np.array(fitted['features']), x_mean=state.x_mean, x_std=state.x_std,
+                y_mean=float(fitted['y_mean']), y_std=float(fitted['y_std']), hyper=Hyper.from_state(arrays, 'fitted'),
+                x_train=model.x[:size], y_train=model.y[:size], noise_floor=float(fitted['noise_floor']),
+                version=int(fitted['version']))
+        if 'last_report' in meta:
+            model.last_report = FitReport(**meta['last_report'])
+        return model
+
+
+def select_features(lengthscale: np.ndarray, config: GprConfig) -> list[int]:
+    """The most relevant features (relevance 1/l^2) holding ``relevance_mass`` of the total,
+    at least ``min_feature_subset``, at most ``max_feature_subset``; in order of relevance.
+
+    >>> select_features(np.array([10.0, 1.0, 100.0, 2.0]), GprConfig(min_feature_subset=1, relevance_mass=0.9))
+    [1, 3]
+    """
+    relevance = 1.0 / np.asarray(lengthscale, float) ** 2
+    order = np.argsort(-relevance, kind='stable')
+    mass = np.cumsum(relevance[order]) / relevance.sum()
+    count = int(np.searchsorted(mass, config.relevance_mass - 1e-12) + 1)
+    count = min(max(count, config.min_feature_subset), config.max_feature_subset, len(order))
+    return [int(i) for i in order[:count]]
+
+
+def grow_subset(previous: list[int], newly: list[int], lengthscale: np.ndarray, maximum: int) -> list[int]:
+    """The previous subset plus the newly selected features, the least relevant dropped above
+    ``maximum``; in column order.
+
+    >>> grow_subset([0, 5], [2, 5], np.array([1.0, 9, 2, 9, 9, 3]), maximum=3)
+    [0, 2, 5]
+    >>> grow_subset([0, 5], [2, 5], np.array([1.0, 9, 2, 9, 9, 3]), maximum=2)
+    [0, 2]
+    """
+    union = sorted(set(previous) | set(newly))
+    if len(union) > maximum:
+        union = sorted(sorted(union, key=lambda i: (lengthscale[i], i))[:maximum])
+    return union
+
+
+def _jaccard(a: list[int], b: list[int]) -> float:
+    if not a and not b:
+        return 1.0
+    return len(set(a) & set(b)) / len(set(a) | set(b))
+
+
+def limit_threads(count: int) -> None:
+    """Limit torch's and the BLAS libraries' threads, process wide (1 lets two models fit on two
+    cores; OpenBLAS threads otherwise spin on the other core during scipy's small vector work)."""
+    torch.set_num_threads(max(1, count))
+    threadpoolctl.threadpool_limits(max(1, count))

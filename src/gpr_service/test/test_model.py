@@ -1,0 +1,245 @@
+"""The GP model library: the objective and predictions against independent computations, feature
+recovery, warm starts, numerical safety and every bad request."""
+
+from __future__ import annotations
+
+import math
+
+import gpytorch
+import numpy as np
+import pytest
+import torch
+from linear_operator.utils.warnings import NumericalWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+from gpr_service.model import (
+    DTYPE,
+    FittedGp,
+    GprConfig,
+    GprError,
+    GprModel,
+    Hyper,
+    make_modules,
+    negative_objective,
+    set_hyper,
+)
+
+
+def names(d: int) -> list[str]:
+    return [f'f{i:03d}' for i in range(d)]
+
+
+def sparse_problem(n: int, d: int, relevant: tuple[int, ...], seed: int = 0,
+                   noise: float = 0.005) -> tuple[np.ndarray, np.ndarray]:
+    """Independent features; the depth depends smoothly on ``relevant`` ones only."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, d))
+    weights = np.linspace(1.0, 0.6, len(relevant))
+    y = 2.0 + 0.1 * np.sum(weights * np.sin(x[:, list(relevant)]), axis=1) + noise * rng.normal(size=n)
+    return x, y
+
+
+class ExactGp(gpytorch.models.ExactGP):
+    """GPyTorch's own exact GP with a zero mean and the given modules (the reference)."""
+
+    def __init__(self, x: torch.Tensor, y: torch.Tensor, kernel: gpytorch.kernels.Kernel,
+                 likelihood: gpytorch.likelihoods.GaussianLikelihood) -> None:
+        super().__init__(x, y, likelihood)
+        self.mean_module = gpytorch.means.ZeroMean()
+        self.covar_module = kernel
+
+    def forward(self, x: torch.Tensor) -> gpytorch.distributions.MultivariateNormal:
+        return gpytorch.distributions.MultivariateNormal(self.mean_module(x), self.covar_module(x))
+
+
+def random_hyper(d: int, rng: np.random.Generator) -> Hyper:
+    return Hyper(np.exp(rng.normal(0.5, 0.5, d)), 1.7, 0.05)
+
+
+def test_objective_and_gradient_equal_gpytorchs_exact_mll() -> None:
+    rng = np.random.default_rng(1)
+    x, y = torch.as_tensor(rng.normal(size=(30, 6))), torch.as_tensor(rng.normal(size=30))
+    kernel, likelihood = make_modules(6, 1e-4)
+    set_hyper(kernel, likelihood, random_hyper(6, rng))
+    value = negative_objective(kernel, likelihood, x, y, backward=True)
+    ours = [p.grad.clone() for p in (kernel.base_kernel.raw_lengthscale, kernel.raw_outputscale,
+                                     likelihood.noise_covar.raw_noise)]
+    for parameter in list(kernel.parameters()) + list(likelihood.parameters()):
+        parameter.grad = None
+    reference = ExactGp(x, y, kernel, likelihood)
+    reference.train()
+    with gpytorch.settings.max_cholesky_size(10_000):
+        mll = gpytorch.mlls.ExactMarginalLogLikelihood(likelihood, reference)(reference(x), y)
+    (-mll).backward()
+    assert value == pytest.approx(-mll.item(), rel=1e-10)
+    theirs = [kernel.base_kernel.raw_lengthscale.grad, kernel.raw_outputscale.grad,
+              likelihood.noise_covar.raw_noise.grad]
+    for a, b in zip(ours, theirs, strict=True):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-8, atol=1e-12)
+
+
+def fitted_at(hyper: Hyper, x: np.ndarray, y: np.ndarray) -> FittedGp:
+    """A working model at fixed hyperparameters, on raw (not z-scored) inputs."""
+    d = x.shape[1]
+    return FittedGp(features=np.arange(d), x_mean=np.zeros(d), x_std=np.ones(d), y_mean=float(y.mean()),
+                    y_std=float(y.std()), hyper=hyper, x_train=x, y_train=y, noise_floor=1e-6, version=1)
+
+
+def test_predictions_equal_eq13_in_numpy_and_scikit_learn_and_gpytorch() -> None:
+    rng = np.random.default_rng(2)
+    x, y = sparse_problem(40, 5, (0, 2), seed=2, noise=0.02)
+    hyper = random_hyper(5, rng)
+    fitted = fitted_at(hyper, x, y)
+    x_new = rng.normal(size=(7, 5)) * 1.5
+    mean, std_f, std_y = fitted.predict(x_new)
+
+    # Eq. 13 in numpy on standardised targets.
+    z = (y - y.mean()) / y.std()
+
+    def k(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        sq = (((a[:, None, :] - b[None, :, :]) / hyper.lengthscale) ** 2).sum(-1)
+        return hyper.outputscale * np.exp(-0.5 * sq)
+    inverse = np.linalg.inv(k(x, x) + hyper.noise * np.eye(len(x)))
+    f_mean = k(x_new, x) @ inverse @ z
+    f_cov = k(x_new, x_new) - k(x_new, x) @ inverse @ k(x, x_new)
+    np.testing.assert_allclose(mean, f_mean * y.std() + y.mean(), rtol=1e-10)
+    np.testing.assert_allclose(std_f, np.sqrt(np.diag(f_cov)) * y.std(), rtol=1e-8)
+    np.testing.assert_allclose(std_y, np.sqrt(np.diag(f_cov) + hyper.noise) * y.std(), rtol=1e-8)
+
+    # scikit-learn, same kernel, no optimisation; its std includes the white noise (our std_y).
+    kernel = ConstantKernel(hyper.outputscale, 'fixed') * RBF(hyper.lengthscale, 'fixed') \
+        + WhiteKernel(hyper.noise, 'fixed')
+    sk = GaussianProcessRegressor(kernel, alpha=0.0, optimizer=None, normalize_y=True).fit(x, y)
+    sk_mean, sk_std = sk.predict(x_new, return_std=True)
+    np.testing.assert_allclose(mean, sk_mean, rtol=1e-9)
+    np.testing.assert_allclose(std_y, sk_std, rtol=1e-7)
+
+    # GPyTorch's exact prediction (no LOVE).
+    kernel_t, likelihood = make_modules(5, 1e-6)
+    set_hyper(kernel_t, likelihood, hyper)
+    reference = ExactGp(torch.as_tensor(x), torch.as_tensor(z), kernel_t, likelihood)
+    reference.eval()
+    with torch.no_grad(), gpytorch.settings.max_cholesky_size(10_000), gpytorch.settings.fast_pred_var(False):
+        latent = reference(torch.as_tensor(x_new, dtype=DTYPE))
+        np.testing.assert_allclose(mean, latent.mean.numpy() * y.std() + y.mean(), rtol=1e-9)
+        np.testing.assert_allclose(std_f, latent.variance.sqrt().numpy() * y.std(), rtol=1e-6)
+
+
+def fitted_model(n: int = 60, d: int = 30, relevant: tuple[int, ...] = (3, 11, 17), **config: object) -> GprModel:
+    x, y = sparse_problem(n, d, relevant)
+    model = GprModel('m', GprConfig(**{'min_feature_subset': 5, 'max_feature_subset': 10, **config}))  # type: ignore[arg-type]
+    model.train([f's{i}' for i in range(n)], x.ravel(), d, y, names(d))
+    return model
+
+
+def test_the_relevant_features_are_recovered_and_the_model_predicts_held_out_rows() -> None:
+    model = fitted_model()
+    report = model.last_report
+    assert report is not None and report.cold and report.version == 1
+    assert set(report.newly_selected[:3]) == {3, 11, 17}, report.newly_selected
+    assert {3, 11, 17} <= set(report.selected) and 5 <= len(report.selected) <= 10
+    x, y = sparse_problem(200, 30, (3, 11, 17), seed=9)
+    _, (mean, std_f, std_y) = model.predict(x.ravel(), 30, [])
+    rmse = float(np.sqrt(np.mean((mean - y) ** 2)))
+    assert rmse < 0.25 * y.std(), (rmse, y.std())
+    assert np.all(std_y > std_f) and np.all(std_f >= 0)
+    assert report.noise_std_mm >= model.config.noise_floor_mm * (1 - 1e-9)
+    z = (mean - y) / std_y
+    assert 0.3 < float(np.mean(z ** 2)) < 3.0  # roughly calibrated
+
+
+def test_a_grown_dataset_refits_warm_and_the_subset_only_grows() -> None:
+    model = fitted_model()
+    first = model.last_report
+    assert first is not None
+    x, y = sparse_problem(61, 30, (3, 11, 17))
+    report = model.train(['s60'], x[60], 30, y[60:], names(30))
+    assert report is not None and not report.cold and report.version == 2
+    assert set(first.selected) <= set(report.selected) or len(report.selected) == 10
+    assert model.fitted is not None and model.fitted.version == 2 and model.fitted.dataset_size == 61
+    # Cold again once the dataset has grown by cold_refit_growth since the last cold fit.
+    rows, targets = sparse_problem(80, 30, (3, 11, 17))
+    report = model.train([f's{i}' for i in range(61, 76)], rows[61:76].ravel(), 30, targets[61:76], [])
+    assert report is not None and report.cold
+
+
+def test_defer_fit_collects_rows_and_predictions_stay_with_the_last_fit() -> None:
+    model = fitted_model()
+    before = model.predict(np.zeros(30), 30, [])[1]
+    x, y = sparse_problem(70, 30, (3, 11, 17), seed=4)
+    assert model.train([f'd{i}' for i in range(10)], x[:10].ravel(), 30, y[:10], [], defer_fit=True) is None
+    assert model.size == 70
+    fitted, after = model.predict(np.zeros(30), 30, [])
+    assert fitted.version == 1 and fitted.dataset_size == 60
+    np.testing.assert_array_equal(before, after)
+
+
+def test_numerically_hard_data_still_fits_and_never_predicts_nan() -> None:
+    model = GprModel('m', GprConfig(min_feature_subset=2, max_feature_subset=4, noise_floor_mm=1e-6))
+    x = np.ones((12, 6))  # every row the same: a singular kernel matrix without the noise
+    y = np.full(12, 2.0) + 1e-9 * np.arange(12)
+    model.train([f's{i}' for i in range(12)], x.ravel(), 6, y, names(6))
+    _, (mean, std_f, std_y) = model.predict(np.array([[1.0] * 6, [1e300] * 6, [-1e300] * 6]).ravel(), 6, [])
+    assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))
+    # Duplicate rows with (almost) no noise: the Cholesky fails and is retried with jitter.
+    rows = np.repeat(np.random.default_rng(3).normal(size=(5, 3)), 4, axis=0)
+    targets = np.repeat(np.linspace(1.8, 2.2, 5), 4)
+    with pytest.warns(NumericalWarning, match='added jitter'):
+        hard = FittedGp(features=np.arange(3), x_mean=np.zeros(3), x_std=np.ones(3), y_mean=2.0, y_std=0.15,
+                        hyper=Hyper(np.full(3, 0.5), 1.0, 1e-18), x_train=rows, y_train=targets,
+                        noise_floor=1e-20, version=1)
+    mean, std_f, std_y = hard.predict(rows[:3] + 0.01)
+    assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))
+
+
+def test_bad_requests_are_refused_with_a_reason_and_change_nothing() -> None:
+    model = fitted_model()
+    d = 30
+    good = np.zeros(d)
+    refused = {
+        'wrong feature count': lambda: model.predict(np.zeros(29), 29, []),
+        'non-finite': lambda: model.predict(np.r_[good[:-1], np.nan], d, []),
+        'non-finite ': lambda: model.predict(np.r_[good[:-1], np.inf], d, []),
+        'no feature rows': lambda: model.predict([], d, []),
+        'whole number of rows': lambda: model.predict(np.zeros(45), d, []),
+        'feature names differ': lambda: model.predict(good, d, names(d)[::-1]),
+        'duplicate sample id': lambda: model.train(['s3'], good, d, [2.0], []),
+        'duplicate sample id ': lambda: model.train(['a', 'a'], np.r_[good, good], d, [2.0, 2.1], []),
+        'targets for': lambda: model.train(['a', 'b'], np.r_[good, good], d, [2.0], []),
+        'feature rows but': lambda: model.train(['a'], np.r_[good, good], d, [2.0], []),
+        'non-finite target': lambda: model.train(['a'], good, d, [math.nan], []),
+        'no sample ids': lambda: model.train([], [], d, [], []),
+        'an empty sample id': lambda: model.train([''], good, d, [2.0], []),
+        'feature names for': lambda: model.train(['a'], good, d, [2.0], names(d - 1)),
+    }
+    version, size = model.version, model.size
+    for expected, request in refused.items():
+        with pytest.raises(GprError, match=expected.strip()):
+            request()
+        assert (model.version, model.size) == (version, size)
+
+
+def test_a_fresh_model_explains_what_it_needs() -> None:
+    model = GprModel('m1')
+    with pytest.raises(GprError, match="'m1' has not been fitted yet"):
+        model.predict(np.zeros(3), 3, [])
+    with pytest.raises(GprError, match='feature_names are required'):
+        model.train(['a'], np.zeros(3), 3, [2.0], [], defer_fit=True)
+    with pytest.raises(GprError, match='too few samples to fit: 3 < min_fit_samples 10'):
+        model.train(['a', 'b', 'c'], np.zeros(9), 3, [2.0, 2.1, 2.2], names(3))
+    assert model.size == 0
+
+
+def test_replace_starts_a_new_dataset_with_its_own_names() -> None:
+    model = fitted_model()
+    x, y = sparse_problem(20, 4, (0,))
+    report = model.train([f'r{i}' for i in range(20)], x.ravel(), 4, y, names(4), replace=True)
+    assert report is not None and report.cold and model.size == 20 and model.num_features == 4
+    assert report.version == 2  # versions never repeat
+    assert report.selected == [0, 1, 2, 3]
+
+
+def test_config_is_checked() -> None:
+    with pytest.raises(GprError, match='max_feature_subset'):
+        GprConfig(min_feature_subset=30, max_feature_subset=20)
