@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import pytest
@@ -11,10 +12,19 @@ from cell_bringup.testing import GraphHarness, reserve_domain_id
 
 
 @pytest.fixture(scope='session')
-def ros_domain() -> Iterator[int]:
-    """This session's ROS_DOMAIN_ID (held against other sessions), discovery on localhost."""
-    with reserve_domain_id() as domain_id:
-        yield domain_id
+def ros_domain(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
+    """This session's ROS_DOMAIN_ID (held against other sessions), discovery on localhost, and
+    its own ROS_HOME (logs, default model files), so that nothing leaks into ~/.ros."""
+    saved = os.environ.get('ROS_HOME')
+    os.environ['ROS_HOME'] = str(tmp_path_factory.mktemp('ros_home'))
+    try:
+        with reserve_domain_id() as domain_id:
+            yield domain_id
+    finally:
+        if saved is None:
+            os.environ.pop('ROS_HOME', None)
+        else:
+            os.environ['ROS_HOME'] = saved
 
 
 @pytest.fixture(scope='session')

@@ -2,28 +2,96 @@
 
 Interfaces (relative to the node's namespace):
 
-- services ``~/predict`` (cell_msgs/GprPredict), ``~/train`` (GprTrain),
-  ``~/info`` (GprInfo) and ``~/reset`` (GprReset), each naming its model;
-- ``~/<model>/status`` (cell_msgs/GprStatus, latched) for every model of
-  ``model_names``.
+- services ``~/predict`` (cell_msgs/GprPredict), ``~/train`` (GprTrain), ``~/info`` (GprInfo)
+  and ``~/reset`` (GprReset), each naming its model;
+- ``~/<model>/status`` (cell_msgs/GprStatus, latched, republished on every change) for every
+  model of ``model_names``.
 
-Every failure is answered with ``success = false`` and a message, never an
-exception out of the node. Fitting comes with the model library (issue #5);
-until then a model stays untrained: Predict says so and Train refuses.
+Behaviour a client can rely on:
+
+- Every failure is answered with ``success = false`` and a message, never an exception out of
+  the node. A refused request changes nothing; a Train whose rows were good but whose fit failed
+  keeps the rows (the message says so) and the previous fit keeps answering.
+- Concurrency: a multi-threaded executor serves all services; each model has its own lock for
+  Train and Reset, so training one model never blocks the other. **Predict never waits for a
+  refit**: it is answered from the last fitted model, and the response's ``model_version`` and
+  ``dataset_size`` say which fit answered. Only while a model's *first* fit runs does Predict
+  wait, at most ``predict_wait_s``, then it refuses. A Train waits at most ``train_wait_s`` for
+  another Train of the same model.
+- ``std_f`` (latent function) is the one for the inspection decision, ``std_y`` includes the
+  observation noise (see gpr_service.model).
+- Nothing lost: after every Train that changed a model its file in ``data_dir`` is rewritten
+  atomically (gpr_service.store); on start every model is reloaded and answers exactly as before.
+  A model whose file is unusable answers every request with the file's error until a Reset, which
+  moves the file aside (``*.unusable-<time>``) rather than deleting it. Reset also moves the
+  model's good file aside (``*.reset-<time>``).
 """
 
 from __future__ import annotations
 
+import os
+import threading
+import time
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
 import rclpy
 from cell_msgs.msg import GprStatus
 from cell_msgs.srv import GprInfo, GprPredict, GprReset, GprTrain
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from . import store
+from .model import GprConfig, GprError, GprModel, limit_threads
+
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Model parameters: (name, default, description, range). Defaults are GprConfig's.
+DEFAULTS = GprConfig()
+MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
+    ('min_feature_subset', 'Fewest features the ARD selection keeps (the paper: 20).', (1, 10000)),
+    ('max_feature_subset', 'Most features the working model uses (the subset grows up to it).', (1, 10000)),
+    ('relevance_mass', 'Share of the total ARD relevance (1/l^2) the newly selected features hold.', (0.01, 1.0)),
+    ('min_fit_samples', 'Fewest labelled rows a fit needs; fewer are refused unless defer_fit.', (2, 100000)),
+    ('noise_floor_mm', 'Lowest noise std of a model, mm (the inspection\'s repeatability).', (1e-6, 1.0)),
+    ('warm_maxiter', 'L-BFGS-B iterations of a warm refit of the all-feature ARD model.', (1, 100000)),
+    ('working_warm_maxiter', 'L-BFGS-B iterations of a warm refit of the working model.', (1, 100000)),
+    ('cold_maxiter', 'L-BFGS-B iterations of a cold fit (each stage, each start).', (1, 100000)),
+    ('restarts', 'Starts of a cold fit (the best is kept).', (1, 100)),
+    ('cold_refit_growth', 'Fit cold again when the dataset has grown by this fraction since the last cold fit.',
+     (0.01, 100.0)),
+    ('seed', 'Seed of the cold fits\' jittered starts.', (0, 2**31 - 1)),
+]
+
+
+def default_data_dir() -> Path:
+    """``$ROS_HOME/cell_gpr`` (ROS_HOME defaults to ~/.ros, as for ROS logs)."""
+    return Path(os.environ.get('ROS_HOME') or Path.home() / '.ros') / 'cell_gpr'
+
+
+def _descriptor(description: str, bounds: tuple[float, float], integer: bool, **extra: Any) -> ParameterDescriptor:
+    if integer:
+        return ParameterDescriptor(description=description, integer_range=[
+            IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]))], **extra)
+    return ParameterDescriptor(description=description, floating_point_range=[
+        FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))], **extra)
+
+
+class Hosted:
+    """One model as the node holds it: the model, its lock, its fitting flag and file problem."""
+
+    def __init__(self, model: GprModel) -> None:
+        self.model = model
+        self.lock = threading.Lock()
+        self.fitted = threading.Condition()
+        self.fitting = False
+        self.broken: str | None = None  # the error of an unusable model file
+        self.message = 'not trained'
 
 
 class Gpr(Node):
@@ -34,81 +102,226 @@ class Gpr(Node):
         self.declare_parameter(
             'model_names', ['model1', 'model2'],
             ParameterDescriptor(description='Names of the models this node hosts.', read_only=True))
-        self.declare_parameter(
-            'data_dir', '',
-            ParameterDescriptor(
-                description='Directory where every model\'s dataset and fit are kept '
-                            '(empty: nothing is persisted).',
-                read_only=True))
-        self.declare_parameter(
-            'min_feature_subset', 20,
-            ParameterDescriptor(
-                description='Fewest features the ARD selection keeps.',
-                integer_range=[IntegerRange(from_value=1, to_value=1000)]))
+        self.declare_parameter('data_dir', '', ParameterDescriptor(
+            description='Directory of the models\' files (empty: $ROS_HOME/cell_gpr, ROS_HOME defaulting '
+                        'to ~/.ros).', read_only=True))
+        for name, description, bounds in MODEL_PARAMETERS:
+            default = getattr(DEFAULTS, name)
+            self.declare_parameter(name, default, _descriptor(description, bounds, isinstance(default, int),
+                                                              read_only=True))
+        self.declare_parameter('predict_wait_s', 5.0, _descriptor(
+            'How long a Predict waits for a model\'s first fit in progress, s.', (0.0, 600.0), False))
+        self.declare_parameter('train_wait_s', 60.0, _descriptor(
+            'How long a Train waits for another Train of the same model, s.', (0.0, 3600.0), False))
+        self.declare_parameter('threads', 1, _descriptor(
+            'Threads of torch and the BLAS libraries (1: two models fit side by side on two cores).', (1, 64),
+            True, read_only=True))
+        limit_threads(int(self.get_parameter('threads').value))
 
-        self._status: dict[str, GprStatus] = {}
+        config_values = {field.name: self.get_parameter(field.name).value for field in fields(GprConfig)
+                         if self.has_parameter(field.name)}
+        try:
+            self.config = GprConfig(**config_values)
+        except GprError as error:
+            raise SystemExit(f'gpr: bad parameters: {error}') from error
+        configured = self.get_parameter('data_dir').value
+        self.data_dir = Path(configured).expanduser() if configured else default_data_dir()
+
+        self._models: dict[str, Hosted] = {}
         self._status_publishers = {}
         for name in self.get_parameter('model_names').value:
-            self._status[name] = GprStatus(model_name=name, message='not trained')
-            publisher = self.create_publisher(GprStatus, f'~/{name}/status', LATCHED_QOS)
-            self._status_publishers[name] = publisher
-            publisher.publish(self._status[name])
-        self.create_service(GprPredict, '~/predict', self._on_predict)
-        self.create_service(GprTrain, '~/train', self._on_train)
-        self.create_service(GprInfo, '~/info', self._on_info)
-        self.create_service(GprReset, '~/reset', self._on_reset)
+            self._models[name] = self._load(name)
+            self._status_publishers[name] = self.create_publisher(GprStatus, f'~/{name}/status', LATCHED_QOS)
+            self._publish_status(name)
+        group = ReentrantCallbackGroup()
+        self.create_service(GprPredict, '~/predict', self._on_predict, callback_group=group)
+        self.create_service(GprTrain, '~/train', self._on_train, callback_group=group)
+        self.create_service(GprInfo, '~/info', self._on_info, callback_group=group)
+        self.create_service(GprReset, '~/reset', self._on_reset, callback_group=group)
+        self.get_logger().info(f'models {sorted(self._models)} in {self.data_dir}')
 
-    def _unknown(self, name: str) -> str | None:
-        if name in self._status:
-            return None
-        return f'unknown model {name!r} (this node hosts {sorted(self._status)})'
+    # ----- models and their files
 
-    def _on_predict(
-            self, request: GprPredict.Request, response: GprPredict.Response) -> GprPredict.Response:
-        error = self._unknown(request.model_name)
-        response.success = False
-        response.message = error or f'model {request.model_name!r} has not been trained yet'
+    def _load(self, name: str) -> Hosted:
+        path = store.model_path(self.data_dir, name)
+        if not path.exists():
+            return Hosted(GprModel(name, self.config))
+        try:
+            model = store.load(path, name)
+        except store.ModelFileError as error:
+            hosted = Hosted(GprModel(name, self.config))
+            hosted.broken = f'{error}; Reset the model to start afresh (the file is then moved aside)'
+            hosted.message = hosted.broken
+            self.get_logger().error(f'model {name!r}: {hosted.broken}')
+            return hosted
+        if model.config != self.config:
+            self.get_logger().warning(f'model {name!r} was fitted with other parameters ({model.config}); '
+                                      f'it keeps them until Reset')
+        hosted = Hosted(model)
+        hosted.message = f'reloaded from {path}: {model.size} rows, version {model.version}'
+        self.get_logger().info(f'model {name!r}: {hosted.message}')
+        return hosted
+
+    def _hosted(self, name: str) -> Hosted:
+        hosted = self._models.get(name)
+        if hosted is None:
+            raise GprError(f'unknown model {name!r} (this node hosts {sorted(self._models)})')
+        if hosted.broken:
+            raise GprError(hosted.broken)
+        return hosted
+
+    def _status(self, name: str) -> GprStatus:
+        hosted = self._models[name]
+        model, fitted = hosted.model, hosted.model.fitted
+        status = GprStatus(model_name=name, ready=fitted is not None, fitting=hosted.fitting,
+                           dataset_size=model.size, num_features=model.num_features, message=hosted.message)
+        status.header.stamp = self.get_clock().now().to_msg()
+        if fitted is not None:
+            status.model_version = fitted.version
+            status.selected_features = [model.feature_names[i] for i in fitted.features]
+            status.log_marginal_likelihood = fitted.log_marginal_likelihood
+            status.noise_std = fitted.noise_std_mm
+        report = model.last_report
+        if report is not None:
+            status.fit_time_s = report.fit_time_s
+        return status
+
+    def _publish_status(self, name: str) -> None:
+        self._status_publishers[name].publish(self._status(name))
+
+    # ----- services
+
+    def _on_predict(self, request: GprPredict.Request, response: GprPredict.Response) -> GprPredict.Response:
+        try:
+            hosted = self._hosted(request.model_name)
+            if hosted.model.fitted is None and hosted.fitting:
+                with hosted.fitted:
+                    hosted.fitted.wait_for(lambda: hosted.model.fitted is not None or not hosted.fitting,
+                                           timeout=float(self.get_parameter('predict_wait_s').value))
+            fitted, (mean, std_f, std_y) = hosted.model.predict(
+                request.features, request.num_features, list(request.feature_names))
+        except GprError as error:
+            response.success, response.message = False, str(error)
+            return response
+        response.success = True
+        response.mean, response.std_f, response.std_y = mean.tolist(), std_f.tolist(), std_y.tolist()
+        response.dataset_size, response.model_version = fitted.dataset_size, fitted.version
         return response
 
     def _on_train(self, request: GprTrain.Request, response: GprTrain.Response) -> GprTrain.Response:
-        error = self._unknown(request.model_name)
         response.success = False
-        response.message = error or 'training is not implemented yet (issue #5)'
+        try:
+            hosted = self._hosted(request.model_name)
+        except GprError as error:
+            response.message = str(error)
+            return response
+        if not hosted.lock.acquire(timeout=float(self.get_parameter('train_wait_s').value)):
+            response.message = f'model {request.model_name!r} is busy with another Train; try again'
+            return response
+        try:
+            return self._train(request.model_name, hosted, request, response)
+        finally:
+            hosted.lock.release()
+
+    def _train(self, name: str, hosted: Hosted, request: GprTrain.Request,
+               response: GprTrain.Response) -> GprTrain.Response:
+        model = hosted.model
+        before = (model.size, model.version)
+        if not request.defer_fit:
+            hosted.fitting = True
+            self._publish_status(name)
+        error: GprError | None = None
+        report = None
+        try:
+            report = model.train(list(request.sample_ids), request.features, request.num_features,
+                                 request.targets, list(request.feature_names), replace=request.replace,
+                                 defer_fit=request.defer_fit)
+        except GprError as failure:
+            error = failure
+        finally:
+            with hosted.fitted:
+                hosted.fitting = False
+                hosted.fitted.notify_all()
+        changed = (model.size, model.version) != before or (request.replace and error is None)
+        saved = ''
+        if changed:
+            try:
+                store.save(model, self.data_dir)
+            except OSError as failure:
+                saved = f'; NOT SAVED to {self.data_dir}: {failure}'
+                self.get_logger().error(f'model {name!r}: could not be saved: {failure}')
+        if error is not None:
+            response.message = str(error) + saved
+            if changed:
+                hosted.message = response.message
+                self._publish_status(name)
+            return response
+        response.success = not saved
+        response.dataset_size = model.size
+        if report is None:
+            hosted.message = f'{len(request.sample_ids)} rows added without a fit (dataset {model.size})'
+        else:
+            response.selected_features = [model.feature_names[i] for i in report.selected]
+            response.fit_time_s = report.fit_time_s
+            response.log_marginal_likelihood = report.log_marginal_likelihood
+            hosted.message = (f'{"cold" if report.cold else "warm"} fit of {report.dataset_size} rows in '
+                              f'{report.fit_time_s:.2f} s, {len(report.selected)} features '
+                              f'(overlap with the previous subset {report.selection_overlap:.2f})')
+        response.model_version = model.fitted.version if model.fitted else 0
+        response.message = hosted.message + saved
+        self._publish_status(name)
         return response
 
     def _on_info(self, request: GprInfo.Request, response: GprInfo.Response) -> GprInfo.Response:
-        if request.model_name:
-            error = self._unknown(request.model_name)
-            if error:
-                response.success = False
-                response.message = error
-                return response
-            response.models = [self._status[request.model_name]]
-        else:
-            response.models = list(self._status.values())
+        if request.model_name and request.model_name not in self._models:
+            response.success = False
+            response.message = f'unknown model {request.model_name!r} (this node hosts {sorted(self._models)})'
+            return response
+        names = [request.model_name] if request.model_name else list(self._models)
+        response.models = [self._status(name) for name in names]
         response.success = True
         return response
 
     def _on_reset(self, request: GprReset.Request, response: GprReset.Response) -> GprReset.Response:
-        error = self._unknown(request.model_name)
-        if error:
-            response.success = False
-            response.message = error
+        response.success = False
+        hosted = self._models.get(request.model_name)
+        if hosted is None:
+            response.message = f'unknown model {request.model_name!r} (this node hosts {sorted(self._models)})'
             return response
-        self._status[request.model_name] = GprStatus(
-            model_name=request.model_name, message='not trained')
-        self._status_publishers[request.model_name].publish(self._status[request.model_name])
-        response.success = True
+        if not hosted.lock.acquire(timeout=float(self.get_parameter('train_wait_s').value)):
+            response.message = f'model {request.model_name!r} is busy with a Train; try again'
+            return response
+        try:
+            path = store.model_path(self.data_dir, request.model_name)
+            moved = ''
+            if path.exists():
+                stamp = time.strftime('%Y%m%dT%H%M%S')
+                kept = store.set_aside(path, stamp) if hosted.broken else path.rename(
+                    path.with_name(f'{path.name}.reset-{stamp}'))
+                moved = f'; its file was moved to {kept}'
+            hosted.model = GprModel(request.model_name, self.config)
+            hosted.broken = None
+            hosted.message = 'reset' + moved
+        except OSError as error:
+            response.message = f'could not move the model file aside: {error}'
+            return response
+        finally:
+            hosted.lock.release()
+        self._publish_status(request.model_name)
+        response.success, response.message = True, hosted.message
         return response
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = Gpr()
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
