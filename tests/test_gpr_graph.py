@@ -97,6 +97,7 @@ def test_train_predict_info_and_status(gpr: Gpr) -> None:
     assert status.ready and status.model_version == 1 and status.dataset_size == 43 and not status.fitting
     assert list(status.selected_features) == list(trained.selected_features)
     assert 'cold fit of 43 rows' in status.message
+    assert status.last_fit_stamp.sec > 0 and status.noise_std >= 0.005 * (1 - 1e-9)
     assert (gpr.data_dir / 'model1.gpr.npz').exists()
 
     deferred = gpr.train('model1', ['p2_h0_c1'], *problem(1, seed=3), defer_fit=True)

@@ -92,6 +92,7 @@ class Hosted:
         self.fitting = False
         self.broken: str | None = None  # the error of an unusable model file
         self.message = 'not trained'
+        self.last_fit_stamp: Any = None  # builtin_interfaces/Time of the last fit by this node
 
 
 class Gpr(Node):
@@ -184,6 +185,8 @@ class Gpr(Node):
         report = model.last_report
         if report is not None:
             status.fit_time_s = report.fit_time_s
+        if hosted.last_fit_stamp is not None:
+            status.last_fit_stamp = hosted.last_fit_stamp
         return status
 
     def _publish_status(self, name: str) -> None:
@@ -261,6 +264,7 @@ class Gpr(Node):
         if report is None:
             hosted.message = f'{len(request.sample_ids)} rows added without a fit (dataset {model.size})'
         else:
+            hosted.last_fit_stamp = self.get_clock().now().to_msg()
             response.selected_features = [model.feature_names[i] for i in report.selected]
             response.fit_time_s = report.fit_time_s
             response.log_marginal_likelihood = report.log_marginal_likelihood

@@ -1,0 +1,229 @@
+"""Benchmark of the GPR models (issue #5). Prints its figures; the last line is one JSON object.
+
+Data: a synthetic stand-in for the cell's cut features (until recorded campaigns exist, issue #8):
+500 cuts, 230 features. The depth reached is the target plus a systematic, pose-dependent error
+and a random one; 24 features carry it (noisy, nonlinear: time in cut, energy, stroke, ...), 6
+carry the hole's position, 80 are mixtures of those with nuisance factors, 120 only nuisance
+factors (spectral shapes, AE bursts). 300 rows are the training stream, 200 are held out.
+
+- ours (gpr_service.model, one thread as the node runs): the dataset grown one labelled row at a
+  time from 43 to 300, a refit after each (table 2, lines 12-13) -> refit time per row; held-out
+  RMSE and NLPD (with std_y) at 300 rows; in-process predict time of one row;
+- the ROS service: a ``gpr`` node in its own ROS domain, trained with the same 300 rows, then
+  200 Predict calls of one row each -> round trip time;
+- scikit-learn's GaussianProcessRegressor (ConstantKernel x RBF with 230 lengthscales + WhiteKernel,
+  normalize_y, L-BFGS-B, no restarts, one thread) on the same z-scored rows, fitted at a few sizes
+  (``--sklearn-sizes``, default 43, 100, 200: on one thread a fit at 100 rows takes 40 s, at 300
+  rows some 20 minutes) in a second process while ours
+  grows, on the other core. Both models' held-out figures are printed at every one of those sizes.
+
+JSON: refit_ms_p50, refit_ms_p95, refit_ms_max, cold_fits, predict_ms_p50, predict_rtt_ms_p50,
+predict_rtt_ms_p95, heldout_rmse, heldout_nlpd, heldout_coverage_2sigma, sklearn_fit_ms_p50,
+sklearn_heldout_rmse, sklearn_heldout_nlpd (at the largest sklearn size) with ours at that size
+(heldout_rmse_at_sklearn_size, heldout_nlpd_at_sklearn_size), sklearn_sizes,
+speedup_vs_sklearn (sklearn fit p50 / our refit p50).
+
+Run: tools/in_workspace.sh python bench/gpr_bench.py [--sklearn-sizes 43,100,200] [--no-ros]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import tempfile
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from cell_msgs.srv import GprPredict, GprTrain
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from tqdm import tqdm
+
+from cell_bringup.config import make_node_spec
+from cell_bringup.graph import GraphProbe
+from cell_bringup.process import NodeProcess
+from cell_bringup.testing import reserve_domain_id
+from gpr_service.model import GprConfig, GprModel, limit_threads
+
+ROWS, HELD_OUT, FEATURES, INITIAL = 300, 200, 230, 43
+
+
+def make_data(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(features, depth) of ROWS + HELD_OUT synthetic cuts; see the module docstring."""
+    rng = np.random.default_rng(seed)
+    n = ROWS + HELD_OUT
+    target = 2.0 + rng.normal(0.0, 0.25, n)
+    u, v = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    panel = rng.integers(0, 7, n)
+    systematic = 0.12 + 0.04 * np.sin(2.0 * u) + 0.03 * v**2 + 0.015 * (panel - 3) / 3
+    depth = target + systematic + rng.normal(0.0, 0.008, n)
+    nuisance = rng.normal(size=(n, 12))
+    columns = []
+    for k in range(24):  # carry the depth reached, each its own nonlinearity and noise
+        scale = 0.5 + k / 24
+        columns.append(np.tanh(scale * (depth - 2.1) * 2) + 0.4 * nuisance[:, k % 12] * (k % 3 == 0)
+                       + rng.normal(0, 0.08 + 0.01 * k, n))
+    for k in range(6):  # the hole's position
+        columns.append((u if k % 2 else v) * (1 + 0.1 * k) + rng.normal(0, 0.02, n))
+    informative = np.column_stack(columns)
+    mixing = rng.normal(size=(30, 80)) * (rng.random((30, 80)) < 0.2)
+    mixed = informative @ mixing + nuisance @ rng.normal(size=(12, 80)) + rng.normal(0, 0.5, (n, 80))
+    pure = np.tanh(nuisance @ rng.normal(size=(12, 120)) / 2) + rng.normal(0, 0.2, (n, 120))
+    x = np.column_stack([informative, mixed, pure])
+    order = rng.permutation(FEATURES)  # relevant features are not the first columns
+    return x[:, order], depth
+
+
+def nlpd(y: np.ndarray, mean: np.ndarray, std: np.ndarray) -> float:
+    return float(np.mean(0.5 * np.log(2 * math.pi * std**2) + (y - mean) ** 2 / (2 * std**2)))
+
+
+def sklearn_fits(x: np.ndarray, y: np.ndarray, x_test: np.ndarray, sizes: list[int]) -> list[dict[str, float]]:
+    """Fit scikit-learn's GPR at each size on the first rows (one thread); time and held-out figures."""
+    warnings.filterwarnings('ignore', category=ConvergenceWarning)  # lengthscales at their bounds: expected
+    limit_threads(1)
+    results = []
+    for size in sizes:
+        mean, std = x[:size].mean(0), np.where(x[:size].std(0) > 0, x[:size].std(0), 1.0)
+        kernel = ConstantKernel(1.0) * RBF(np.full(x.shape[1], math.sqrt(x.shape[1]))) + WhiteKernel(0.1)
+        began = time.perf_counter()
+        model = GaussianProcessRegressor(kernel, normalize_y=True, n_restarts_optimizer=0, random_state=0)
+        model.fit((x[:size] - mean) / std, y[:size])
+        seconds = time.perf_counter() - began
+        predicted, sigma = model.predict((x_test - mean) / std, return_std=True)
+        results.append({'size': size, 'fit_ms': seconds * 1e3, 'predicted': predicted.tolist(), 'std': sigma.tolist()})
+    return results
+
+
+def ros_round_trip(x: np.ndarray, y: np.ndarray, calls: int = 200) -> list[float]:
+    """Round trip times (s) of one-row Predict calls to a real gpr node trained on (x, y)."""
+    names = [f'f{i:03d}' for i in range(x.shape[1])]
+    with tempfile.TemporaryDirectory(prefix='gpr-bench-') as work, reserve_domain_id() as domain, \
+            GraphProbe(domain_id=domain, name='gpr_bench') as probe:
+        spec = make_node_spec({'package': 'gpr_service', 'executable': 'gpr',
+                               'parameters': [{'data_dir': str(Path(work) / 'models')}]}, namespace='/bench')
+        process = NodeProcess(spec, parameter_dir=Path(work))
+        process.start()
+        try:
+            probe.wait_for_nodes({spec.full_name}, 30.0)
+            trained = probe.call(GprTrain, '/bench/gpr/train', GprTrain.Request(
+                model_name='model1', sample_ids=[f's{i}' for i in range(len(y))], num_features=x.shape[1],
+                features=x.ravel().tolist(), targets=y.tolist(), feature_names=names), timeout_s=600.0)
+            if not trained.success:
+                raise RuntimeError(trained.message)
+            times = []
+            for row in tqdm(x[:calls], desc='predict round trips', unit='call', leave=False):
+                request = GprPredict.Request(model_name='model1', num_features=x.shape[1], features=row.tolist())
+                began = time.perf_counter()
+                answer = probe.call(GprPredict, '/bench/gpr/predict', request)
+                times.append(time.perf_counter() - began)
+                if not answer.success:
+                    raise RuntimeError(answer.message)
+            return times[1:]  # the first pays the client's discovery settle
+        finally:
+            process.stop()
+
+
+def grow_beside_sklearn(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, sizes: list[int]) -> tuple[
+        GprModel, list[tuple[int, float, bool]], dict[int, tuple[np.ndarray, ...]], list[dict[str, Any]]]:
+    """Our model grown row by row (refit per row) while scikit-learn fits in a second process."""
+    context = multiprocessing.get_context('spawn')
+    with context.Pool(1) as pool:
+        sklearn_job = pool.apply_async(sklearn_fits, (x_train, y_train, x_test, sizes))
+        model = GprModel('model1', GprConfig())
+        names = [f'f{i:03d}' for i in range(FEATURES)]
+        model.train([f's{i}' for i in range(INITIAL)], x_train[:INITIAL].ravel(), FEATURES, y_train[:INITIAL], names)
+        refits: list[tuple[int, float, bool]] = []
+        ours_at: dict[int, tuple[np.ndarray, ...]] = {}
+        if INITIAL in sizes:
+            ours_at[INITIAL] = model.predict(x_test.ravel(), FEATURES, [])[1]
+        for i in tqdm(range(INITIAL, ROWS), desc='grow 43 -> 300, refit per row', unit='row'):
+            report = model.train([f's{i}'], x_train[i], FEATURES, y_train[i:i + 1], [])
+            assert report is not None
+            refits.append((i + 1, report.fit_time_s, report.cold))
+            if i + 1 in sizes:
+                ours_at[i + 1] = model.predict(x_test.ravel(), FEATURES, [])[1]
+        print('waiting for scikit-learn ...', flush=True)
+        return model, refits, ours_at, sklearn_job.get()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser.add_argument('--sklearn-sizes', default='43,100,200',
+                        help='dataset sizes at which scikit-learn is fitted (comma separated; 300 adds some 20 min)')
+    parser.add_argument('--no-ros', action='store_true', help='skip the round trips through a gpr node')
+    args = parser.parse_args()
+    sizes = sorted(int(s) for s in args.sklearn_sizes.split(','))
+    if not sizes or sizes[0] < INITIAL or sizes[-1] > ROWS:
+        parser.error(f'--sklearn-sizes must lie within {INITIAL}..{ROWS}')
+    limit_threads(1)
+    x, y = make_data()
+    x_train, y_train, x_test, y_test = x[:ROWS], y[:ROWS], x[ROWS:], y[ROWS:]
+
+    model, refits, ours_at, sklearn = grow_beside_sklearn(x_train, y_train, x_test, sizes)
+
+    predict_times = []
+    for row in x_test[:200]:
+        began = time.perf_counter()
+        model.predict(row, FEATURES, [])
+        predict_times.append(time.perf_counter() - began)
+    mean, _, std_y = model.predict(x_test.ravel(), FEATURES, [])[1]
+    rtt = [] if args.no_ros else ros_round_trip(x_train, y_train)
+
+    refit_ms = np.array([t for _, t, _ in refits]) * 1e3
+    print(f'\nrefits 44..300 rows: p50 {np.percentile(refit_ms, 50):.0f} ms, p95 {np.percentile(refit_ms, 95):.0f} ms, '
+          f'max {refit_ms.max():.0f} ms, {sum(c for *_, c in refits)} cold')
+    for lo, hi in ((44, 100), (101, 200), (201, 300)):
+        chunk = [t * 1e3 for n, t, c in refits if lo <= n <= hi and not c]
+        print(f'  warm refits at {lo}-{hi} rows: p50 {np.median(chunk):.0f} ms')
+    print(f'selected features: {len(model.state.selected)}; noise std {model.fitted.noise_std_mm:.4f} mm'
+          if model.fitted else '')
+    print(f'{"rows":>5} {"ours rmse":>10} {"ours nlpd":>10} {"sk fit s":>9} {"sk rmse":>8} {"sk nlpd":>8}')
+    for result in sklearn:
+        size = result['size']
+        ours = ours_at.get(size)
+        ours_text = (f'{np.sqrt(np.mean((ours[0] - y_test) ** 2)):10.4f} {nlpd(y_test, ours[0], ours[2]):10.3f}'
+                     if ours is not None else f'{"-":>10} {"-":>10}')
+        sk_mean, sk_std = np.array(result['predicted']), np.array(result['std'])
+        print(f'{size:5d} {ours_text} {result["fit_ms"] / 1e3:9.1f} {np.sqrt(np.mean((sk_mean - y_test) ** 2)):8.4f} '
+              f'{nlpd(y_test, sk_mean, sk_std):8.3f}')
+    last = sklearn[-1]
+    sk_mean, sk_std = np.array(last['predicted']), np.array(last['std'])
+    sklearn_fit_p50 = float(np.median([r['fit_ms'] for r in sklearn]))
+    figures: dict[str, Any] = {
+        'refit_ms_p50': float(np.percentile(refit_ms, 50)),
+        'refit_ms_p95': float(np.percentile(refit_ms, 95)),
+        'refit_ms_max': float(refit_ms.max()),
+        'cold_fits': int(sum(c for *_, c in refits)),
+        'predict_ms_p50': float(np.median(predict_times) * 1e3),
+        'predict_rtt_ms_p50': float(np.median(rtt) * 1e3) if rtt else None,
+        'predict_rtt_ms_p95': float(np.percentile(rtt, 95) * 1e3) if rtt else None,
+        'heldout_rmse': float(np.sqrt(np.mean((mean - y_test) ** 2))),
+        'heldout_nlpd': nlpd(y_test, mean, std_y),
+        'heldout_coverage_2sigma': float(np.mean(np.abs(mean - y_test) <= 2 * std_y)),
+        'sklearn_fit_ms_p50': sklearn_fit_p50,
+        'sklearn_heldout_rmse': float(np.sqrt(np.mean((sk_mean - y_test) ** 2))),
+        'sklearn_heldout_nlpd': nlpd(y_test, sk_mean, sk_std),
+        'heldout_rmse_at_sklearn_size': float(np.sqrt(np.mean((ours_at[last['size']][0] - y_test) ** 2))),
+        'heldout_nlpd_at_sklearn_size': nlpd(y_test, ours_at[last['size']][0], ours_at[last['size']][2]),
+        'sklearn_sizes': sizes,
+        'speedup_vs_sklearn': sklearn_fit_p50 / float(np.percentile(refit_ms, 50)),
+        'rows': ROWS, 'features': FEATURES, 'heldout_rows': HELD_OUT,
+    }
+    print(f'held out at {ROWS} rows: ours rmse {figures["heldout_rmse"]:.4f} nlpd {figures["heldout_nlpd"]:.3f}, '
+          f'scikit-learn at {last["size"]} rows rmse {figures["sklearn_heldout_rmse"]:.4f} '
+          f'nlpd {figures["sklearn_heldout_nlpd"]:.3f}')
+    print(f'predict in process p50 {figures["predict_ms_p50"]:.2f} ms; through the service p50 '
+          f'{figures["predict_rtt_ms_p50"]} ms; speed-up of a refit over a scikit-learn fit '
+          f'{figures["speedup_vs_sklearn"]:.0f}x')
+    print(json.dumps(figures))
+
+
+if __name__ == '__main__':
+    main()
