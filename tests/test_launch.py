@@ -85,7 +85,7 @@ def fake_env(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch) -> dict[st
     return child_environment()
 
 
-def test_default_config_brings_the_whole_cell_up_and_down(graph: GraphHarness) -> None:
+def test_default_config_brings_the_whole_cell_up_and_down(graph: GraphHarness, ros_domain: int) -> None:
     launcher = graph.launch(CELL_CONFIG)
     names = {p.name for p in launcher.processes}
     assert len(names) == 10 and names <= graph.probe.node_names()
@@ -98,17 +98,31 @@ def test_default_config_brings_the_whole_cell_up_and_down(graph: GraphHarness) -
     results = launcher.shutdown()
     assert [r.name for r in results] == order[::-1]
     assert all(r.clean for r in results), [(r.name, r.returncode, r.signal) for r in results]
-    graph.probe.wait_for_nodes_gone(names, 15.0)
+    assert_left_the_graph(ros_domain, names)
 
 
-def test_cell_run_checks_the_default_graph_and_exits_0(cli: list[CellCli], probe: GraphProbe) -> None:
+def test_cell_run_checks_the_default_graph_and_exits_0(cli: list[CellCli], ros_domain: int) -> None:
     cli.append(CellCli('run'))
     code, out, err = cli[-1].finish(timeout_s=120.0)
     assert code == 0, out + err
-    # Nodes announce that they leave and the graph forgets them within moments; when an
-    # announcement is lost, within the DDS lease (20 s). The previous test used /cell too.
-    probe.wait_until(lambda: not {n for n in probe.node_names() if n.startswith('/cell/')}, 30.0,
-                     'nodes of `cell run` stayed in the graph')
+    assert_left_the_graph(ros_domain, {spec.full_name for spec in load_config(CELL_CONFIG).nodes})
+
+
+def assert_left_the_graph(domain_id: int, names: set[str]) -> None:
+    """The nodes are gone from the graph as a newcomer sees it.
+
+    A long-lived participant's graph cache can keep a node that has left for good (the "ghost
+    node" of ``ros2 node list`` with the daemon: a late discovery-info sample re-adds it after
+    the participant was removed, as we believe); seen here: one node still listed by the
+    session's probe over two minutes after its process had ended cleanly. A fresh participant,
+    like ``ros2 node list --no-daemon``, only hears from the living.
+    """
+    with GraphProbe(domain_id=domain_id, name='cell_graph_newcomer') as fresh:
+        time.sleep(3.0)  # a full SPDP announcement period: every living participant has answered
+        try:
+            fresh.wait_until(lambda: not names & fresh.node_names(), 30.0, 'the nodes left the graph')
+        except GraphTimeoutError:
+            raise AssertionError(f'nodes {sorted(names & fresh.node_names())} stayed in the graph') from None
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
@@ -200,13 +214,13 @@ def test_ready_timeout_names_the_node_that_did_not_come_up(
         namespace: /slow
         ready_timeout_s: 2
         nodes:
-          - {package: gpr_service, executable: gpr}
+          - {package: cell_sim, executable: sim_clock}
           - {package: fake_pkg, executable: fake_node, name: never_in_graph}
     ''')
     cli.append(CellCli('launch', str(config), env=fake_env))
     code, _, err = cli[-1].finish(timeout_s=60.0)
     assert code == 3
-    assert '/slow/never_in_graph' in err and '/slow/gpr ' not in err
+    assert '/slow/never_in_graph' in err and '/slow/sim_clock ' not in err
 
 
 def test_shutdown_escalates_for_a_node_that_ignores_sigint(

@@ -187,6 +187,12 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A shutdown signal landing while the executor takes a message makes rclpy raise
+        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
+        # context is shut down.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

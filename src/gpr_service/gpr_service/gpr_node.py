@@ -325,6 +325,12 @@ def main(args: list[str] | None = None) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A shutdown signal landing while the executor takes a message makes rclpy raise
+        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
+        # context is shut down.
+        if rclpy.ok():
+            raise
     finally:
         executor.shutdown()
         node.destroy_node()
