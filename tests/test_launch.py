@@ -127,7 +127,7 @@ def assert_left_the_graph(domain_id: int, names: set[str]) -> None:
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_cell_launch_stops_every_node_on_a_signal(
-        cli: list[CellCli], probe: GraphProbe, tmp_path: pathlib.Path, signum: int) -> None:
+        cli: list[CellCli], probe: GraphProbe, ros_domain: int, tmp_path: pathlib.Path, signum: int) -> None:
     namespace = f'/sig_{signal.Signals(signum).name.lower()}'  # the graph may still list an earlier run's nodes
     config = write_config(tmp_path, f'''
         namespace: {namespace}
@@ -143,7 +143,7 @@ def test_cell_launch_stops_every_node_on_a_signal(
     code, out, err = cli[-1].finish(timeout_s=30.0)
     assert code == 0, out + err
     assert not any(pid_alive(pid) for pid in children)
-    probe.wait_for_nodes_gone({f'{namespace}/sim_clock', f'{namespace}/gpr'}, 10.0)
+    assert_left_the_graph(ros_domain, {f'{namespace}/sim_clock', f'{namespace}/gpr'})
 
 
 def test_nodes_end_when_the_launcher_is_killed(
@@ -230,14 +230,14 @@ def test_shutdown_escalates_for_a_node_that_ignores_sigint(
         sigint_timeout_s: 0.5
         sigterm_timeout_s: 0.5
         nodes:
-          - {package: gpr_service, executable: gpr}
+          - {package: cell_sim, executable: sim_clock}
           - {package: fake_pkg, executable: fake_node, name: deaf, ready: false,
              arguments: [--ignore-sigint, --ignore-sigterm]}
     ''')
     launcher = graph.launch(config)
     results = {r.name: r for r in launcher.shutdown()}
     assert results['/stubborn/deaf'].signal == 'SIGKILL' and not results['/stubborn/deaf'].clean
-    assert results['/stubborn/gpr'].clean and results['/stubborn/gpr'].signal == 'SIGINT'
+    assert results['/stubborn/sim_clock'].clean and results['/stubborn/sim_clock'].signal == 'SIGINT'
 
 
 @pytest.mark.parametrize(('text', 'expected'), [
