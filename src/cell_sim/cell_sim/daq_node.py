@@ -29,16 +29,15 @@ import threading
 
 import numpy as np
 import numpy.typing as npt
-import rclpy
 from cell_msgs.msg import SensorBlock, SimCutPhysics
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
+from cell_bringup.node_main import run_node
 from cell_sim.devices import declare_scenario
 from cell_sim.process_model import CutOutcome, PoseEffects, ProcessModel
 from cell_sim.signals import CHANNELS, UNITS, channel_range, synthesize
@@ -181,18 +180,4 @@ class Daq(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = Daq()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(Daq, args)

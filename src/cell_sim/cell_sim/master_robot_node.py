@@ -21,14 +21,14 @@ Every action has feedback and honours cancel.
 
 from __future__ import annotations
 
-import rclpy
 from cell_msgs.action import Clamp, MoveToHole, SetPivot
 from cell_msgs.msg import RobotStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 
+from cell_bringup.node_main import run_node
 from cell_sim.devices import LATCHED_QOS, timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
@@ -155,18 +155,4 @@ class MasterRobot(RobotBase):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = MasterRobot()
-    try:
-        rclpy.spin(node, executor=MultiThreadedExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MasterRobot, args, MultiThreadedExecutor)

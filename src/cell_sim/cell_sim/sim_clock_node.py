@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+
+from cell_bringup.node_main import run_node
 
 MAX_REAL_TIME_FACTOR = 10_000.0
 
@@ -80,18 +80,4 @@ class SimClock(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = SimClock()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SimClock, args)

@@ -12,13 +12,13 @@ Interfaces (relative to the node's namespace), all timing in simulated time:
 
 from __future__ import annotations
 
-import rclpy
 from cell_msgs.action import MoveToHole
 from cell_msgs.msg import RobotStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action.server import ServerGoalHandle
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 
+from cell_bringup.node_main import run_node
 from cell_sim.devices import LATCHED_QOS, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
@@ -55,18 +55,4 @@ class SlaveRobot(RobotBase):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = SlaveRobot()
-    try:
-        rclpy.spin(node, executor=MultiThreadedExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SlaveRobot, args, MultiThreadedExecutor)

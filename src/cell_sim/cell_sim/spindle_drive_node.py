@@ -25,17 +25,17 @@ import dataclasses
 import threading
 
 import numpy as np
-import rclpy
 from cell_msgs.action import Countersink
 from cell_msgs.msg import HoleTruth, RobotStatus, SimCutPhysics
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.time import Time
 
+from cell_bringup.node_main import run_node
 from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
@@ -196,18 +196,4 @@ def _phase(phases: Timeline, t: float) -> str:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = SpindleDrive()
-    try:
-        rclpy.spin(node, executor=MultiThreadedExecutor())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(SpindleDrive, args, MultiThreadedExecutor)

@@ -36,14 +36,15 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from cell_msgs.msg import GprStatus
 from cell_msgs.srv import GprInfo, GprPredict, GprReset, GprTrain
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from cell_bringup.node_main import run_node
 
 from . import store
 from .model import GprConfig, GprError, GprModel, limit_threads
@@ -317,21 +318,4 @@ class Gpr(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = Gpr()
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(Gpr, args, lambda: MultiThreadedExecutor(num_threads=4))

@@ -23,20 +23,19 @@ import math
 import time
 from typing import Any
 
-import rclpy
 from cell_msgs.action import Capture, Inspect
 from cell_msgs.msg import CountersinkMeasurement
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionClient, ActionServer
 from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, Image
 
+from cell_bringup.node_main import run_node
 from inspection.measure import MeasureConfig, Measurement, Reason, decode_mono8, measure_countersink
 from inspection.measure import scale_from_camera_info as scale_of
 
@@ -216,18 +215,4 @@ class Inspector(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = Inspector()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(Inspector, args)

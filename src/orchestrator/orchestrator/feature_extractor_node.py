@@ -15,12 +15,12 @@ from __future__ import annotations
 
 from collections import Counter
 
-import rclpy
 from cell_msgs.msg import CutFeatures, SensorBlock
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
+
+from cell_bringup.node_main import run_node
 
 CHANNELS = (
     SensorBlock.CHANNEL_ACCEL_Z, SensorBlock.CHANNEL_ACCEL_X, SensorBlock.CHANNEL_AE_RMS,
@@ -50,18 +50,4 @@ class FeatureExtractor(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = FeatureExtractor()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(FeatureExtractor, args)

@@ -16,17 +16,17 @@ Start refuses with a message saying so.
 
 from __future__ import annotations
 
-import rclpy
 from cell_msgs.action import Clamp, Countersink, Inspect, MoveToHole, SetPivot
 from cell_msgs.msg import CellState, CutFeatures, HoleRecord
 from cell_msgs.srv import GprPredict, GprTrain, StartCampaign
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.action import ActionClient
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
+
+from cell_bringup.node_main import run_node
 
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -126,18 +126,4 @@ class Orchestrator(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = Orchestrator()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # A shutdown signal landing while the executor takes a message makes rclpy raise
-        # RuntimeError from the take (ros/joint_state_publisher#117): not an error once the
-        # context is shut down.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(Orchestrator, args)
