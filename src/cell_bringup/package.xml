@@ -12,6 +12,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- mcap (bags) has no rosdep key: it comes from pip (requirements.txt). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -3,6 +3,7 @@
     cell node PACKAGE EXECUTABLE [ARGS...]   run one node, as `ros2 run` does
     cell launch CONFIG [--check]             run a graph config until Ctrl-C
     cell run                                 the main job (for now: the default graph, checked)
+    cell bag info BAG                        what `ros2 bag info` prints for a bag
 
 Exit codes: 0 success; 1 a node failed (a required node exited, a node did
 not stop cleanly); 2 a usage or config error; 3 nodes did not come up in time.
@@ -17,6 +18,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
+from cell_bringup import bag
 from cell_bringup.ament import find_executable, package_executables
 from cell_bringup.config import GraphConfig, load_config
 from cell_bringup.errors import CellError, ConfigError, NodeNotReadyError, RequiredNodeExitedError
@@ -112,6 +114,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     return launch(load_config(args.config), check=True, ready_timeout_s=args.ready_timeout)
 
 
+def cmd_bag_info(args: argparse.Namespace) -> int:
+    print(bag.info_text(args.bag), flush=True)
+    return EXIT_OK
+
+
 def _positive(text: str) -> float:
     try:
         value = float(text)
@@ -147,6 +154,12 @@ def parser() -> argparse.ArgumentParser:
         verb.add_argument('--ready-timeout', type=_positive, metavar='S',
                           help="seconds for every node to appear (default: the config's ready_timeout_s)")
         verb.set_defaults(func=func)
+
+    bags = verbs.add_parser('bag', help='rosbag2 bags (MCAP storage)').add_subparsers(
+        dest='bag_verb', required=True, metavar='BAG_VERB')
+    info = bags.add_parser('info', help='what `ros2 bag info` prints: duration, start, end, size, topics')
+    info.add_argument('bag', help='the bag directory')
+    info.set_defaults(func=cmd_bag_info)
     return top
 
 

@@ -1,0 +1,410 @@
+"""rosbag2 bags with MCAP storage, written and read as rosbag2 Jazzy does (no graph needed).
+
+A bag is a directory: ``metadata.yaml`` (version 9, root ``rosbag2_bagfile_information``) and
+``<bag>_0.mcap``, ``<bag>_1.mcap``, ... after splits. Inside each MCAP file (through the ``mcap``
+package, never hand-written records): profile ``ros2``; one ``ros2msg`` schema per type, its
+``.msg`` text followed by every type it references (alphabetical, each once) after a line of 80
+``=`` and ``MSG: pkg/Type``; one channel per topic with ``message_encoding: cdr`` and metadata
+``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01); messages with ``log_time`` = the
+receive time and ``publish_time`` = the source time; a metadata record ``rosbag2`` holding the
+bag's metadata as YAML, written at open, at every split and at close. Chunked (768 KiB, as
+rosbag2), uncompressed by default, zstd as an option. The ``.msg`` texts and type hashes come
+from the type descriptions installed with every interface package
+(``share/<pkg>/msg/<Type>.msg`` and ``.json``), found through the ament index.
+
+The command line (``cell bag ...``) is in cell_bringup.cli; recording and playback through a live
+graph build on this module (issue #6).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from cell_bringup.errors import CellError
+
+METADATA_FILE = 'metadata.yaml'
+METADATA_VERSION = 9
+ROOT_KEY = 'rosbag2_bagfile_information'
+DEFAULT_CHUNK_SIZE = 768 * 1024
+SEPARATOR = '=' * 80
+INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}
+LIBRARY = 'cell_bringup.bag (rosbag2 jazzy compatible)'
+
+
+class BagError(CellError):
+    """A bag that cannot be written or read; the message names the path and the reason."""
+
+
+class UnknownTypeError(BagError):
+    """A message type whose definition is not installed (the message names the type)."""
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """A topic as a bag keeps it."""
+
+    name: str
+    type: str  # pkg/msg/Type
+    offered_qos_profiles: list[dict[str, Any]] = field(default_factory=list)
+    type_description_hash: str = ''
+    serialization_format: str = 'cdr'
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    topic: str
+    data: bytes
+    log_time_ns: int  # received
+    publish_time_ns: int  # sent (source timestamp)
+
+
+# ----- type definitions
+
+
+def _split_type(type_name: str) -> tuple[str, str, str]:
+    parts = type_name.split('/')
+    if len(parts) == 2:
+        parts = [parts[0], 'msg', parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise UnknownTypeError(f'{type_name!r} is not a message type name (pkg/msg/Type)')
+    return parts[0], parts[1], parts[2]
+
+
+def _interface_file(type_name: str, suffix: str) -> Path:
+    package, kind, name = _split_type(type_name)
+    try:
+        share = Path(get_package_share_directory(package))
+    except (PackageNotFoundError, ValueError) as error:
+        raise UnknownTypeError(f'unknown message type {type_name!r}: package {package!r} is not installed') from error
+    path = share / kind / f'{name}{suffix}'
+    if not path.is_file():
+        raise UnknownTypeError(f'unknown message type {type_name!r}: no {path}')
+    return path
+
+
+def type_hash(type_name: str) -> str:
+    """The type's RIHS01 hash, from its installed type description."""
+    description = json.loads(_interface_file(type_name, '.json').read_text())
+    for entry in description.get('type_hashes', []):
+        if entry.get('type_name') == '/'.join(_split_type(type_name)):
+            return str(entry['hash_string'])
+    raise UnknownTypeError(f'no type hash for {type_name!r} in its type description')
+
+
+def message_definition(type_name: str) -> str:
+    """The ``ros2msg`` schema text of a type, as rosbag2 writes it."""
+    text = _interface_file(type_name, '.msg').read_text()
+    description = json.loads(_interface_file(type_name, '.json').read_text())
+    referenced = sorted({t['type_name'] for t in description['type_description_msg']['referenced_type_descriptions']})
+    parts = [text.rstrip('\n')]
+    for dependency in referenced:
+        package, _, name = _split_type(dependency)
+        parts += [SEPARATOR, f'MSG: {package}/{name}', _interface_file(dependency, '.msg').read_text().rstrip('\n')]
+    return '\n'.join(parts) + '\n'
+
+
+# ----- QoS as rosbag2 writes it
+
+
+def _duration(nanoseconds: int) -> dict[str, int]:
+    """A QoS duration; 0 (RMW's "unspecified", which DDS offers as infinite) is written as infinite,
+    as the offered QoS of a publisher's endpoint info says."""
+    if nanoseconds >= 9223372036854775807 or nanoseconds <= 0:
+        return dict(INFINITE_DURATION)
+    return {'sec': nanoseconds // 1_000_000_000, 'nsec': nanoseconds % 1_000_000_000}
+
+
+def qos_to_dict(qos: Any) -> dict[str, Any]:
+    """An rclpy QoSProfile as a version 9 ``offered_qos_profiles`` entry."""
+    return {
+        'history': qos.history.name.lower(), 'depth': int(qos.depth),
+        'reliability': qos.reliability.name.lower(), 'durability': qos.durability.name.lower(),
+        'deadline': _duration(qos.deadline.nanoseconds), 'lifespan': _duration(qos.lifespan.nanoseconds),
+        'liveliness': qos.liveliness.name.lower(),
+        'liveliness_lease_duration': _duration(qos.liveliness_lease_duration.nanoseconds),
+        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+# ----- writing
+
+
+@dataclass
+class _FileStats:
+    path: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+    count: int = 0
+
+    def add(self, time_ns: int) -> None:
+        self.start_ns = time_ns if self.start_ns is None else min(self.start_ns, time_ns)
+        self.end_ns = time_ns if self.end_ns is None else max(self.end_ns, time_ns)
+        self.count += 1
+
+
+class BagWriter:
+    """Writes one bag directory; refuses to overwrite an existing path.
+
+    ``max_bagfile_size`` (bytes) and ``max_bagfile_duration_s`` split the bag into files, as
+    rosbag2's options of the same names (0: no split).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, compression: str = 'none',
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, max_bagfile_size: int = 0, max_bagfile_duration_s: float = 0.0,
+                 custom_data: dict[str, str] | None = None) -> None:
+        self.path = Path(path)
+        if compression not in ('none', 'zstd'):
+            raise BagError(f'unknown compression {compression!r} (none or zstd)')
+        if chunk_size <= 0 or max_bagfile_size < 0 or max_bagfile_duration_s < 0:
+            raise BagError('chunk_size must be > 0, max_bagfile_size and max_bagfile_duration_s >= 0')
+        if self.path.exists():
+            raise BagError(f'{self.path} exists: a bag is never overwritten')
+        try:
+            self.path.mkdir(parents=True)
+        except OSError as error:
+            raise BagError(f'cannot create {self.path}: {error}') from error
+        self.compression = compression
+        self.chunk_size = chunk_size
+        self.max_size = max_bagfile_size
+        self.max_duration_ns = int(max_bagfile_duration_s * 1e9)
+        self.custom_data = dict(custom_data or {})
+        self.topics: dict[str, TopicInfo] = {}
+        self.counts: dict[str, int] = {}
+        self.files: list[_FileStats] = []
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._stream: Any = None
+        self._writer: Writer | None = None
+        self._closed = False
+        self._open_file()
+
+    # -- files
+
+    def _open_file(self) -> None:
+        name = f'{self.path.name}_{len(self.files)}.mcap'
+        self._stream = (self.path / name).open('wb')
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
+                              compression=CompressionType.ZSTD if self.compression == 'zstd' else CompressionType.NONE)
+        self._writer.start(profile='ros2', library=LIBRARY)
+        self.files.append(_FileStats(name))
+        self._schemas, self._channels = {}, {}
+        for topic in self.topics.values():
+            self._register(topic)
+        self._write_metadata_record()
+
+    def _close_file(self) -> None:
+        assert self._writer is not None
+        self._write_metadata_record()
+        self._writer.finish()
+        self._stream.close()
+        self._writer = None
+
+    def _register(self, topic: TopicInfo) -> None:
+        assert self._writer is not None
+        if topic.type not in self._schemas:
+            self._schemas[topic.type] = self._writer.register_schema(
+                name=topic.type, encoding='ros2msg', data=message_definition(topic.type).encode())
+        self._channels[topic.name] = self._writer.register_channel(
+            topic=topic.name, message_encoding=topic.serialization_format, schema_id=self._schemas[topic.type],
+            metadata={'offered_qos_profiles': yaml.safe_dump(topic.offered_qos_profiles, sort_keys=False),
+                      'topic_type_hash': topic.type_description_hash})
+
+    def _write_metadata_record(self) -> None:
+        assert self._writer is not None
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(self.metadata(), sort_keys=False)})
+
+    # -- API
+
+    def add_topic(self, topic: TopicInfo) -> TopicInfo:
+        """Register a topic (its definition and hash are looked up if the hash is not given)."""
+        if self._closed:
+            raise BagError(f'{self.path} is closed')
+        if topic.name in self.topics:
+            if self.topics[topic.name].type != topic.type:
+                raise BagError(f'topic {topic.name} is already in the bag with type {self.topics[topic.name].type}')
+            return self.topics[topic.name]
+        if not topic.type_description_hash:
+            topic = TopicInfo(topic.name, topic.type, topic.offered_qos_profiles, type_hash(topic.type),
+                              topic.serialization_format)
+        self._register(topic)  # fails with UnknownTypeError before the topic is kept
+        self.topics[topic.name] = topic
+        self.counts[topic.name] = 0
+        return topic
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Append one serialized message of a registered topic."""
+        if self._closed:
+            raise BagError(f'{self.path} is closed')
+        if topic not in self.topics:
+            raise BagError(f'topic {topic} was not added to the bag')
+        current = self.files[-1]
+        if current.count and (
+                (self.max_size and self._stream.tell() >= self.max_size)
+                or (self.max_duration_ns and current.start_ns is not None
+                    and log_time_ns - current.start_ns >= self.max_duration_ns)):
+            self._close_file()
+            self._open_file()
+            current = self.files[-1]
+        assert self._writer is not None
+        self._writer.add_message(self._channels[topic], log_time=int(log_time_ns), data=bytes(data),
+                                 publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns))
+        current.add(int(log_time_ns))
+        self.counts[topic] += 1
+
+    def metadata(self) -> dict[str, Any]:
+        """The bag's metadata as rosbag2 writes it (without the root key)."""
+        starts = [f.start_ns for f in self.files if f.start_ns is not None]
+        ends = [f.end_ns for f in self.files if f.end_ns is not None]
+        start = min(starts) if starts else 0
+        return {
+            'version': METADATA_VERSION,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': (max(ends) - start) if ends else 0},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': sum(self.counts.values()),
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': t.name, 'type': t.type, 'serialization_format': t.serialization_format,
+                                    'offered_qos_profiles': t.offered_qos_profiles,
+                                    'type_description_hash': t.type_description_hash},
+                 'message_count': self.counts[t.name]} for t in self.topics.values()],
+            'compression_format': '',  # zstd here is MCAP chunk compression, as rosbag2's storage preset
+            'compression_mode': '',
+            'relative_file_paths': [f.path for f in self.files],
+            'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': f.start_ns or 0},
+                       'duration': {'nanoseconds': (f.end_ns - f.start_ns) if f.start_ns is not None
+                                    and f.end_ns is not None else 0},
+                       'message_count': f.count} for f in self.files],
+            'custom_data': self.custom_data,
+            'ros_distro': 'jazzy',
+        }
+
+    def close(self) -> None:
+        """Finish the MCAP file and write metadata.yaml (atomically)."""
+        if self._closed:
+            return
+        self._close_file()
+        self._closed = True
+        temporary = self.path / f'.{METADATA_FILE}.tmp'
+        temporary.write_text(yaml.safe_dump({ROOT_KEY: self.metadata()}, sort_keys=False))
+        os.replace(temporary, self.path / METADATA_FILE)
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+# ----- reading
+
+
+def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A bag directory's metadata (without the root key); BagError if it is not a usable bag."""
+    bag = Path(path)
+    if not bag.is_dir():
+        raise BagError(f'{bag}: not a bag (no such directory)' if not bag.exists() else f'{bag}: not a bag directory')
+    file = bag / METADATA_FILE
+    if not file.is_file():
+        raise BagError(f'{bag}: not a bag, or an unfinished one (no {METADATA_FILE}; `cell bag recover` rebuilds it)')
+    try:
+        document = yaml.safe_load(file.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise BagError(f'{file}: unreadable ({error})') from error
+    if not isinstance(document, dict) or not isinstance(document.get(ROOT_KEY), dict):
+        raise BagError(f'{file}: not a rosbag2 metadata file (no {ROOT_KEY})')
+    metadata = document[ROOT_KEY]
+    if metadata.get('storage_identifier') != 'mcap':
+        raise BagError(f'{file}: storage {metadata.get("storage_identifier")!r}, this reader reads mcap')
+    if not isinstance(metadata.get('relative_file_paths'), list):
+        raise BagError(f'{file}: no relative_file_paths')
+    return metadata
+
+
+class BagReader:
+    """Reads a bag directory: its topics, and its messages in receive-time order."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self.metadata = read_metadata(self.path)
+        self.files = [self.path / name for name in self.metadata['relative_file_paths']]
+        for file in self.files:
+            if not file.is_file():
+                raise BagError(f'{self.path}: data file {file.name} is missing')
+        self.topics = {entry['topic_metadata']['name']: TopicInfo(
+            entry['topic_metadata']['name'], entry['topic_metadata']['type'],
+            list(entry['topic_metadata'].get('offered_qos_profiles') or []),
+            entry['topic_metadata'].get('type_description_hash', ''),
+            entry['topic_metadata'].get('serialization_format', 'cdr'))
+            for entry in self.metadata.get('topics_with_message_count', [])}
+
+    def messages(self, topics: set[str] | None = None) -> Iterator[BagMessage]:
+        """Every message (of ``topics``, if given), file after file, each file in log-time order."""
+        for file in self.files:
+            try:
+                with file.open('rb') as stream:
+                    reader = make_reader(stream)
+                    for _, channel, message in reader.iter_messages(
+                            topics=sorted(topics) if topics is not None else None, log_time_order=True):
+                        yield BagMessage(channel.topic, bytes(message.data), message.log_time, message.publish_time)
+            except (McapError, OSError, ValueError) as error:
+                raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error})') from error
+
+
+# ----- info
+
+
+def _human_size(size: int) -> str:
+    value = float(size)
+    for unit in ('B', 'KiB', 'MiB', 'GiB'):
+        if value < 1024 or unit == 'GiB':
+            return f'{value:.1f} {unit}' if unit != 'B' else f'{size} B'
+        value /= 1024
+    raise AssertionError('unreachable')
+
+
+def _stamp(ns: int) -> str:
+    seconds, rest = divmod(ns, 1_000_000_000)
+    text = time.strftime('%b %d %Y %H:%M:%S', time.localtime(seconds))
+    return f'{text}.{rest:09d} ({seconds}.{rest:09d})'
+
+
+def info_text(path: str | os.PathLike[str]) -> str:
+    """What ``ros2 bag info`` prints for the bag."""
+    metadata = read_metadata(path)
+    bag = Path(path)
+    size = sum((bag / f).stat().st_size for f in metadata['relative_file_paths'] if (bag / f).is_file())
+    start = int(metadata['starting_time']['nanoseconds_since_epoch'])
+    duration = int(metadata['duration']['nanoseconds'])
+    topics = metadata.get('topics_with_message_count', [])
+    width = max((len(t['topic_metadata']['name']) for t in topics), default=0)
+    lines = [
+        f'Files:             {(chr(10) + " " * 19).join(metadata["relative_file_paths"])}',
+        f'Bag size:          {_human_size(size)}',
+        'Storage id:        mcap',
+        f'ROS Distro:        {metadata.get("ros_distro", "")}',
+        f'Duration:          {duration // 1_000_000_000}.{duration % 1_000_000_000:09d}s',
+        f'Start:             {_stamp(start)}',
+        f'End:               {_stamp(start + duration)}',
+        f'Messages:          {metadata["message_count"]}',
+    ]
+    for index, entry in enumerate(topics):
+        topic = entry['topic_metadata']
+        label = 'Topic information: ' if index == 0 else ' ' * 19
+        lines.append(f'{label}Topic: {topic["name"]:<{width}} | Type: {topic["type"]} | '
+                     f'Count: {entry["message_count"]} | Serialization Format: {topic["serialization_format"]}')
+    if not topics:
+        lines.append('Topic information: ')
+    lines += ['Service:           0', 'Service information: ']
+    return '\n'.join(lines)
