@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -28,8 +29,10 @@ from typing import Any
 
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from cell_bringup.errors import CellError
@@ -163,8 +166,9 @@ class BagWriter:
 
     def __init__(self, path: str | os.PathLike[str], *, compression: str = 'none',
                  chunk_size: int = DEFAULT_CHUNK_SIZE, max_bagfile_size: int = 0, max_bagfile_duration_s: float = 0.0,
-                 custom_data: dict[str, str] | None = None) -> None:
+                 custom_data: dict[str, str] | None = None, file_prefix: str | None = None) -> None:
         self.path = Path(path)
+        self.file_prefix = file_prefix or self.path.name
         if compression not in ('none', 'zstd'):
             raise BagError(f'unknown compression {compression!r} (none or zstd)')
         if chunk_size <= 0 or max_bagfile_size < 0 or max_bagfile_duration_s < 0:
@@ -185,6 +189,7 @@ class BagWriter:
         self.files: list[_FileStats] = []
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
+        self._definitions: dict[str, str] = {}
         self._stream: Any = None
         self._writer: Writer | None = None
         self._closed = False
@@ -193,7 +198,7 @@ class BagWriter:
     # -- files
 
     def _open_file(self) -> None:
-        name = f'{self.path.name}_{len(self.files)}.mcap'
+        name = f'{self.file_prefix}_{len(self.files)}.mcap'
         self._stream = (self.path / name).open('wb')
         self._writer = Writer(self._stream, chunk_size=self.chunk_size,
                               compression=CompressionType.ZSTD if self.compression == 'zstd' else CompressionType.NONE)
@@ -214,8 +219,10 @@ class BagWriter:
     def _register(self, topic: TopicInfo) -> None:
         assert self._writer is not None
         if topic.type not in self._schemas:
+            if topic.type not in self._definitions:
+                self._definitions[topic.type] = message_definition(topic.type)
             self._schemas[topic.type] = self._writer.register_schema(
-                name=topic.type, encoding='ros2msg', data=message_definition(topic.type).encode())
+                name=topic.type, encoding='ros2msg', data=self._definitions[topic.type].encode())
         self._channels[topic.name] = self._writer.register_channel(
             topic=topic.name, message_encoding=topic.serialization_format, schema_id=self._schemas[topic.type],
             metadata={'offered_qos_profiles': yaml.safe_dump(topic.offered_qos_profiles, sort_keys=False),
@@ -227,15 +234,18 @@ class BagWriter:
 
     # -- API
 
-    def add_topic(self, topic: TopicInfo) -> TopicInfo:
-        """Register a topic (its definition and hash are looked up if the hash is not given)."""
+    def add_topic(self, topic: TopicInfo, definition: str | None = None) -> TopicInfo:
+        """Register a topic. Its ``ros2msg`` definition and hash are looked up among the installed
+        interfaces unless given (a recovered bag brings its own)."""
+        if definition is not None:
+            self._definitions.setdefault(topic.type, definition)
         if self._closed:
             raise BagError(f'{self.path} is closed')
         if topic.name in self.topics:
             if self.topics[topic.name].type != topic.type:
                 raise BagError(f'topic {topic.name} is already in the bag with type {self.topics[topic.name].type}')
             return self.topics[topic.name]
-        if not topic.type_description_hash:
+        if not topic.type_description_hash and definition is None:
             topic = TopicInfo(topic.name, topic.type, topic.offered_qos_profiles, type_hash(topic.type),
                               topic.serialization_format)
         self._register(topic)  # fails with UnknownTypeError before the topic is kept
@@ -360,6 +370,134 @@ class BagReader:
                         yield BagMessage(channel.topic, bytes(message.data), message.log_time, message.publish_time)
             except (McapError, OSError, ValueError) as error:
                 raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error})') from error
+
+
+# ----- recovery
+
+
+@dataclass
+class Recovery:
+    """What ``recover`` rebuilt, per data file: messages kept, chunks, and bytes cut off."""
+
+    files: list[tuple[str, int, int, int]] = field(default_factory=list)  # name, messages, chunks, lost bytes
+    kept: list[str] = field(default_factory=list)  # the original files, renamed aside
+
+    @property
+    def messages(self) -> int:
+        return sum(f[1] for f in self.files)
+
+    def summary(self) -> str:
+        lines = [f'{name}: {count} messages from {chunks} complete chunks'
+                 + (f', {lost} bytes after the last complete record dropped' if lost else ', complete')
+                 for name, count, chunks, lost in self.files]
+        lines.append(f'recovered {self.messages} messages; the originals are kept as {", ".join(self.kept)}')
+        return '\n'.join(lines)
+
+
+def _data_files(bag: Path) -> list[Path]:
+    def index(file: Path) -> tuple[int, str]:
+        tail = file.stem.rsplit('_', 1)[-1]
+        return (int(tail) if tail.isdigit() else 1 << 30, file.name)
+    return sorted(bag.glob('*.mcap'), key=index)
+
+
+def _salvage(file: Path) -> tuple[list[Any], int, int]:
+    """The records of ``file`` up to the first incomplete or corrupt one: (records, chunks, lost bytes)."""
+    records: list[Any] = []
+    chunks = 0
+    good_end = 0
+    with file.open('rb') as stream:
+        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    records.extend(breakup_chunk(record, validate_crc=True))  # whole, or raises
+                    chunks += 1
+                else:
+                    records.append(record)
+                good_end = stream.tell()
+            good_end = stream.tell()  # the closing magic after the footer
+        except (EndOfFile, McapError, ValueError, struct.error):
+            pass
+    return records, chunks, max(0, file.stat().st_size - good_end)
+
+
+def _yaml_or(text: str, default: Any) -> Any:
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return default
+    return default if value is None else value
+
+
+def _rewrite(writer: BagWriter, records: list[Any]) -> tuple[int, dict[str, str]]:
+    """Write the messages of salvaged records; return their count and the bag's custom data."""
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    custom: dict[str, str] = {}
+    count = 0
+    for record in records:
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Metadata) and record.name == 'rosbag2':
+            metadata = _yaml_or(record.metadata.get('serialized_metadata', ''), {})
+            custom = dict(metadata.get('custom_data') or {}) if isinstance(metadata, dict) else custom
+        elif isinstance(record, Message) and record.channel_id in channels:
+            channel = channels[record.channel_id]
+            schema = schemas.get(channel.schema_id)
+            if schema is None:
+                continue
+            if channel.topic not in writer.topics:
+                writer.add_topic(TopicInfo(channel.topic, schema.name,
+                                           list(_yaml_or(channel.metadata.get('offered_qos_profiles', ''), [])),
+                                           channel.metadata.get('topic_type_hash', ''), channel.message_encoding),
+                                 definition=schema.data.decode())
+            writer.write(channel.topic, record.data, record.log_time, record.publish_time)
+            count += 1
+    return count, custom
+
+
+def _set_aside(file: Path) -> Path:
+    target = file.with_name(file.name + '.orig')
+    suffix = 1
+    while target.exists():  # an earlier recovery's original stays too
+        target = file.with_name(f'{file.name}.orig{suffix}')
+        suffix += 1
+    os.replace(file, target)
+    return target
+
+
+def recover(path: str | os.PathLike[str]) -> Recovery:
+    """Rebuild a bag whose recorder died (no metadata.yaml, a data file cut mid-chunk).
+
+    Every message of every complete chunk of every data file is rewritten into new files of the
+    same names, with the schemas and channels the files carry, and a metadata.yaml is written.
+    The originals are renamed ``<name>.mcap.orig`` (never deleted).
+    """
+    bag = Path(path)
+    if not bag.is_dir():
+        raise BagError(f'{bag}: not a bag directory')
+    files = _data_files(bag)
+    if not files:
+        raise BagError(f'{bag}: no .mcap data files to recover')
+    work = bag / '.recovering'
+    if work.exists():
+        raise BagError(f'{work} exists: an earlier recovery was interrupted; look at it, then remove it')
+    report = Recovery()
+    writer = BagWriter(work, file_prefix=bag.name)
+    for file in files:
+        records, chunks, lost = _salvage(file)
+        count, custom = _rewrite(writer, records)
+        writer.custom_data.update(custom)
+        report.files.append((file.name, count, chunks, lost))
+    writer.close()
+    report.kept = [_set_aside(file).name for file in files]
+    for produced in sorted(work.iterdir()):
+        os.replace(produced, bag / produced.name)
+    work.rmdir()
+    return report
 
 
 # ----- info

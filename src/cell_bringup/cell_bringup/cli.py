@@ -4,6 +4,8 @@
     cell launch CONFIG [--check]             run a graph config until Ctrl-C
     cell run                                 the main job (for now: the default graph, checked)
     cell bag info BAG                        what `ros2 bag info` prints for a bag
+    cell bag recover BAG                     rebuild a bag whose recorder died, chunk by chunk
+    cell bag record [TOPIC...] [-a] [-e RE] [-x RE] [-o BAG]   record live topics until Ctrl-C
 
 Exit codes: 0 success; 1 a node failed (a required node exited, a node did
 not stop cleanly); 2 a usage or config error; 3 nodes did not come up in time.
@@ -13,9 +15,11 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 import threading
+import time
 from collections.abc import Sequence
 
 from cell_bringup import bag
@@ -119,6 +123,60 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_bag_recover(args: argparse.Namespace) -> int:
+    print(bag.recover(args.bag).summary(), flush=True)
+    print(bag.info_text(args.bag), flush=True)
+    return EXIT_OK
+
+
+def cmd_bag_record(args: argparse.Namespace) -> int:
+    import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
+    from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+    from rclpy.node import Node  # noqa: PLC0415
+    from rclpy.parameter import Parameter  # noqa: PLC0415
+
+    from cell_bringup.recorder import Recorder, Selection  # noqa: PLC0415
+
+    if not (args.topics or args.all or args.regex):
+        raise ConfigError('name topics, or give --all or --regex')
+    for pattern in (args.regex, args.exclude):
+        try:
+            re.compile(pattern)
+        except re.error as error:
+            raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
+    output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+    writer = bag.BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
+                           max_bagfile_duration_s=args.max_bag_duration)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = Node(args.node_name, context=context,
+                parameter_overrides=[Parameter('use_sim_time', value=args.use_sim_time)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    recorder = Recorder(node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude),
+                        use_sim_time=args.use_sim_time, queue_depth=args.queue_depth)
+    print(f'[cell bag record] recording into {output}; Ctrl-C stops', flush=True)
+    next_discovery = 0.0
+    try:
+        while not stop.is_set():
+            if time.monotonic() >= next_discovery:
+                for topic in recorder.discover():
+                    print(f'[cell bag record] subscribed to {topic}', flush=True)
+                next_discovery = time.monotonic() + 0.5
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        writer.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    print(recorder.report(), flush=True)
+    print(f'[cell bag record] {sum(c.written for c in recorder.counts.values())} messages in {output}', flush=True)
+    return EXIT_OK
+
+
 def _positive(text: str) -> float:
     try:
         value = float(text)
@@ -160,6 +218,23 @@ def parser() -> argparse.ArgumentParser:
     info = bags.add_parser('info', help='what `ros2 bag info` prints: duration, start, end, size, topics')
     info.add_argument('bag', help='the bag directory')
     info.set_defaults(func=cmd_bag_info)
+    recover = bags.add_parser('recover', help='rebuild a bag whose recorder died: every message of every complete '
+                                              'chunk, and a metadata.yaml (the originals are kept as *.orig)')
+    recover.add_argument('bag', help='the bag directory')
+    recover.set_defaults(func=cmd_bag_recover)
+    record = bags.add_parser('record', help='record live topics raw until Ctrl-C or SIGTERM, counting losses')
+    record.add_argument('topics', nargs='*', help='topic names to record')
+    record.add_argument('-a', '--all', action='store_true', help='record every topic')
+    record.add_argument('-e', '--regex', default='', help='record the topics matching this regular expression')
+    record.add_argument('-x', '--exclude', default='', help='leave out the topics matching this regular expression')
+    record.add_argument('-o', '--output', help='the bag directory to create (default: rosbag2_<date>-<time>)')
+    record.add_argument('--use-sim-time', action='store_true', help="log times from the graph's /clock")
+    record.add_argument('--compression', choices=('none', 'zstd'), default='none', help='MCAP chunk compression')
+    record.add_argument('--max-bag-size', type=int, default=0, metavar='BYTES', help='split at this file size')
+    record.add_argument('--max-bag-duration', type=float, default=0.0, metavar='S', help='split after this long')
+    record.add_argument('--queue-depth', type=int, default=1000, help='subscription depth per topic')
+    record.add_argument('--node-name', default='cell_bag_recorder', help='the recorder node\'s name')
+    record.set_defaults(func=cmd_bag_record)
     return top
 
 

@@ -10,6 +10,8 @@ import pytest
 import yaml
 from cell_msgs.msg import CutFeatures, SensorBlock
 from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
@@ -26,6 +28,7 @@ from cell_bringup.bag import (
     message_definition,
     qos_to_dict,
     read_metadata,
+    recover,
     type_hash,
 )
 from cell_bringup.cli import main
@@ -184,3 +187,61 @@ def test_info_prints_what_ros2_bag_info_prints(tmp_path: Path, capsys: pytest.Ca
            'Serialization Format: cdr' in text
     assert main(['bag', 'info', str(tmp_path / 'nothing')]) == 2
     assert 'not a bag' in capsys.readouterr().err
+
+
+def complete_chunk_messages(file: Path, cut: int) -> int:
+    """Messages in the chunks of an intact file that end before byte ``cut``."""
+    count = 0
+    with file.open('rb') as stream:
+        for record in StreamReader(stream, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                if stream.tell() > cut:
+                    break
+                count += sum(isinstance(r, Message) for r in breakup_chunk(record))
+    return count
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_a_killed_recorders_bag_is_recovered_chunk_by_chunk(tmp_path: Path, seed: int) -> None:
+    written = write_sample(tmp_path / 'intact', count=80, chunk_size=3_000)
+    intact = tmp_path / 'intact' / 'intact_0.mcap'
+    size = intact.stat().st_size
+    cut = int(np.random.default_rng(seed).integers(200, size - 100))
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    (killed / 'killed_0.mcap').write_bytes(intact.read_bytes()[:cut])  # no metadata.yaml, cut mid-record
+    expected = complete_chunk_messages(intact, cut)
+    report = recover(killed)
+    assert report.messages == expected and report.files[0][0] == 'killed_0.mcap'
+    assert (killed / 'killed_0.mcap.orig').stat().st_size == cut  # the original is kept
+    reader = BagReader(killed)
+    assert [(m.topic, m.data, m.log_time_ns) for m in reader.messages()] == written[:expected]
+    assert reader.metadata['message_count'] == expected
+    if expected:
+        with AnyReader([killed]) as any_reader:
+            assert sum(1 for _ in any_reader.messages()) == expected
+    assert 'recovered' in report.summary()
+
+
+def test_recovering_a_complete_bag_keeps_everything(tmp_path: Path) -> None:
+    written = write_sample(tmp_path / 'bag', count=10, max_bagfile_size=3_000, chunk_size=1_000)
+    (tmp_path / 'bag' / 'metadata.yaml').unlink()
+    report = recover(tmp_path / 'bag')
+    assert report.messages == 20 and len(report.files) > 1 and all(f[3] == 0 for f in report.files)
+    assert [(m.topic, m.data, m.log_time_ns) for m in BagReader(tmp_path / 'bag').messages()] == written
+    with pytest.raises(BagError, match=r'no \.mcap data files'):
+        (tmp_path / 'none').mkdir()
+        recover(tmp_path / 'none')
+
+
+def test_cell_bag_recover_says_how_much_it_recovered(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    write_sample(tmp_path / 'bag', count=30, chunk_size=2_000)
+    (tmp_path / 'bag' / 'metadata.yaml').unlink()
+    data = tmp_path / 'bag' / 'bag_0.mcap'
+    data.write_bytes(data.read_bytes()[:-3000])
+    assert main(['bag', 'info', str(tmp_path / 'bag')]) == 2
+    assert 'cell bag recover' in capsys.readouterr().err
+    assert main(['bag', 'recover', str(tmp_path / 'bag')]) == 0
+    out = capsys.readouterr().out
+    assert 'bag_0.mcap: ' in out and 'bytes after the last complete record dropped' in out and 'Messages:' in out
+    assert main(['bag', 'recover', str(tmp_path / 'nothing')]) == 2

@@ -1,0 +1,146 @@
+"""``cell bag record``: live topics into a rosbag2 MCAP bag, raw, counting what was lost.
+
+The recorder is an rclpy node (default name ``cell_bag_recorder``). Every ``discovery_period_s``
+it looks at the graph for topics matching the selection (a list of names, a regular expression,
+or all, minus exclusions) and subscribes to each new one **raw** (the CDR bytes, never
+deserialised) with a QoS that matches every publisher's offered QoS: reliable only if they all
+offer reliable, transient-local only if they all do, depth ``queue_depth``. The publishers' offered
+QoS profiles go into the bag. Each message is written with its receive time (or, with
+``use_sim_time``, the graph's /clock time) as log time and its source time as publish time.
+
+Lost messages are counted from gaps in the DDS publication sequence numbers of a topic's single
+publisher (a topic with several publishers is marked "not counted": rclpy's message info does not
+say which publisher sent a message). A gap is a message the publisher sent and we did not
+receive: a queue overflow, a best-effort loss, or a late subscription is not one (counting
+starts at the first message received).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import threading
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any, cast
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from cell_bringup.bag import BagWriter, TopicInfo, qos_to_dict
+
+
+def get_message(type_name: str) -> Any:
+    """The Python class of ``pkg/msg/Type`` (what rosidl_runtime_py.utilities.get_message does;
+    that package is not among the wheels here)."""
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+@dataclass
+class TopicCount:
+    written: int = 0
+    lost: int = 0
+    counted: bool = True  # False when the topic has several publishers
+    last_sequence: int | None = None
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Which topics to record: ``topics`` by name, or ``regex``, or ``all``; minus ``exclude``."""
+
+    topics: tuple[str, ...] = ()
+    regex: str = ''
+    all: bool = False
+    exclude: str = ''
+
+    def matches(self, name: str) -> bool:
+        if self.exclude and re.search(self.exclude, name):
+            return False
+        return self.all or name in self.topics or bool(self.regex and re.search(self.regex, name))
+
+
+class Recorder:
+    """Records the selected topics of a node's graph into a BagWriter (call ``discover`` often)."""
+
+    def __init__(self, node: Node, writer: BagWriter, selection: Selection, *, use_sim_time: bool = False,
+                 queue_depth: int = 1000) -> None:
+        self.node, self.writer, self.selection = node, writer, selection
+        self.use_sim_time = use_sim_time
+        self.queue_depth = queue_depth
+        self.counts: dict[str, TopicCount] = {}
+        self.problems: list[str] = []
+        self._subscriptions: dict[str, Any] = {}
+        self._lock = threading.Lock()
+
+    def discover(self) -> list[str]:
+        """Subscribe to matching topics not yet recorded; return the new ones."""
+        new = []
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self._subscriptions:
+                count = self.counts.get(name)
+                if count is not None and count.counted and len(self.node.get_publishers_info_by_topic(name)) > 1:
+                    count.counted = False
+                continue
+            if not self.selection.matches(name):
+                continue
+            if len(types) != 1:
+                self._problem(f'{name}: skipped, it has several types {types}')
+                continue
+            publishers = self.node.get_publishers_info_by_topic(name)
+            if not publishers:
+                continue  # only subscribers so far: wait for a publisher and its offered QoS
+            self._subscribe(name, types[0], publishers)
+            new.append(name)
+        return new
+
+    def _problem(self, text: str) -> None:
+        if text not in self.problems:
+            self.problems.append(text)
+            self.node.get_logger().warning(text)
+
+    def _subscribe(self, name: str, type_name: str, publishers: Iterable[Any]) -> None:
+        publishers = list(publishers)
+        offered = [info.qos_profile for info in publishers]
+        try:
+            message_type = get_message(type_name)
+            topic = self.writer.add_topic(TopicInfo(name, type_name, [qos_to_dict(q) for q in offered]))
+        except (ValueError, ModuleNotFoundError, AttributeError, RuntimeError) as error:
+            self._problem(f'{name}: skipped, type {type_name} cannot be recorded ({error})')
+            self._subscriptions[name] = None
+            return
+        qos = QoSProfile(
+            depth=self.queue_depth,
+            reliability=ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+            else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL
+            if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered) else DurabilityPolicy.VOLATILE)
+        self.counts[name] = TopicCount(counted=len(publishers) == 1)
+
+        def on_message(data: bytes, info: dict[str, int]) -> None:  # two arguments: rclpy passes msg_info
+            self._on_message(topic.name, data, info)
+
+        self._subscriptions[name] = self.node.create_subscription(message_type, name, cast(Any, on_message), qos,
+                                                                  raw=True)
+
+    def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
+        count = self.counts[topic]
+        log_time = self.node.get_clock().now().nanoseconds if self.use_sim_time else info['received_timestamp']
+        with self._lock:
+            self.writer.write(topic, data, log_time, info['source_timestamp'])
+            count.written += 1
+            sequence = info.get('publication_sequence_number')
+            if count.counted and sequence and 0 < sequence < 2**63:
+                if count.last_sequence is not None and sequence > count.last_sequence + 1:
+                    count.lost += sequence - count.last_sequence - 1
+                if count.last_sequence is None or sequence > count.last_sequence:
+                    count.last_sequence = sequence
+
+    def report(self) -> str:
+        width = max((len(t) for t in self.counts), default=5)
+        lines = [f'{"topic":<{width}}  {"written":>8}  {"lost":>6}']
+        for topic, count in sorted(self.counts.items()):
+            lost = str(count.lost) if count.counted else 'not counted (several publishers)'
+            lines.append(f'{topic:<{width}}  {count.written:>8}  {lost:>6}')
+        lines += [f'problem: {p}' for p in self.problems]
+        return '\n'.join(lines)

@@ -1,0 +1,80 @@
+"""`cell bag record` on a live graph: every message, raw and in order, its QoS, nothing lost, and a
+bag that rosbags decodes."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from cell_msgs.msg import CutFeatures
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
+from std_msgs.msg import String
+
+from cell_bringup.ament import find_executable
+from cell_bringup.bag import BagReader
+from cell_bringup.graph import GraphProbe
+from cell_bringup.process import child_environment
+
+
+@pytest.fixture
+def recorder_output(tmp_path: Path) -> Path:
+    return tmp_path / 'recorded'
+
+
+def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorder_output: Path) -> None:
+    namespace = f'/rec_{int(time.monotonic() * 1000) % 100000}'
+    chatter = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=50))
+    features = probe.node.create_publisher(CutFeatures, f'{namespace}/features', qos_profile_sensor_data)
+    ignored = probe.node.create_publisher(String, f'{namespace}/features_ignored', 10)
+    cell = find_executable('cell_bringup', 'cell')
+    process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'^{namespace}/', '-x', 'features_ignored$',
+                                '-o', str(recorder_output)], env=child_environment(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        probe.wait_until(lambda: chatter.get_subscription_count() > 0 and features.get_subscription_count() > 0,
+                         30.0, 'the recorder subscribed to both topics')
+        time.sleep(1.0)  # matched on our side first: let the recorder's side match too
+        sent = []
+        for i in range(300):
+            message = String(data=f'message {i}')
+            chatter.publish(message)
+            ignored.publish(message)
+            sent.append(message)
+            if i % 6 == 0:
+                features.publish(CutFeatures(record_id=f'r{i}', values=[float(i)], names=['x']))
+            time.sleep(0.002)
+        time.sleep(1.0)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+        probe.node.destroy_publisher(chatter)
+        probe.node.destroy_publisher(features)
+        probe.node.destroy_publisher(ignored)
+    assert process.returncode == 0, out + err
+    assert f'{namespace}/chatter' in out and 'not counted' not in out
+    report = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.startswith(namespace)}
+    assert report[f'{namespace}/chatter'] == ['300', '0'], out  # written, lost
+
+    reader = BagReader(recorder_output)
+    recorded = [m.data for m in reader.messages({f'{namespace}/chatter'})]
+    # The CDR of the wire (DDS pads it to 4 bytes, as rosbag2 records it), the same messages in order.
+    assert [deserialize_message(data, String) for data in recorded] == sent
+    assert all(data.startswith(serialize_message(message)) for data, message in zip(recorded, sent, strict=True))
+    assert reader.topics[f'{namespace}/chatter'].offered_qos_profiles[0]['reliability'] == 'reliable'
+    assert reader.topics[f'{namespace}/features'].offered_qos_profiles[0]['reliability'] == 'best_effort'
+    times = [m.log_time_ns for m in reader.messages()]
+    assert times == sorted(times)
+    assert all(m.publish_time_ns <= m.log_time_ns for m in reader.messages())
+    with AnyReader([recorder_output]) as any_reader:
+        decoded = [any_reader.deserialize(raw, c.msgtype) for c, _, raw in any_reader.messages()
+                   if c.topic.endswith('features')]
+    assert len(decoded) == 50 and decoded[1].record_id == 'r6' and list(decoded[1].values) == [6.0]
+    assert f'{namespace}/features_ignored' not in reader.topics  # excluded
