@@ -14,6 +14,7 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 
 from cell_bringup.ament import find_executable
 from cell_bringup.bag import BagReader
@@ -78,3 +79,69 @@ def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorde
                    if c.topic.endswith('features')]
     assert len(decoded) == 50 and decoded[1].record_id == 'r6' and list(decoded[1].values) == [6.0]
     assert f'{namespace}/features_ignored' not in reader.topics  # excluded
+
+
+class Command:
+    """A `cell ...` subprocess, ended by pid whatever happens."""
+
+    def __init__(self, *arguments: str) -> None:
+        self.process = subprocess.Popen([str(find_executable('cell_bringup', 'cell')), *arguments],
+                                        env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
+
+    def interrupt(self, timeout_s: float = 30.0) -> tuple[int, str]:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        out, err = self.process.communicate(timeout=timeout_s)
+        return self.process.returncode, out + err
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.communicate()
+
+
+def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphProbe, tmp_path: Path) -> None:
+    namespace = f'/rt_{int(time.monotonic() * 1000) % 100000}'
+    chatter = probe.node.create_publisher(String, f'{namespace}/a/chatter', QoSProfile(depth=50))
+    commands: list[Command] = []
+    try:
+        first = Command('bag', 'record', '-e', f'^{namespace}/a/', '-o', str(tmp_path / 'first'))
+        commands.append(first)
+        probe.wait_until(lambda: chatter.get_subscription_count() > 0, 30.0, 'the first recorder subscribed')
+        time.sleep(1.0)
+        for i in range(100):
+            chatter.publish(String(data=f'message {i} ' + 'x' * (i % 7)))  # lengths that need CDR padding
+            time.sleep(0.01)
+        time.sleep(0.5)
+        code, output = first.interrupt()
+        assert code == 0, output
+
+        again = Command('bag', 'record', '-e', f'^{namespace}/b/', '-o', str(tmp_path / 'again'))
+        commands.append(again)
+        player = Command('bag', 'play', str(tmp_path / 'first'),
+                         '--remap', f'{namespace}/a/chatter:={namespace}/b/chatter',
+                         '--start-paused', '--node-name', f'player_{namespace[1:]}')
+        commands.append(player)
+        probe.wait_until(lambda: probe.node.count_subscribers(f'{namespace}/b/chatter') > 0
+                         and probe.node.count_publishers(f'{namespace}/b/chatter') > 0, 30.0,
+                         'the player and the second recorder are on the remapped topic')
+        time.sleep(1.0)
+        resumed = probe.call(Trigger, f'/player_{namespace[1:]}/resume', Trigger.Request(), timeout_s=10.0)
+        assert resumed.success
+        code, output = player.process.wait(timeout=30.0), player.interrupt()[1]
+        assert code == 0 and '100 messages' in output, output
+        time.sleep(0.5)
+        code, output = again.interrupt()
+        assert code == 0, output
+    finally:
+        for command in commands:
+            command.close()
+        probe.node.destroy_publisher(chatter)
+    original = list(BagReader(tmp_path / 'first').messages())
+    replayed = list(BagReader(tmp_path / 'again').messages())
+    assert len(original) == len(replayed) == 100
+    assert [m.data for m in replayed] == [m.data for m in original]  # the same bytes, in order
+    drift = max(abs((r.log_time_ns - replayed[0].log_time_ns) - (o.log_time_ns - original[0].log_time_ns))
+                for o, r in zip(original, replayed, strict=True))
+    assert drift < 20e6, drift  # within 20 ms over a second of playback, through two processes

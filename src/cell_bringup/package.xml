@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap (bags) has no rosdep key: it comes from pip (requirements.txt). -->

@@ -6,6 +6,7 @@
     cell bag info BAG                        what `ros2 bag info` prints for a bag
     cell bag recover BAG                     rebuild a bag whose recorder died, chunk by chunk
     cell bag record [TOPIC...] [-a] [-e RE] [-x RE] [-o BAG]   record live topics until Ctrl-C
+    cell bag play BAG [--rate R] [--loop] [--clock [HZ]] ...     publish a bag into the graph
 
 Exit codes: 0 success; 1 a node failed (a required node exited, a node did
 not stop cleanly); 2 a usage or config error; 3 nodes did not come up in time.
@@ -129,13 +130,34 @@ def cmd_bag_recover(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_bag_record(args: argparse.Namespace) -> int:
-    import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
-    from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
-    from rclpy.node import Node  # noqa: PLC0415
-    from rclpy.parameter import Parameter  # noqa: PLC0415
+class _RosNode:
+    """A node in its own context with our signal handling: SIGINT/SIGTERM set ``stop``."""
 
-    from cell_bringup.recorder import Recorder, Selection  # noqa: PLC0415
+    def __init__(self, name: str, use_sim_time: bool = False) -> None:
+        import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
+        from rclpy.executors import MultiThreadedExecutor  # noqa: PLC0415
+        from rclpy.node import Node  # noqa: PLC0415
+        from rclpy.parameter import Parameter  # noqa: PLC0415
+
+        self.stop = threading.Event()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, lambda *_: self.stop.set())
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = Node(name, context=self.context,
+                         parameter_overrides=[Parameter('use_sim_time', value=use_sim_time)])
+        self.executor = MultiThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        import rclpy  # noqa: PLC0415
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def cmd_bag_record(args: argparse.Namespace) -> int:
+    from cell_bringup.recorder import Recorder, Selection  # noqa: PLC0415 (the other verbs need no ROS)
 
     if not (args.topics or args.all or args.regex):
         raise ConfigError('name topics, or give --all or --regex')
@@ -147,33 +169,61 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     writer = bag.BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
                            max_bagfile_duration_s=args.max_bag_duration)
-    stop = threading.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = Node(args.node_name, context=context,
-                parameter_overrides=[Parameter('use_sim_time', value=args.use_sim_time)])
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    recorder = Recorder(node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude),
+    ros = _RosNode(args.node_name, use_sim_time=args.use_sim_time)
+    recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude),
                         use_sim_time=args.use_sim_time, queue_depth=args.queue_depth)
     print(f'[cell bag record] recording into {output}; Ctrl-C stops', flush=True)
     next_discovery = 0.0
     try:
-        while not stop.is_set():
+        while not ros.stop.is_set():
             if time.monotonic() >= next_discovery:
                 for topic in recorder.discover():
                     print(f'[cell bag record] subscribed to {topic}', flush=True)
                 next_discovery = time.monotonic() + 0.5
-            executor.spin_once(timeout_sec=0.05)
+            ros.executor.spin_once(timeout_sec=0.05)
     finally:
+        ros.close()
         writer.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
     print(recorder.report(), flush=True)
     print(f'[cell bag record] {sum(c.written for c in recorder.counts.values())} messages in {output}', flush=True)
+    return EXIT_OK
+
+
+def cmd_bag_play(args: argparse.Namespace) -> int:
+    from cell_bringup.player import Player, PlayOptions  # noqa: PLC0415
+
+    remap = {}
+    for rule in args.remap:
+        old, sep, new = rule.partition(':=')
+        if not sep or not old or not new:
+            raise ConfigError(f'--remap {rule!r}: expected old:=new')
+        remap[old] = new
+    options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics), exclude=args.exclude_topics,
+                          regex=args.regex, remap=remap, clock_hz=args.clock, start_offset_s=args.start_offset,
+                          playback_duration_s=args.playback_duration, start_paused=args.start_paused)
+    options.check()
+    reader = bag.BagReader(args.bag)
+    ros = _RosNode(args.node_name)
+    try:
+        player = Player(ros.node, reader, options)
+        spinner = threading.Thread(target=ros.executor.spin, daemon=True)
+        spinner.start()
+        def stop_on_signal() -> None:
+            ros.stop.wait()
+            player.stop()
+
+        threading.Thread(target=stop_on_signal, daemon=True).start()
+        print(f'[cell bag play] playing {len(player.topics)} topics of {args.bag} at rate {args.rate}'
+              + (' (paused: call ~/resume)' if args.start_paused else ''), flush=True)
+        player.play()
+    finally:
+        ros.close()
+    late = sorted(player.errors_ns)
+    if late:
+        print(f'[cell bag play] {player.published} messages; lateness p50 {late[len(late) // 2] / 1e6:.3f} ms, '
+              f'p99 {late[min(len(late) - 1, int(len(late) * 0.99))] / 1e6:.3f} ms', flush=True)
+    else:
+        print(f'[cell bag play] {player.published} messages', flush=True)
     return EXIT_OK
 
 
@@ -235,6 +285,21 @@ def parser() -> argparse.ArgumentParser:
     record.add_argument('--queue-depth', type=int, default=1000, help='subscription depth per topic')
     record.add_argument('--node-name', default='cell_bag_recorder', help='the recorder node\'s name')
     record.set_defaults(func=cmd_bag_record)
+    play = bags.add_parser('play', help="publish a bag's messages raw with their recorded timing")
+    play.add_argument('bag', help='the bag directory')
+    play.add_argument('-r', '--rate', type=float, default=1.0, help='playback rate (default 1)')
+    play.add_argument('-l', '--loop', action='store_true', help='play again and again until Ctrl-C')
+    play.add_argument('--topics', nargs='+', default=[], help='play only these topics')
+    play.add_argument('--regex', default='', help='play only the topics matching this regular expression')
+    play.add_argument('-x', '--exclude-topics', default='', help='leave out topics matching this expression')
+    play.add_argument('--remap', nargs='+', default=[], metavar='OLD:=NEW', help='publish OLD as NEW')
+    play.add_argument('--clock', type=float, nargs='?', const=40.0, default=0.0, metavar='HZ',
+                      help='publish /clock from the bag time (default 40 Hz when given without a value)')
+    play.add_argument('--start-offset', type=float, default=0.0, metavar='S', help='start this far into the bag')
+    play.add_argument('--playback-duration', type=float, default=0.0, metavar='S', help='play only this long')
+    play.add_argument('--start-paused', action='store_true', help='wait for ~/resume before playing')
+    play.add_argument('--node-name', default='cell_bag_player', help="the player node's name")
+    play.set_defaults(func=cmd_bag_play)
     return top
 
 

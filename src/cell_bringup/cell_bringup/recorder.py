@@ -104,7 +104,8 @@ class Recorder:
         offered = [info.qos_profile for info in publishers]
         try:
             message_type = get_message(type_name)
-            topic = self.writer.add_topic(TopicInfo(name, type_name, [qos_to_dict(q) for q in offered]))
+            with self._lock:  # callbacks of other topics may be writing (a split re-registers topics)
+                topic = self.writer.add_topic(TopicInfo(name, type_name, [qos_to_dict(q) for q in offered]))
         except (ValueError, ModuleNotFoundError, AttributeError, RuntimeError) as error:
             self._problem(f'{name}: skipped, type {type_name} cannot be recorded ({error})')
             self._subscriptions[name] = None

@@ -1,0 +1,227 @@
+"""``cell bag play``: a bag's messages published raw into a live graph with their recorded timing.
+
+The player is an rclpy node (default name ``cell_bag_player``) with one publisher per played
+topic (the bag's type, the QoS the recorder saw offered: reliability, durability, depth) that
+publishes the recorded CDR bytes as they are. Messages go out in log-time order, one thread, so
+the order is kept at any rate. Message i is due at ``start + (t_i - t_0) / rate`` on a monotonic
+clock that stops while paused; the player sleeps until 1 ms before and spins for the rest.
+
+Control, like rosbag2's player: services ``~/pause``, ``~/resume`` and ``~/toggle_paused``
+(std_srvs/Trigger), and the parameter ``rate`` (``ros2 param set /cell_bag_player rate 2.0``; a
+rate change keeps the current position). With ``clock_hz`` > 0 it publishes ``/clock`` from the
+bag's time at that rate while playing, so ``use_sim_time`` nodes follow the bag.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from cell_bringup.bag import BagMessage, BagReader
+from cell_bringup.errors import ConfigError
+from cell_bringup.recorder import get_message
+
+SPIN_S = 0.001  # the last millisecond before a message is due is spun, not slept
+
+
+@dataclass
+class PlayOptions:
+    rate: float = 1.0
+    loop: bool = False
+    topics: tuple[str, ...] = ()
+    exclude: str = ''
+    regex: str = ''
+    remap: dict[str, str] = field(default_factory=dict)
+    clock_hz: float = 0.0
+    start_offset_s: float = 0.0
+    playback_duration_s: float = 0.0
+    start_paused: bool = False
+
+    def check(self) -> None:
+        if not self.rate > 0:
+            raise ConfigError(f'--rate must be > 0, got {self.rate}')
+        if self.clock_hz < 0 or self.start_offset_s < 0 or self.playback_duration_s < 0:
+            raise ConfigError('--clock, --start-offset and --playback-duration must be >= 0')
+        for pattern in (self.exclude, self.regex):
+            try:
+                re.compile(pattern)
+            except re.error as error:
+                raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
+
+    def selects(self, topic: str) -> bool:
+        if self.exclude and re.search(self.exclude, topic):
+            return False
+        if not self.topics and not self.regex:
+            return True
+        return topic in self.topics or bool(self.regex and re.search(self.regex, topic))
+
+
+def qos_from_dict(entries: list[dict[str, Any]]) -> QoSProfile:
+    """The QoS to publish a recorded topic with: what its publishers offered."""
+    entry = entries[0] if entries else {}
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(int(entry.get('depth', 10) or 10), 1),
+        reliability=ReliabilityPolicy.BEST_EFFORT if entry.get('reliability') == 'best_effort'
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if entry.get('durability') == 'transient_local'
+        else DurabilityPolicy.VOLATILE)
+
+
+class PlaybackClock:
+    """Bag time from a monotonic clock at a rate, stopping while paused (thread-safe)."""
+
+    def __init__(self, bag_start_ns: int, rate: float, paused: bool) -> None:
+        self._lock = threading.Lock()
+        self._bag_ns = float(bag_start_ns)
+        self._wall = time.monotonic()
+        self._rate = rate
+        self._paused = paused
+        self.changed = threading.Event()  # set on every pause, resume or rate change (wakes the player)
+
+    def now_ns(self) -> float:
+        with self._lock:
+            return self._now_ns()
+
+    def _now_ns(self) -> float:
+        return self._bag_ns if self._paused else self._bag_ns + (time.monotonic() - self._wall) * 1e9 * self._rate
+
+    def _rebase(self) -> None:
+        self._bag_ns = self._now_ns()
+        self._wall = time.monotonic()
+
+    @property
+    def rate(self) -> float:
+        return self._rate
+
+    def set_rate(self, rate: float) -> None:
+        with self._lock:
+            self._rebase()
+            self._rate = rate
+        self.changed.set()
+
+    def set_paused(self, paused: bool) -> None:
+        with self._lock:
+            self._rebase()
+            self._paused = paused
+        self.changed.set()
+
+    @property
+    def paused(self) -> bool:
+        return self._paused
+
+    def wall_until(self, bag_ns: float) -> float:
+        """Seconds of wall time until the bag time ``bag_ns`` (inf while paused)."""
+        with self._lock:
+            if self._paused:
+                return float('inf')
+            return (bag_ns - self._now_ns()) / 1e9 / self._rate
+
+
+class Player:
+    """Publishes a bag into the node's graph (``play`` blocks until done or ``stop``)."""
+
+    def __init__(self, node: Node, reader: BagReader, options: PlayOptions) -> None:
+        options.check()
+        self.node, self.reader, self.options = node, reader, options
+        self.topics = [t for t in reader.topics.values() if options.selects(t.name)]
+        if not self.topics:
+            raise ConfigError(f'{reader.path}: no topic of the bag is selected (it has {sorted(reader.topics)})')
+        self.publishers = {}
+        for topic in self.topics:
+            try:
+                message_type = get_message(topic.type)
+            except (ValueError, ModuleNotFoundError, AttributeError) as error:
+                raise ConfigError(f'{topic.name}: unknown message type {topic.type!r} ({error})') from None
+            name = options.remap.get(topic.name, topic.name)
+            self.publishers[topic.name] = node.create_publisher(
+                message_type, name, qos_from_dict(topic.offered_qos_profiles))
+        self.clock_publisher = node.create_publisher(Clock, '/clock', 10) if options.clock_hz > 0 else None
+        self.published = 0
+        self.errors_ns: list[float] = []  # lateness of each publication, ns (wall)
+        self._stop = threading.Event()
+        start = int(reader.metadata['starting_time']['nanoseconds_since_epoch'])
+        self.first_ns = start + int(options.start_offset_s * 1e9)
+        self.last_ns = self.first_ns + int(options.playback_duration_s * 1e9) if options.playback_duration_s else None
+        self.clock = PlaybackClock(self.first_ns, options.rate, options.start_paused)
+        node.declare_parameter('rate', options.rate, ParameterDescriptor(
+            description='Playback rate (1: as recorded).',
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1000.0)]))
+        node.add_on_set_parameters_callback(self._on_parameters)
+        for verb, paused in (('pause', True), ('resume', False), ('toggle_paused', None)):
+            node.create_service(Trigger, f'~/{verb}', self._pause_service(paused))
+
+    def _on_parameters(self, parameters: list[Any]) -> SetParametersResult:
+        for parameter in parameters:
+            if parameter.name == 'rate':
+                self.clock.set_rate(float(parameter.value))
+        return SetParametersResult(successful=True)
+
+    def _pause_service(self, paused: bool | None) -> Any:
+        def serve(_: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+            self.clock.set_paused(not self.clock.paused if paused is None else paused)
+            response.success, response.message = True, 'paused' if self.clock.paused else 'playing'
+            return response
+        return serve
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.clock.changed.set()
+
+    def _messages(self) -> Iterator[BagMessage]:
+        names = {t.name for t in self.topics}
+        for message in self.reader.messages(names):
+            if message.log_time_ns < self.first_ns:
+                continue
+            if self.last_ns is not None and message.log_time_ns > self.last_ns:
+                return
+            yield message
+
+    def _wait_until(self, bag_ns: float) -> bool:
+        """Sleep until ``bag_ns`` is due (publishing /clock meanwhile); False if stopped."""
+        period = 1.0 / self.options.clock_hz if self.clock_publisher else None
+        next_clock = time.monotonic()
+        while not self._stop.is_set():
+            remaining = self.clock.wall_until(bag_ns)
+            if self.clock_publisher is not None and period is not None and time.monotonic() >= next_clock:
+                self._publish_clock()
+                next_clock = time.monotonic() + period
+            if remaining <= 0:
+                return True
+            if remaining > SPIN_S:
+                pause = remaining - SPIN_S
+                if period is not None:
+                    pause = min(pause, max(next_clock - time.monotonic(), 0.0))
+                if self.clock.changed.wait(min(pause, 1.0)):  # woken early by resume, rate or stop
+                    self.clock.changed.clear()
+        return False
+
+    def _publish_clock(self) -> None:
+        assert self.clock_publisher is not None
+        now = int(self.clock.now_ns())
+        message = Clock()
+        message.clock.sec, message.clock.nanosec = divmod(now, 1_000_000_000)
+        self.clock_publisher.publish(message)
+
+    def play(self) -> int:
+        """Play (in loops if asked) until the end or ``stop``; return the messages published."""
+        while True:
+            for message in self._messages():
+                if not self._wait_until(message.log_time_ns):
+                    return self.published
+                lateness = -self.clock.wall_until(message.log_time_ns)
+                self.publishers[message.topic].publish(message.data)
+                self.errors_ns.append(lateness * 1e9)
+                self.published += 1
+            if not self.options.loop or self._stop.is_set():
+                return self.published
+            self.clock = PlaybackClock(self.first_ns, self.clock.rate, False)
