@@ -135,7 +135,7 @@ class _RosNode:
 
     def __init__(self, name: str, use_sim_time: bool = False) -> None:
         import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
-        from rclpy.executors import MultiThreadedExecutor  # noqa: PLC0415
+        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
         from rclpy.node import Node  # noqa: PLC0415
         from rclpy.parameter import Parameter  # noqa: PLC0415
 
@@ -146,12 +146,26 @@ class _RosNode:
         rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = Node(name, context=self.context,
                          parameter_overrides=[Parameter('use_sim_time', value=use_sim_time)])
-        self.executor = MultiThreadedExecutor(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self.spinner = threading.Thread(target=self._spin, daemon=True)
+
+    def _spin(self) -> None:
+        import rclpy  # noqa: PLC0415
+        from rclpy.executors import ExternalShutdownException  # noqa: PLC0415
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+        except RuntimeError:
+            if rclpy.ok(context=self.context):
+                raise
 
     def close(self) -> None:
         import rclpy  # noqa: PLC0415
         self.executor.shutdown()
+        if self.spinner.is_alive():
+            self.spinner.join(timeout=5.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
@@ -173,14 +187,13 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude),
                         use_sim_time=args.use_sim_time, queue_depth=args.queue_depth)
     print(f'[cell bag record] recording into {output}; Ctrl-C stops', flush=True)
-    next_discovery = 0.0
+    ros.spinner.start()  # messages are written from the executor's thread; topics are discovered here
     try:
-        while not ros.stop.is_set():
-            if time.monotonic() >= next_discovery:
-                for topic in recorder.discover():
-                    print(f'[cell bag record] subscribed to {topic}', flush=True)
-                next_discovery = time.monotonic() + 0.5
-            ros.executor.spin_once(timeout_sec=0.05)
+        while True:
+            for topic in recorder.discover():
+                print(f'[cell bag record] subscribed to {topic}', flush=True)
+            if ros.stop.wait(0.5):
+                break
     finally:
         ros.close()
         writer.close()
@@ -206,8 +219,7 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
     ros = _RosNode(args.node_name)
     try:
         player = Player(ros.node, reader, options)
-        spinner = threading.Thread(target=ros.executor.spin, daemon=True)
-        spinner.start()
+        ros.spinner.start()  # services and parameters; the messages go out from this thread
         def stop_on_signal() -> None:
             ros.stop.wait()
             player.stop()

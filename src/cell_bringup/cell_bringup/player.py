@@ -153,9 +153,10 @@ class Player:
         self.first_ns = start + int(options.start_offset_s * 1e9)
         self.last_ns = self.first_ns + int(options.playback_duration_s * 1e9) if options.playback_duration_s else None
         self.clock = PlaybackClock(self.first_ns, options.rate, options.start_paused)
-        node.declare_parameter('rate', options.rate, ParameterDescriptor(
-            description='Playback rate (1: as recorded).',
-            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=1000.0)]))
+        if not node.has_parameter('rate'):  # a node may host several players one after another
+            node.declare_parameter('rate', options.rate, ParameterDescriptor(
+                description='Playback rate (1: as recorded).',
+                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=100000.0)]))
         node.add_on_set_parameters_callback(self._on_parameters)
         for verb, paused in (('pause', True), ('resume', False), ('toggle_paused', None)):
             node.create_service(Trigger, f'~/{verb}', self._pause_service(paused))
