@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import signal
 import sys
 import threading
@@ -171,15 +170,11 @@ class _RosNode:
 
 
 def cmd_bag_record(args: argparse.Namespace) -> int:
-    from cell_bringup.recorder import Recorder, Selection  # noqa: PLC0415 (the other verbs need no ROS)
+    from cell_bringup.recorder import Recorder, Selection, check_patterns  # noqa: PLC0415 (no ROS for the others)
 
     if not (args.topics or args.all or args.regex):
         raise ConfigError('name topics, or give --all or --regex')
-    for pattern in (args.regex, args.exclude):
-        try:
-            re.compile(pattern)
-        except re.error as error:
-            raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
+    check_patterns(args.regex, args.exclude)
     output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     writer = bag.BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
                            max_bagfile_duration_s=args.max_bag_duration)

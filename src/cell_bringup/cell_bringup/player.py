@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 
 from cell_bringup.bag import BagMessage, BagReader
 from cell_bringup.errors import ConfigError
-from cell_bringup.recorder import get_message
+from cell_bringup.recorder import check_patterns, get_message
 
 SPIN_S = 0.001  # the last millisecond before a message is due is spun, not slept
 
@@ -52,11 +52,7 @@ class PlayOptions:
             raise ConfigError(f'--rate must be > 0, got {self.rate}')
         if self.clock_hz < 0 or self.start_offset_s < 0 or self.playback_duration_s < 0:
             raise ConfigError('--clock, --start-offset and --playback-duration must be >= 0')
-        for pattern in (self.exclude, self.regex):
-            try:
-                re.compile(pattern)
-            except re.error as error:
-                raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
+        check_patterns(self.exclude, self.regex)
 
     def selects(self, topic: str) -> bool:
         if self.exclude and re.search(self.exclude, topic):

@@ -28,6 +28,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from cell_bringup.bag import BagWriter, TopicInfo, qos_to_dict
+from cell_bringup.errors import ConfigError
 
 
 def get_message(type_name: str) -> Any:
@@ -43,6 +44,15 @@ class TopicCount:
     lost: int = 0
     counted: bool = True  # False when the topic has several publishers
     last_sequence: int | None = None
+
+
+def check_patterns(*patterns: str) -> None:
+    """ConfigError naming the first pattern that is not a regular expression."""
+    for pattern in patterns:
+        try:
+            re.compile(pattern)
+        except re.error as error:
+            raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
 
 
 @dataclass(frozen=True)

@@ -89,7 +89,7 @@ class Hosted:
     def __init__(self, model: GprModel) -> None:
         self.model = model
         self.lock = threading.Lock()
-        self.fitted = threading.Condition()
+        self.fit_done = threading.Condition()  # notified when a fit ends
         self.fitting = False
         self.broken: str | None = None  # the error of an unusable model file
         self.message = 'not trained'
@@ -199,8 +199,8 @@ class Gpr(Node):
         try:
             hosted = self._hosted(request.model_name)
             if hosted.model.fitted is None and hosted.fitting:
-                with hosted.fitted:
-                    hosted.fitted.wait_for(lambda: hosted.model.fitted is not None or not hosted.fitting,
+                with hosted.fit_done:
+                    hosted.fit_done.wait_for(lambda: hosted.model.fitted is not None or not hosted.fitting,
                                            timeout=float(self.get_parameter('predict_wait_s').value))
             fitted, (mean, std_f, std_y) = hosted.model.predict(
                 request.features, request.num_features, list(request.feature_names))
@@ -243,9 +243,9 @@ class Gpr(Node):
         except GprError as failure:
             error = failure
         finally:
-            with hosted.fitted:
+            with hosted.fit_done:
                 hosted.fitting = False
-                hosted.fitted.notify_all()
+                hosted.fit_done.notify_all()
         changed = (model.size, model.version) != before or (request.replace and error is None)
         saved = ''
         if changed:
