@@ -1,25 +1,30 @@
-"""`cell bag record` on a live graph: every message, raw and in order, its QoS, nothing lost, and a
-bag that rosbags decodes."""
+"""`cell bag record` and `cell bag play` on a live graph: every message, raw and in order, its QoS, nothing
+lost, a bag that rosbags decodes, recording from a graph config, and /clock from a played bag."""
 
 from __future__ import annotations
 
 import signal
 import subprocess
+import textwrap
 import time
 from pathlib import Path
 
 import pytest
 from cell_msgs.msg import CutFeatures
-from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from cell_bringup.ament import find_executable
-from cell_bringup.bag import BagReader
+from cell_bringup.bag import BagReader, BagWriter, TopicInfo
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
+from cell_bringup.testing import GraphHarness
+
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 @pytest.fixture
@@ -145,3 +150,65 @@ def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphPr
     drift = max(abs((r.log_time_ns - replayed[0].log_time_ns) - (o.log_time_ns - original[0].log_time_ns))
                 for o, r in zip(original, replayed, strict=True))
     assert drift < 20e6, drift  # within 20 ms over a second of playback, through two processes
+
+
+def test_a_graph_config_records_on_the_graphs_simulated_time(
+        graph: GraphHarness, probe: GraphProbe, tmp_path: Path) -> None:
+    namespace = f'/cfg_{int(time.monotonic() * 1000) % 100000}'
+    output = tmp_path / 'bag'
+    config = tmp_path / 'graph.yaml'
+    config.write_text(textwrap.dedent(f'''
+        namespace: {namespace}
+        parameters: [{{use_sim_time: true}}]
+        nodes:
+          - {{package: cell_sim, executable: sim_clock, parameters: [{{use_sim_time: false, start_time_s: 500.0}}]}}
+          - {{package: cell_bringup, executable: bag_record, name: recorder,
+             arguments: [-e, '^{namespace}/chatter$', -o, {output}]}}
+    '''))
+    chatter = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=50))
+    try:
+        launcher = graph.launch(config)  # ready: the recorder node is in the graph under its config name
+        probe.wait_until(lambda: chatter.get_subscription_count() > 0, 30.0, 'the recorder subscribed')
+        time.sleep(1.0)
+        for i in range(50):
+            chatter.publish(String(data=f'message {i}'))
+            time.sleep(0.01)
+        time.sleep(0.5)
+        results = {r.name: r for r in launcher.shutdown()}
+    finally:
+        probe.node.destroy_publisher(chatter)
+    assert results[f'{namespace}/recorder'].clean, results
+    recorder_output = ''.join(p.output() for p in launcher.processes if p.name.endswith('recorder'))
+    assert f'{namespace}/chatter' in recorder_output
+    messages = list(BagReader(output).messages())
+    assert [deserialize_message(m.data, String).data for m in messages] == [f'message {i}' for i in range(50)]
+    # use_sim_time came from the config's parameters: log times are the sim clock's (from 500 s), not wall time.
+    assert all(500e9 <= m.log_time_ns < 5000e9 for m in messages), messages[0].log_time_ns
+
+
+def test_play_publishes_clock_from_the_bag_time(probe: GraphProbe, tmp_path: Path) -> None:
+    namespace = f'/clk_{int(time.monotonic() * 1000) % 100000}'
+    start_ns = 7_000_000_000_000  # 7000 s: far from any sim_clock of this test session
+    with BagWriter(tmp_path / 'bag') as writer:
+        writer.add_topic(TopicInfo(f'{namespace}/chatter', 'std_msgs/msg/String', []))
+        for i in range(20):
+            writer.write(f'{namespace}/chatter', serialize_message(String(data=str(i))), start_ns + i * 100_000_000)
+    seen: list[int] = []
+    subscription = probe.node.create_subscription(
+        Clock, '/clock', lambda m: seen.append(m.clock.sec * 10**9 + m.clock.nanosec), CLOCK_QOS)
+    player = Command('bag', 'play', str(tmp_path / 'bag'), '--clock', '50', '--start-paused',
+                     '--node-name', f'player_{namespace[1:]}')
+    try:
+        probe.wait_for_service(f'/player_{namespace[1:]}/resume', 30.0)
+        probe.wait_until(lambda: probe.node.count_publishers('/clock') > 0, 30.0, 'the player offers /clock')
+        time.sleep(1.0)
+        assert probe.call(Trigger, f'/player_{namespace[1:]}/resume', Trigger.Request(), timeout_s=10.0).success
+        assert player.process.wait(timeout=30.0) == 0, player.interrupt()[1]
+    finally:
+        player.close()
+        probe.node.destroy_subscription(subscription)
+    from_bag = [t for t in seen if start_ns <= t <= start_ns + 2_000_000_000]
+    # 1.9 s of bag time at 50 Hz: about 95 ticks; best effort may lose a few, and order is kept.
+    assert len(from_bag) >= 60, (len(from_bag), seen[:5])
+    assert from_bag == sorted(from_bag)
+    assert from_bag[-1] - from_bag[0] >= 1_500_000_000

@@ -22,6 +22,8 @@ setup(
     entry_points={
         'console_scripts': [
             'cell = cell_bringup.cli:main',
+            'bag_record = cell_bringup.cli:bag_record_main',
+            'bag_play = cell_bringup.cli:bag_play_main',
         ],
     },
 )

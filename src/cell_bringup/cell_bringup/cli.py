@@ -8,6 +8,13 @@
     cell bag record [TOPIC...] [-a] [-e RE] [-x RE] [-o BAG]   record live topics until Ctrl-C
     cell bag play BAG [--rate R] [--loop] [--clock [HZ]] ...     publish a bag into the graph
 
+``bag record`` and ``bag play`` also take ``--ros-args ...`` (node name, namespace, parameters such as
+``use_sim_time``), and the package has them as the executables ``bag_record`` and ``bag_play``, so
+that a graph config can record or play like any other node::
+
+    nodes:
+      - {package: cell_bringup, executable: bag_record, arguments: [-a, -o, /tmp/run/bag]}
+
 Exit codes: 0 success; 1 a node failed (a required node exited, a node did
 not stop cleanly); 2 a usage or config error; 3 nodes did not come up in time.
 """
@@ -132,7 +139,7 @@ def cmd_bag_recover(args: argparse.Namespace) -> int:
 class _RosNode:
     """A node in its own context with our signal handling: SIGINT/SIGTERM set ``stop``."""
 
-    def __init__(self, name: str, use_sim_time: bool = False) -> None:
+    def __init__(self, name: str, ros_args: Sequence[str], use_sim_time: bool | None = None) -> None:
         import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
         from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
         from rclpy.node import Node  # noqa: PLC0415
@@ -142,9 +149,11 @@ class _RosNode:
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, lambda *_: self.stop.set())
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = Node(name, context=self.context,
-                         parameter_overrides=[Parameter('use_sim_time', value=use_sim_time)])
+        rclpy.init(args=['cell', '--ros-args', *ros_args] if ros_args else None, context=self.context,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        # A flag given on the command line wins over the parameter files of --ros-args.
+        overrides = [] if use_sim_time is None else [Parameter('use_sim_time', value=use_sim_time)]
+        self.node = Node(name, context=self.context, parameter_overrides=overrides)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.spinner = threading.Thread(target=self._spin, daemon=True)
@@ -175,12 +184,15 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     if not (args.topics or args.all or args.regex):
         raise ConfigError('name topics, or give --all or --regex')
     check_patterns(args.regex, args.exclude)
+    if args.queue_depth < 1:
+        raise ConfigError(f'--queue-depth must be >= 1, got {args.queue_depth}')
     output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     writer = bag.BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
                            max_bagfile_duration_s=args.max_bag_duration)
-    ros = _RosNode(args.node_name, use_sim_time=args.use_sim_time)
+    ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
+    use_sim_time = bool(ros.node.get_parameter('use_sim_time').value)
     recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude),
-                        use_sim_time=args.use_sim_time, queue_depth=args.queue_depth)
+                        use_sim_time=use_sim_time, queue_depth=args.queue_depth)
     print(f'[cell bag record] recording into {output}; Ctrl-C stops', flush=True)
     ros.spinner.start()  # messages are written from the executor's thread; topics are discovered here
     try:
@@ -211,7 +223,7 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
                           playback_duration_s=args.playback_duration, start_paused=args.start_paused)
     options.check()
     reader = bag.BagReader(args.bag)
-    ros = _RosNode(args.node_name)
+    ros = _RosNode(args.node_name, args.ros_args)
     try:
         player = Player(ros.node, reader, options)
         ros.spinner.start()  # services and parameters; the messages go out from this thread
@@ -311,12 +323,28 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv and argv[:1] == ['bag']:  # `cell node` passes its own through untouched
+        at = argv.index('--ros-args')
+        argv, ros_args = argv[:at], argv[at + 1:]
     args = parser().parse_args(argv)
+    args.ros_args = ros_args
     try:
         return int(args.func(args))
     except CellError as error:
         _error(str(error))
         return EXIT_USAGE
+
+
+def bag_record_main() -> int:
+    """The ``bag_record`` executable: ``cell bag record`` as a node of a graph config."""
+    return main(['bag', 'record', *sys.argv[1:]])
+
+
+def bag_play_main() -> int:
+    """The ``bag_play`` executable: ``cell bag play`` as a node of a graph config."""
+    return main(['bag', 'play', *sys.argv[1:]])
 
 
 if __name__ == '__main__':

@@ -1,0 +1,53 @@
+"""`cell bag ...` refuses bad option values with a clear message and exit 2, before it touches the graph
+or the disk."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cell_bringup import cli
+
+
+@pytest.mark.parametrize(('arguments', 'message'), [
+    (['bag', 'record', '-o', '{out}'], 'name topics, or give --all or --regex'),
+    (['bag', 'record', '-e', '(', '-o', '{out}'], "bad regular expression '('"),
+    (['bag', 'record', '-a', '-x', '[', '-o', '{out}'], "bad regular expression '['"),
+    (['bag', 'record', '-a', '--queue-depth', '0', '-o', '{out}'], '--queue-depth must be >= 1'),
+    (['bag', 'record', '-a', '--max-bag-size', '-5', '-o', '{out}'], 'max_bagfile_size'),
+    (['bag', 'record', '-a', '--max-bag-duration', '-1', '-o', '{out}'], 'max_bagfile_duration_s'),
+    (['bag', 'record', '-a', '-o', '{existing}'], 'a bag is never overwritten'),
+    (['bag', 'play', '{bag}', '--rate', '0'], '--rate must be > 0'),
+    (['bag', 'play', '{bag}', '--clock', '-2'], '--clock, --start-offset and --playback-duration must be >= 0'),
+    (['bag', 'play', '{bag}', '--start-offset', '-1'], 'must be >= 0'),
+    (['bag', 'play', '{bag}', '--remap', 'nothing'], "--remap 'nothing': expected old:=new"),
+    (['bag', 'play', '{bag}', '--regex', '*'], "bad regular expression '*'"),
+    (['bag', 'play', '{out}'], 'no such directory'),
+    (['bag', 'play', '{existing}'], 'no metadata.yaml'),
+    (['bag', 'info', '{existing}'], 'no metadata.yaml'),
+    (['bag', 'recover', '{out}'], 'not a bag directory'),
+])
+def test_bad_option_values_are_named_with_exit_2(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], arguments: list[str], message: str) -> None:
+    (tmp_path / 'existing').mkdir()
+    paths = {'out': tmp_path / 'out', 'existing': tmp_path / 'existing', 'bag': tmp_path / 'existing'}
+    code = cli.main([a.format(**{k: str(v) for k, v in paths.items()}) for a in arguments])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_USAGE, err
+    assert err.startswith('cell: error: ') and message in err, err
+    assert not (tmp_path / 'out').exists()  # nothing written
+
+
+@pytest.mark.parametrize('arguments', [
+    ['bag', 'play', 'x', '--rate', 'fast'],
+    ['bag', 'record', '-a', '--compression', 'lz4'],
+    ['bag', 'record', '-a', '--max-bag-size', '1e6'],
+    ['bag', 'frobnicate'],
+])
+def test_malformed_options_are_refused_by_the_parser(
+        capsys: pytest.CaptureFixture[str], arguments: list[str]) -> None:
+    with pytest.raises(SystemExit) as exited:
+        cli.main(arguments)
+    assert exited.value.code == cli.EXIT_USAGE
+    assert 'error:' in capsys.readouterr().err
