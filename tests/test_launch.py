@@ -101,8 +101,8 @@ def test_default_config_brings_the_whole_cell_up_and_down(graph: GraphHarness, r
     assert_left_the_graph(ros_domain, names)
 
 
-def test_cell_run_checks_the_default_graph_and_exits_0(cli: list[CellCli], ros_domain: int) -> None:
-    cli.append(CellCli('run'))
+def test_cell_launch_check_brings_the_default_graph_up_and_down(cli: list[CellCli], ros_domain: int) -> None:
+    cli.append(CellCli('launch', CELL_CONFIG, '--check'))
     code, out, err = cli[-1].finish(timeout_s=120.0)
     assert code == 0, out + err
     assert_left_the_graph(ros_domain, {spec.full_name for spec in load_config(CELL_CONFIG).nodes})

@@ -2,7 +2,8 @@
 
     cell node PACKAGE EXECUTABLE [ARGS...]   run one node, as `ros2 run` does
     cell launch CONFIG [--check]             run a graph config until Ctrl-C
-    cell run                                 the main job (for now: the default graph, checked)
+    cell run [--panels N] [--seed S] ...      the main job: a whole campaign, recorded, with its report
+    cell report RUN_DIR                      rewrite a run's report from its holes.csv
     cell bag info BAG                        what `ros2 bag info` prints for a bag
     cell bag recover BAG                     rebuild a bag whose recorder died, chunk by chunk
     cell bag record [TOPIC...] [-a] [-e RE] [-x RE] [-o BAG]   record live topics until Ctrl-C
@@ -28,6 +29,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from typing import Any
 
 from cell_bringup import bag
 from cell_bringup.ament import find_executable, package_executables
@@ -122,7 +124,21 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    return launch(load_config(args.config), check=True, ready_timeout_s=args.ready_timeout)
+    from cell_bringup.campaign import CampaignOptions, run_campaign  # noqa: PLC0415 (pulls in matplotlib)
+
+    options = CampaignOptions(
+        panels=args.panels, first_panel=args.first_panel, seed=args.seed, scenario_file=args.scenario or '',
+        theta1_mm=args.theta1, theta2_mm=args.theta2, initial_dataset_size=args.initial_dataset_size,
+        real_time_factor=args.rtf, evaluation_mode=not args.no_evaluation, bag_images=not args.no_images,
+        bag_raw_signals=not args.no_raw_signals, campaign_id=args.campaign_id or '', output=args.output or '',
+        config=args.config, timeout_s=args.timeout)
+    return run_campaign(options)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from cell_bringup.report import report_main  # noqa: PLC0415
+
+    return report_main([str(args.run_dir)])
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
@@ -256,32 +272,30 @@ def _positive(text: str) -> float:
     return value
 
 
-def parser() -> argparse.ArgumentParser:
-    top = argparse.ArgumentParser(prog='cell', description=__doc__.split('\n\n')[0])
-    verbs = top.add_subparsers(dest='verb', required=True, metavar='VERB')
+def _add_run(verbs: Any) -> None:
+    run = verbs.add_parser('run', help='the main job: a whole campaign on the simulated cell, recorded, with its '
+                                       'report (runs/<campaign>/)')
+    run.add_argument('--panels', type=int, default=7, help='panels of 44 holes (default 7, as the paper)')
+    run.add_argument('--first-panel', type=int, default=1, help='first panel (default 1)')
+    run.add_argument('--seed', type=int, default=0, help='seed of the perturbations and the simulated process')
+    run.add_argument('--scenario', help='scenario YAML merged over the default one (cell_sim)')
+    run.add_argument('--theta1', type=float, default=0.06, help='uncertainty threshold of Model 1, mm')
+    run.add_argument('--theta2', type=float, default=0.06, help='uncertainty threshold of Model 2, mm')
+    run.add_argument('--initial-dataset-size', type=int, default=43, help='cuts per model before predicting')
+    run.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the simulated clock (default 20)')
+    run.add_argument('--no-evaluation', action='store_true',
+                     help='measure only the cuts the algorithm inspects (default: every cut, for evaluation)')
+    run.add_argument('--no-images', action='store_true', help='leave the camera images out of the bag')
+    run.add_argument('--no-raw-signals', action='store_true', help="leave the DAQ's sample blocks out of the bag")
+    run.add_argument('--campaign-id', help='campaign id (default: c<date>_<time>)')
+    run.add_argument('-o', '--output', help='run folder to create (default: runs/<campaign id>)')
+    run.add_argument('--config', default=DEFAULT_CONFIG, help='graph config (default: %(default)s)')
+    run.add_argument('--timeout', type=_positive, default=7200.0, metavar='S',
+                     help='abort the campaign after this long (wall time, default 7200 s)')
+    run.set_defaults(func=cmd_run)
 
-    node = verbs.add_parser('node', help='run one node of a package, as `ros2 run` does')
-    node.add_argument('package')
-    node.add_argument('executable', nargs='?')
-    node.add_argument('arguments', nargs=argparse.REMAINDER,
-                      help='passed to the node, e.g. --ros-args -p name:=value')
-    node.add_argument('--list', action='store_true', help="list the package's executables")
-    node.set_defaults(func=cmd_node)
 
-    for name, func, text in (
-            ('launch', cmd_launch, 'run a graph config until Ctrl-C or SIGTERM'),
-            ('run', cmd_run, 'the main job: bring the default graph up, show every node, stop it')):
-        verb = verbs.add_parser(name, help=text)
-        if name == 'launch':
-            verb.add_argument('config', help='graph config: a path or package://<pkg>/<path>')
-            verb.add_argument('--check', action='store_true',
-                              help='bring the graph up, show every node, then shut it down')
-        else:
-            verb.add_argument('--config', default=DEFAULT_CONFIG, help='graph config (default: %(default)s)')
-        verb.add_argument('--ready-timeout', type=_positive, metavar='S',
-                          help="seconds for every node to appear (default: the config's ready_timeout_s)")
-        verb.set_defaults(func=func)
-
+def _add_bag(verbs: Any) -> None:
     bags = verbs.add_parser('bag', help='rosbag2 bags (MCAP storage)').add_subparsers(
         dest='bag_verb', required=True, metavar='BAG_VERB')
     info = bags.add_parser('info', help='what `ros2 bag info` prints: duration, start, end, size, topics')
@@ -319,6 +333,35 @@ def parser() -> argparse.ArgumentParser:
     play.add_argument('--start-paused', action='store_true', help='wait for ~/resume before playing')
     play.add_argument('--node-name', default='cell_bag_player', help="the player node's name")
     play.set_defaults(func=cmd_bag_play)
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog='cell', description=__doc__.split('\n\n')[0])
+    verbs = top.add_subparsers(dest='verb', required=True, metavar='VERB')
+
+    node = verbs.add_parser('node', help='run one node of a package, as `ros2 run` does')
+    node.add_argument('package')
+    node.add_argument('executable', nargs='?')
+    node.add_argument('arguments', nargs=argparse.REMAINDER,
+                      help='passed to the node, e.g. --ros-args -p name:=value')
+    node.add_argument('--list', action='store_true', help="list the package's executables")
+    node.set_defaults(func=cmd_node)
+
+    launch = verbs.add_parser('launch', help='run a graph config until Ctrl-C or SIGTERM')
+    launch.add_argument('config', help='graph config: a path or package://<pkg>/<path>')
+    launch.add_argument('--check', action='store_true', help='bring the graph up, show every node, then shut it down')
+    launch.add_argument('--ready-timeout', type=_positive, metavar='S',
+                        help="seconds for every node to appear (default: the config's ready_timeout_s)")
+    launch.set_defaults(func=cmd_launch)
+
+    _add_run(verbs)
+
+    report = verbs.add_parser('report', help="rewrite a run's figures, report.html and summary.json from its "
+                                             'holes.csv')
+    report.add_argument('run_dir', help='the run folder')
+    report.set_defaults(func=cmd_report)
+
+    _add_bag(verbs)
     return top
 
 

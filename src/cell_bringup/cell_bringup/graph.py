@@ -16,19 +16,18 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import rclpy
-from rclpy.action import ActionClient, get_action_server_names_and_types_by_node
+from rclpy.action import get_action_server_names_and_types_by_node
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from cell_bringup.calls import BlockingCalls
 from cell_bringup.errors import GraphTimeoutError
 
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 POLL_PERIOD_S = 0.05
-# Time for the far side of a new connection to discover us, s (see send_goal).
-SETTLE_S = 0.5
 T = TypeVar('T')
 
 
@@ -58,11 +57,9 @@ class GraphProbe:
         # A leading underscore hides the node from `ros2 node list`.
         self.node = rclpy.create_node(
             f'_{name}_{os.getpid()}', context=self.context, start_parameter_services=False)
-        # Clients are kept: a new one must first be discovered by its server (see send_goal).
-        self._action_clients: dict[tuple[Any, str], ActionClient] = {}
-        self._service_clients: dict[tuple[Any, str], Any] = {}
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
+        self.calls = BlockingCalls(self.node, self._executor)
         self._thread = threading.Thread(target=self._spin, name='graph probe', daemon=True)
         self._thread.start()
 
@@ -79,10 +76,7 @@ class GraphProbe:
         """Destroy the node, shut the context down and join the executor thread."""
         if not self.context.ok():
             return
-        for client in self._action_clients.values():
-            client.destroy()
-        for service_client in self._service_clients.values():
-            self.node.destroy_client(service_client)
+        self.calls.close()
         self._executor.remove_node(self.node)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -160,24 +154,10 @@ class GraphProbe:
         self.wait_until(lambda: f'{name}/_action/send_goal' in self.services(), timeout_s,
                         f'action {name} did not appear')
 
+    # --- calls (see cell_bringup.calls) ------------------------------------------------------
     def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0) -> Any:
         """Call a service and return its response, waiting at most ``timeout_s`` in all."""
-        key = (service_type, name)
-        client = self._service_clients.get(key)
-        fresh = client is None
-        if client is None:
-            client = self._service_clients[key] = self.node.create_client(service_type, name)
-        deadline = time.monotonic() + timeout_s
-        if not client.wait_for_service(timeout_sec=timeout_s):
-            raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
-        if fresh:
-            time.sleep(SETTLE_S)  # as for actions: let the server discover our reply reader
-        future = client.call_async(request)
-        try:
-            return self._wait_future(future, deadline, f'service {name} did not answer within {timeout_s:g} s')
-        except GraphTimeoutError:
-            client.remove_pending_request(future)
-            raise
+        return self.calls.call(service_type, name, request, timeout_s)
 
     def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
                    feedback: list[Any] | None = None) -> Any:
@@ -187,61 +167,20 @@ class GraphProbe:
         GraphTimeoutError if the server is absent, rejects the goal, or does
         not finish in time (the goal is then canceled).
         """
-        deadline = time.monotonic() + timeout_s
-        handle = self.send_goal(action_type, name, goal, timeout_s, feedback)
-        return self.action_result(handle, max(deadline - time.monotonic(), 0.0))
+        return self.calls.run_action(action_type, name, goal, timeout_s, feedback=feedback)
 
     def send_goal(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
                   feedback: list[Any] | None = None) -> Any:
         """Send a goal and return its accepted goal handle (for ``action_result`` or ``cancel_goal``)."""
-        key = (action_type, name)
-        client = self._action_clients.get(key)
-        fresh = client is None
-        if client is None:
-            client = self._action_clients[key] = ActionClient(self.node, action_type, name)
-        deadline = time.monotonic() + timeout_s
-        if not client.wait_for_server(timeout_sec=timeout_s):
-            raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
-        if fresh:
-            # "Available" means we see the server; its side may not see our reply readers yet,
-            # and a reply sent before it does is lost. Give discovery a moment on first use.
-            time.sleep(SETTLE_S)
-        on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
-        # rclpy's ActionClient registers a request only after sending it: a response taken by the
-        # executor thread in between is dropped. Sending from the executor thread avoids that race.
-        sent = self._in_executor(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), deadline)
-        handle = self._wait_future(sent, deadline, f'action {name} did not answer the goal')
-        if not handle.accepted:
-            raise GraphTimeoutError(f'action {name} rejected the goal')
-        return handle
+        return self.calls.send_goal(action_type, name, goal, timeout_s, feedback=feedback)
 
     def action_result(self, handle: Any, timeout_s: float = 30.0) -> Any:
         """The result of an accepted goal; cancels the goal if it does not finish in time."""
-        deadline = time.monotonic() + timeout_s
-        try:
-            result = self._in_executor(handle.get_result_async, deadline)
-            return self._wait_future(result, deadline, 'the action did not finish').result
-        except GraphTimeoutError:
-            handle.cancel_goal_async()
-            raise
+        return self.calls.action_result(handle, timeout_s)
 
     def cancel_goal(self, handle: Any, timeout_s: float = 10.0) -> Any:
         """Ask the server to cancel a goal; returns its CancelGoal response."""
-        deadline = time.monotonic() + timeout_s
-        future = self._in_executor(handle.cancel_goal_async, deadline)
-        return self._wait_future(future, deadline, 'the action did not answer the cancel request')
-
-    def _in_executor(self, function: Callable[[], Any], deadline: float) -> Any:
-        """Run ``function`` in the executor's thread and return what it returns."""
-        task = self._executor.create_task(function)
-        return self._wait_future(task, deadline, 'the probe\'s executor did not run a task')
-
-    def _wait_future(self, future: Any, deadline: float, what: str) -> Any:
-        done = threading.Event()
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(max(deadline - time.monotonic(), 0.0)):
-            raise GraphTimeoutError(what)
-        return future.result()
+        return self.calls.cancel_goal(handle, timeout_s)
 
     def latest(self, message_type: Any, topic: str, timeout_s: float = 10.0,
                qos: QoSProfile = LATCHED_QOS) -> Any:

@@ -36,4 +36,5 @@
     theta2_mm: 0.06
     delta_mm: 0.2
     initial_dataset_size: 43
-    min_feature_subset: 20
+    seed: 0
+    evaluation_mode: true

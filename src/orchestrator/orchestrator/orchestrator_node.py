@@ -1,46 +1,218 @@
-"""orchestrator: runs the two-step active-learning procedure (paper table 2).
+"""orchestrator: runs the two-step active-learning procedure (paper table 2) on the cell.
 
 Interfaces (relative to the node's namespace):
 
-- ``~/state`` (cell_msgs/CellState, latched) and ``~/hole_records``
-  (cell_msgs/HoleRecord, one per finished hole); ``/diagnostics``;
-- services ``~/start`` (cell_msgs/StartCampaign), ``~/pause``, ``~/resume``
-  and ``~/abort`` (std_srvs/Trigger);
-- clients of the robots' and the feed drive's actions, the inspector's
-  Inspect action and the GPR services, and a subscription to the feature
-  extractor's ``feature_extractor/features``.
+- ``~/state`` (cell_msgs/CellState, latched, on every change) and ``~/hole_records``
+  (cell_msgs/HoleRecord, reliable, one per finished hole); ``/diagnostics`` once a second;
+- services ``~/start`` (cell_msgs/StartCampaign), ``~/pause``, ``~/resume`` and ``~/abort``
+  (std_srvs/Trigger);
+- clients of ``master_robot/move_to_hole``, ``slave_robot/move_to_hole``, ``master_robot/clamp``,
+  ``master_robot/set_pivot``, ``spindle_drive/countersink``, ``inspector/inspect`` (actions) and
+  ``gpr/predict``, ``gpr/train``, ``gpr/reset`` (services); a subscription to
+  ``feature_extractor/features``. It never reads the simulator's ``sim/`` topics.
 
-The state machine comes with issue #7; until then the cell stays IDLE and
-Start refuses with a message saying so.
+The procedure (orchestrator.procedure) runs in a worker thread and calls the cell through
+``RosCellPort``, whose calls block with a deadline (wall time) while the node's executor spins;
+goals are sent from the executor's thread (cell_bringup.calls). Start refuses while a campaign
+runs; Pause holds at the next state boundary; Abort cancels what runs and leaves the cell safe.
 """
 
 from __future__ import annotations
 
+import os
+import threading
+import time
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
 from cell_msgs.action import Clamp, Countersink, Inspect, MoveToHole, SetPivot
-from cell_msgs.msg import CellState, CutFeatures, HoleRecord
-from cell_msgs.srv import GprPredict, GprTrain, StartCampaign
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from cell_msgs.msg import CellState, CutFeatures, CutOutcome, HoleRecord
+from cell_msgs.srv import GprPredict, GprReset, GprTrain, StartCampaign
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from cell_bringup.calls import BlockingCalls, CallInterruptedError
+from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.node_main import run_node
+from orchestrator.errors import AbortRequestedError, StepError
+from orchestrator.journal import Journal
+from orchestrator.procedure import (
+    Control,
+    Features,
+    HoleResult,
+    Measurement,
+    Prediction,
+    Procedure,
+    ProcedureConfig,
+    State,
+    Status,
+)
 
 LATCHED_QOS = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RECORD_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+MODEL_NAMES = {1: 'model1', 2: 'model2'}
+# Feature vectors kept for cuts whose features arrived before the procedure asked for them.
+FEATURES_KEPT = 64
 
-# (name, default, description, low, high): the procedure's parameters, mm
-# unless stated; defaults are the paper's.
+# (name, default, description, low, high): the procedure's parameters, mm unless stated;
+# defaults are the paper's.
 PROCEDURE_PARAMETERS = (
     ('d1_mm', 2.0, 'Nominal depth D1 of the first cut, mm.', 0.5, 4.0),
     ('d2_mm', 2.74, 'Nominal final depth D2, mm.', 0.5, 4.0),
     ('sigma_p_mm', 0.25, 'Standard deviation of the perturbation P, mm.', 0.0, 1.0),
-    ('theta1_mm', 0.06, 'Uncertainty threshold of Model 1 on the predicted std, mm.', 0.0, 1.0),
-    ('theta2_mm', 0.06, 'Uncertainty threshold of Model 2 on the predicted std, mm.', 0.0, 1.0),
+    ('theta1_mm', 0.06, 'Uncertainty threshold of Model 1 on the predicted std of f, mm.', 0.0, 10.0),
+    ('theta2_mm', 0.06, 'Uncertainty threshold of Model 2 on the predicted std of f, mm.', 0.0, 10.0),
     ('delta_mm', 0.2, 'Depth tolerance delta of the final depth, mm.', 0.01, 1.0),
+    ('min_target_mm', 0.5, 'Shallowest target the orchestrator sends, mm.', 0.0, 10.0),
+    ('max_target_mm', 4.0, 'Deepest target the orchestrator sends, mm.', 0.1, 10.0),
+    ('pitch_x_mm', 25.0, 'Hole spacing along x on the panel (for the records), mm.', 0.1, 1000.0),
+    ('pitch_y_mm', 45.0, 'Hole spacing along y on the panel (for the records), mm.', 0.1, 1000.0),
 )
+# (name, default, description): wall-time bounds of the calls, s.
+TIMEOUT_PARAMETERS = (
+    ('move_timeout_s', 120.0, 'Longest wait for a robot move, s (wall).'),
+    ('clamp_timeout_s', 60.0, 'Longest wait for a clamp, release or pivot, s (wall).'),
+    ('cut_timeout_s', 120.0, 'Longest wait for a cut, s (wall).'),
+    ('features_timeout_s', 30.0, "Longest wait for a cut's features after the cut, s (wall)."),
+    ('inspect_timeout_s', 60.0, 'Longest wait for an inspection, s (wall).'),
+    ('gpr_timeout_s', 120.0, 'Longest wait for a GPR train, predict or reset, s (wall).'),
+)
+
+
+class RosCellPort:
+    """The cell through its ROS interfaces, for the procedure's worker thread (see CellPort)."""
+
+    def __init__(self, node: Orchestrator, calls: BlockingCalls, control: Control) -> None:
+        self.node, self.calls, self.control = node, calls, control
+        self._cut_handle: Any = None
+
+    def _timeout(self, name: str) -> float:
+        return float(self.node.get_parameter(name).value)
+
+    def _action(self, step: str, action_type: Any, name: str, goal: Any, timeout: str) -> Any:
+        """Run a goal to its end; a refusal or absence before it started is retryable."""
+        try:
+            handle = self.calls.send_goal(action_type, name, goal, self._timeout(timeout),
+                                          interrupted=lambda: self.control.abort_requested)
+        except CallInterruptedError as error:
+            raise AbortRequestedError(str(error)) from error
+        except GraphTimeoutError as error:
+            raise StepError(step, str(error), retryable=True) from error
+        if action_type is Countersink:
+            self._cut_handle = handle
+        try:
+            return self.calls.action_result(handle, self._timeout(timeout),
+                                            interrupted=lambda: self.control.abort_requested)
+        except CallInterruptedError as error:
+            self._cancel(handle)
+            raise AbortRequestedError(f'{step}: canceled by the abort') from error
+        except GraphTimeoutError as error:
+            # A goal that ran out of time was canceled; moves, clamps and pivots can be repeated.
+            raise StepError(step, str(error), retryable=action_type is not Countersink) from error
+        finally:
+            self._cut_handle = None
+
+    def _cancel(self, handle: Any) -> None:
+        """Cancel a goal and wait (bounded) until the server has finished it."""
+        try:
+            self.calls.cancel_goal(handle, 10.0)
+            self.calls.action_result(handle, 30.0)
+        except GraphTimeoutError as error:
+            self.node.get_logger().error(f'a canceled goal did not end: {error}')
+
+    @staticmethod
+    def _check(step: str, result: Any, codes: type, retryable: tuple[int, ...] = ()) -> None:
+        if not result.success:
+            names = {getattr(codes, k): k for k in dir(codes) if k.isupper() and isinstance(getattr(codes, k), int)}
+            code = names.get(result.code, str(result.code))
+            raise StepError(step, f'{code}: {result.message}', retryable=result.code in retryable)
+
+    def move_to_hole(self, panel: int, hole: int) -> None:
+        for robot, contact in (('slave_robot', True), ('master_robot', False)):
+            result = self._action(f'{robot} move', MoveToHole, f'{robot}/move_to_hole',
+                                  MoveToHole.Goal(panel=panel, hole=hole, contact=contact), 'move_timeout_s')
+            self._check(f'{robot} move', result, MoveToHole.Result, (MoveToHole.Result.BUSY,))
+
+    def clamp(self, clamped: bool) -> None:
+        step = 'clamp' if clamped else 'release'
+        result = self._action(step, Clamp, 'master_robot/clamp', Clamp.Goal(clamp=clamped), 'clamp_timeout_s')
+        self._check(step, result, Clamp.Result, (Clamp.Result.BUSY,))
+
+    def pivot(self, camera: bool) -> None:
+        position = SetPivot.Goal.CAMERA if camera else SetPivot.Goal.TOOL
+        result = self._action('pivot', SetPivot, 'master_robot/set_pivot', SetPivot.Goal(position=position),
+                              'clamp_timeout_s')
+        self._check('pivot', result, SetPivot.Result)
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        goal = Countersink.Goal(record_id=record_id, panel=panel, hole=hole, cut=cut, target_depth_mm=target_mm)
+        result = self._action('cut', Countersink, 'spindle_drive/countersink', goal, 'cut_timeout_s')
+        self._check('cut', result, Countersink.Result)
+
+    def features(self, record_id: str) -> Features:
+        message = self.node.wait_features(record_id, self._timeout('features_timeout_s'))
+        if message is None:
+            raise StepError('features', f'no features of {record_id} within '
+                                        f'{self._timeout("features_timeout_s"):g} s')
+        return Features(message.record_id, tuple(message.names), tuple(message.values), message.signal_valid,
+                        tuple(message.quality_issues))
+
+    def inspect(self, capture_id: str) -> Measurement:
+        result = self._action('inspect', Inspect, 'inspector/inspect', Inspect.Goal(record_id=capture_id),
+                              'inspect_timeout_s')
+        measurement = result.measurement
+        if not result.success or not measurement.valid:
+            return Measurement(False, reason=measurement.reason or result.message)
+        return Measurement(True, float(measurement.depth_mm))
+
+    def _gpr(self, step: str, service_type: Any, name: str, request: Any, *, retryable: bool) -> Any:
+        try:
+            response = self.calls.call(service_type, name, request, self._timeout('gpr_timeout_s'),
+                                       interrupted=lambda: self.control.abort_requested)
+        except CallInterruptedError as error:
+            raise AbortRequestedError(str(error)) from error
+        except GraphTimeoutError as error:
+            raise StepError(step, str(error), retryable=True) from error
+        if not response.success:
+            raise StepError(step, response.message, retryable=retryable)
+        return response
+
+    def predict(self, model: int, features: Features) -> Prediction:
+        request = GprPredict.Request(model_name=MODEL_NAMES[model], num_features=len(features.values),
+                                     features=list(features.values), feature_names=list(features.names))
+        response = self._gpr('predict', GprPredict, 'gpr/predict', request, retryable=True)
+        return Prediction(float(response.mean[0]), float(response.std_f[0]), float(response.std_y[0]),
+                          int(response.dataset_size))
+
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
+        request = GprTrain.Request(model_name=MODEL_NAMES[model], sample_ids=[sample_id],
+                                   num_features=len(features.values), features=list(features.values),
+                                   targets=[depth_mm], feature_names=list(features.names), defer_fit=not fit)
+        response = self._gpr('train', GprTrain, 'gpr/train', request, retryable=False)
+        return int(response.dataset_size)
+
+    def reset_models(self) -> None:
+        for name in MODEL_NAMES.values():
+            self._gpr('reset', GprReset, 'gpr/reset', GprReset.Request(model_name=name), retryable=True)
+
+    def make_safe(self) -> None:
+        """Spindle home (a running cut canceled), pressure foot released, pivot at the tool."""
+        if self._cut_handle is not None:
+            self._cancel(self._cut_handle)
+        for step, action_type, name, goal in (
+                ('release', Clamp, 'master_robot/clamp', Clamp.Goal(clamp=False)),
+                ('pivot', SetPivot, 'master_robot/set_pivot', SetPivot.Goal(position=SetPivot.Goal.TOOL))):
+            try:
+                result = self.calls.run_action(action_type, name, goal, self._timeout('clamp_timeout_s'))
+                if not result.success:
+                    self.node.get_logger().warning(f'leaving the cell safe: {step}: {result.message}')
+            except GraphTimeoutError as error:
+                self.node.get_logger().error(f'leaving the cell safe: {step}: {error}')
 
 
 class Orchestrator(Node):
@@ -49,79 +221,224 @@ class Orchestrator(Node):
     def __init__(self) -> None:
         super().__init__('orchestrator')
         for name, default, description, low, high in PROCEDURE_PARAMETERS:
-            self.declare_parameter(
-                name, default,
-                ParameterDescriptor(
-                    description=description,
-                    floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]))
-        self.declare_parameter(
-            'initial_dataset_size', 43,
-            ParameterDescriptor(
-                description='Cuts inspected for every model before it starts predicting.',
-                integer_range=[IntegerRange(from_value=2, to_value=10000)]))
-        self.declare_parameter(
-            'min_feature_subset', 20,
-            ParameterDescriptor(
-                description='Fewest features the models select.',
-                integer_range=[IntegerRange(from_value=1, to_value=1000)]))
-        self.declare_parameter(
-            'evaluation_mode', True,
-            ParameterDescriptor(
-                description='Measure every cut for evaluation (never used in decisions).'))
-        self.declare_parameter(
-            'journal_path', '',
-            ParameterDescriptor(
-                description='File of the campaign journal written before each cut '
-                            '(empty: no journal).',
-                read_only=True))
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=description, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]))
+        for name, default, description in TIMEOUT_PARAMETERS:
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=description, floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)]))
+        integers = (
+            ('initial_dataset_size', 43, 'Cuts inspected for every model before it starts predicting.', 2, 100000),
+            ('seed', 0, 'Seed of the perturbations P (per panel and hole).', 0, 2**31 - 1),
+            ('first_panel', 1, 'First panel of a campaign whose Start names none.', 1, 1000),
+            ('last_panel', 7, 'Last panel of a campaign whose Start names none.', 1, 1000),
+            ('holes_per_panel', 44, 'Holes per panel.', 1, 10000),
+            ('columns', 11, 'Hole columns per panel (holes are numbered row by row).', 1, 10000),
+            ('retries', 2, 'Retries of a call that failed without effect before the campaign faults.', 0, 20),
+        )
+        for name, default, description, low, high in integers:
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=description, integer_range=[IntegerRange(from_value=low, to_value=high)]))
+        self.declare_parameter('evaluation_mode', True, ParameterDescriptor(
+            description='Also measure every cut the algorithm does not inspect, for evaluation only.'))
+        self.declare_parameter('third_cut', True, ParameterDescriptor(
+            description='Offer a third cut to a hole shallow by more than delta.'))
+        self.declare_parameter('journal_path', '', ParameterDescriptor(
+            description='File of the campaign journal, written before each cut (empty: '
+                        '$ROS_HOME/cell_orchestrator/journal.jsonl).', read_only=True))
 
-        self._state = CellState(state=CellState.IDLE, state_name='IDLE')
+        self._lock = threading.Lock()
+        self._features: OrderedDict[str, CutFeatures] = OrderedDict()
+        self._features_arrived = threading.Condition(self._lock)
+        self._status = Status(State.IDLE)
+        self._control = Control()
+        self._worker: threading.Thread | None = None
+        self._procedure: Procedure | None = None
+        self._calls: BlockingCalls | None = None
+        self._late_features = 0
+
         self._state_publisher = self.create_publisher(CellState, '~/state', LATCHED_QOS)
-        self._hole_records = self.create_publisher(HoleRecord, '~/hole_records', 10)
+        self._hole_records = self.create_publisher(HoleRecord, '~/hole_records', RECORD_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(CutFeatures, 'feature_extractor/features', self._on_features, 10)
-        self._action_clients = {
-            'master_move': ActionClient(self, MoveToHole, 'master_robot/move_to_hole'),
-            'slave_move': ActionClient(self, MoveToHole, 'slave_robot/move_to_hole'),
-            'clamp': ActionClient(self, Clamp, 'master_robot/clamp'),
-            'pivot': ActionClient(self, SetPivot, 'master_robot/set_pivot'),
-            'cut': ActionClient(self, Countersink, 'spindle_drive/countersink'),
-            'inspect': ActionClient(self, Inspect, 'inspector/inspect'),
-        }
-        self._predict = self.create_client(GprPredict, 'gpr/predict')
-        self._train = self.create_client(GprTrain, 'gpr/train')
+        self.create_subscription(CutFeatures, 'feature_extractor/features', self._on_features, RECORD_QOS)
         self.create_service(StartCampaign, '~/start', self._on_start)
-        self.create_service(Trigger, '~/pause', self._on_not_running)
-        self.create_service(Trigger, '~/resume', self._on_not_running)
-        self.create_service(Trigger, '~/abort', self._on_not_running)
-        self._publish_state()
+        self.create_service(Trigger, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self.create_service(Trigger, '~/abort', self._on_abort)
+        self._publish_status(self._status)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    def _publish_state(self) -> None:
-        self._state.header.stamp = self.get_clock().now().to_msg()
-        self._state_publisher.publish(self._state)
-
-    def _publish_diagnostics(self) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status = [DiagnosticStatus(
-            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
-            message=self._state.state_name, hardware_id='cell')]
-        self._diagnostics.publish(array)
+    # -- features
 
     def _on_features(self, features: CutFeatures) -> None:
-        del features  # the state machine (issue #7) consumes them
+        with self._lock:
+            self._features[features.record_id] = features
+            while len(self._features) > FEATURES_KEPT:
+                self._features.popitem(last=False)
+            self._features_arrived.notify_all()
 
-    def _on_start(
-            self, request: StartCampaign.Request,
-            response: StartCampaign.Response) -> StartCampaign.Response:
+    def wait_features(self, record_id: str, timeout_s: float) -> CutFeatures | None:
+        deadline = time.monotonic() + timeout_s
+        with self._lock:
+            while record_id not in self._features:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or self._control.abort_requested:
+                    self._late_features += 1
+                    return None
+                self._features_arrived.wait(min(remaining, 0.1))
+            return self._features.pop(record_id)
+
+    # -- state and records
+
+    def _publish_status(self, status: Status) -> None:
+        self._status = status
+        message = CellState(
+            state=int(status.state), state_name=status.state.name, campaign_id=status.campaign_id,
+            panel=status.panel, hole=status.hole, cut=status.cut, holes_done=status.holes_done,
+            holes_total=status.holes_total, inspections_model1=status.inspections_model1,
+            inspections_model2=status.inspections_model2, fault_reason=status.fault_reason)
+        message.header.stamp = self.get_clock().now().to_msg()
+        self._state_publisher.publish(message)
+
+    def _publish_hole(self, result: HoleResult) -> None:
+        columns = int(self.get_parameter('columns').value)
+        row, column = divmod(result.hole - 1, columns)
+        message = HoleRecord(
+            campaign_id=result.campaign_id, panel=result.panel, hole=result.hole,
+            x_mm=column * float(self.get_parameter('pitch_x_mm').value),
+            y_mm=row * float(self.get_parameter('pitch_y_mm').value),
+            perturbation_mm=result.perturbation_mm, third_cut=result.third_cut,
+            final_error_mm=result.final_error_mm, final_error_estimated=result.final_error_estimated,
+            tolerance_mm=result.tolerance_mm, verdict=int(result.verdict), verdict_detail=result.verdict_detail)
+        message.cuts = [CutOutcome(**vars(cut)) for cut in result.cuts]
+        message.header.stamp = self.get_clock().now().to_msg()
+        self._hole_records.publish(message)
+
+    def _publish_diagnostics(self) -> None:
+        status = self._status
+        level = {State.FAULT: DiagnosticStatus.ERROR, State.PAUSED: DiagnosticStatus.WARN}.get(
+            status.state, DiagnosticStatus.OK)
+        message = status.fault_reason or status.state.name
+        values = {'state': status.state.name, 'campaign_id': status.campaign_id,
+                  'holes_done': str(status.holes_done), 'holes_total': str(status.holes_total),
+                  'inspections_model1': str(status.inspections_model1),
+                  'inspections_model2': str(status.inspections_model2),
+                  'features_not_received': str(self._late_features)}
+        array = DiagnosticArray(status=[DiagnosticStatus(
+            level=level, name=self.get_fully_qualified_name(), message=message, hardware_id='cell',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+    # -- services
+
+    def _running(self) -> bool:
+        return self._worker is not None and self._worker.is_alive()
+
+    def _config(self) -> ProcedureConfig:
+        value = self.get_parameter
+        return ProcedureConfig(
+            d1_mm=value('d1_mm').value, d2_mm=value('d2_mm').value, sigma_p_mm=value('sigma_p_mm').value,
+            theta1_mm=value('theta1_mm').value, theta2_mm=value('theta2_mm').value,
+            delta_mm=value('delta_mm').value, initial_dataset_size=value('initial_dataset_size').value,
+            third_cut=value('third_cut').value, evaluation_mode=value('evaluation_mode').value,
+            seed=value('seed').value, min_target_mm=value('min_target_mm').value,
+            max_target_mm=value('max_target_mm').value, retries=value('retries').value)
+
+    def _journal(self) -> Journal:
+        configured = str(self.get_parameter('journal_path').value)
+        if configured:
+            return Journal(configured)
+        home = Path(os.environ.get('ROS_HOME') or Path.home() / '.ros')
+        return Journal(home / 'cell_orchestrator' / 'journal.jsonl')
+
+    def _on_start(self, request: StartCampaign.Request,
+                  response: StartCampaign.Response) -> StartCampaign.Response:
         response.success = False
-        response.message = 'the campaign state machine is not implemented yet (issue #7)'
+        if self._running():
+            response.message = f'a campaign is running ({self._status.campaign_id}, {self._status.state.name})'
+            return response
+        first = request.first_panel or int(self.get_parameter('first_panel').value)
+        last = request.last_panel or int(self.get_parameter('last_panel').value)
+        if not 1 <= first <= last:
+            response.message = f'panels {first}..{last}: need 1 <= first_panel <= last_panel'
+            return response
+        journal = self._journal()
+        campaign_id = request.campaign_id
+        if request.resume:
+            try:
+                started = [e for e in journal.read() if e['event'] == 'campaign']
+            except Exception as error:  # noqa: BLE001 - JournalError or a malformed entry: named
+                response.message = f'cannot resume: {error}'
+                return response
+            if not started:
+                response.message = f'cannot resume: the journal {journal.path} holds no campaign'
+                return response
+            campaign_id = campaign_id or started[-1]['campaign_id']
+            if started[-1]['campaign_id'] != campaign_id:
+                response.message = (f'cannot resume {campaign_id!r}: the journal holds '
+                                    f'{started[-1]["campaign_id"]!r}')
+                return response
+            holes = [tuple(hole) for hole in started[-1]['holes']]
+        else:
+            if campaign_id and not all(c.isalnum() or c in '_-' for c in campaign_id):
+                response.message = f'campaign_id {campaign_id!r}: letters, digits, "_" and "-" only'
+                return response
+            campaign_id = campaign_id or time.strftime('c%Y%m%d_%H%M%S')
+            per_panel = int(self.get_parameter('holes_per_panel').value)
+            holes = [(panel, hole) for panel in range(first, last + 1) for hole in range(1, per_panel + 1)]
+        try:
+            config = self._config()
+            config.check()
+        except ValueError as error:
+            response.message = f'bad parameters: {error}'
+            return response
+        if self._calls is None:
+            executor = self.executor
+            if executor is None:
+                response.message = 'the node is not spinning'
+                return response
+            self._calls = BlockingCalls(self, executor)
+        self._control = Control()
+        self._procedure = Procedure(
+            config, RosCellPort(self, self._calls, self._control), control=self._control, journal=journal,
+            on_status=self._publish_status, on_hole=self._publish_hole,
+            log=lambda text: self.get_logger().info(text))
+        procedure = self._procedure
+        self._worker = threading.Thread(
+            target=procedure.run, args=(campaign_id, holes), kwargs={'resume': request.resume},
+            name='campaign', daemon=True)
+        self._worker.start()
+        response.success, response.campaign_id = True, campaign_id
+        response.message = (f'{"resumed" if request.resume else "started"} campaign {campaign_id}: '
+                            f'{len(holes)} holes')
+        self.get_logger().info(response.message)
         return response
 
-    def _on_not_running(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        response.success = False
-        response.message = f'no campaign is running (state {self._state.state_name})'
+    def _on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = self._running()
+        if response.success:
+            self._control.request_pause()
+            response.message = 'pausing at the next state boundary'
+        else:
+            response.message = f'no campaign is running (state {self._status.state.name})'
+        return response
+
+    def _on_resume(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = self._running() and self._control.pause_requested
+        if response.success:
+            self._control.request_resume()
+            response.message = 'resumed'
+        else:
+            response.message = f'not paused (state {self._status.state.name})'
+        return response
+
+    def _on_abort(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = self._running()
+        if response.success:
+            self._control.request_abort()
+            response.message = 'aborting: the running step is canceled and the cell left safe'
+        else:
+            response.message = f'no campaign is running (state {self._status.state.name})'
         return response
 
 

@@ -1,0 +1,148 @@
+"""Blocking service and action calls for code that runs beside an executor, in another thread.
+
+rclpy's futures complete in the executor's thread; a worker thread (a test, the orchestrator's
+procedure) wants plain calls with a deadline instead. ``BlockingCalls`` gives those, for one node
+whose executor spins elsewhere:
+
+- every call is bounded and raises GraphTimeoutError naming what did not answer in time;
+- an optional ``interrupted`` predicate is polled while waiting: when it turns true the call
+  stops with CallInterruptedError (a running goal is canceled first);
+- clients are kept per (type, name): a new client must first be discovered by its server, so on
+  first use the call waits ``settle_s`` after "available" (the first reply can be lost otherwise);
+- goals are sent from the executor's thread: rclpy's ActionClient registers a goal request only
+  after sending it, so a response taken by the executor in between would be dropped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from rclpy.action import ActionClient
+from rclpy.executors import Executor
+from rclpy.node import Node
+
+from cell_bringup.errors import CellError, GraphTimeoutError
+
+# Time for the far side of a new connection to discover us, s.
+SETTLE_S = 0.5
+POLL_PERIOD_S = 0.05
+
+
+class CallInterruptedError(CellError):
+    """A call stopped because its ``interrupted`` predicate turned true."""
+
+
+class BlockingCalls:
+    """Bounded blocking calls through ``node``, whose ``executor`` spins in another thread."""
+
+    def __init__(self, node: Node, executor: Executor, *, settle_s: float = SETTLE_S) -> None:
+        self.node, self.executor, self.settle_s = node, executor, settle_s
+        self._action_clients: dict[tuple[Any, str], ActionClient] = {}
+        self._service_clients: dict[tuple[Any, str], Any] = {}
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        """Destroy the clients this object made."""
+        with self._lock:
+            for client in self._action_clients.values():
+                client.destroy()
+            for service_client in self._service_clients.values():
+                self.node.destroy_client(service_client)
+            self._action_clients.clear()
+            self._service_clients.clear()
+
+    def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0, *,
+             interrupted: Callable[[], bool] | None = None) -> Any:
+        """Call a service and return its response, waiting at most ``timeout_s`` in all."""
+        with self._lock:
+            key = (service_type, name)
+            client = self._service_clients.get(key)
+            fresh = client is None
+            if client is None:
+                client = self._service_clients[key] = self.node.create_client(service_type, name)
+        deadline = time.monotonic() + timeout_s
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
+        if fresh:
+            time.sleep(self.settle_s)
+        future = client.call_async(request)
+        try:
+            return self.wait_future(future, deadline, f'service {name} did not answer within {timeout_s:g} s',
+                                    interrupted)
+        except CellError:
+            client.remove_pending_request(future)
+            raise
+
+    def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0, *,
+                   feedback: list[Any] | None = None, interrupted: Callable[[], bool] | None = None) -> Any:
+        """Send a goal, wait for its result (at most ``timeout_s`` in all) and return the result.
+
+        Raises GraphTimeoutError if the server is absent, rejects the goal, or does not finish in
+        time (the goal is then canceled).
+        """
+        deadline = time.monotonic() + timeout_s
+        handle = self.send_goal(action_type, name, goal, timeout_s, feedback=feedback, interrupted=interrupted)
+        return self.action_result(handle, max(deadline - time.monotonic(), 0.0), interrupted=interrupted)
+
+    def send_goal(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0, *,
+                  feedback: list[Any] | None = None, interrupted: Callable[[], bool] | None = None) -> Any:
+        """Send a goal and return its accepted goal handle (for ``action_result`` or ``cancel_goal``)."""
+        with self._lock:
+            key = (action_type, name)
+            client = self._action_clients.get(key)
+            fresh = client is None
+            if client is None:
+                client = self._action_clients[key] = ActionClient(self.node, action_type, name)
+        deadline = time.monotonic() + timeout_s
+        if not client.wait_for_server(timeout_sec=timeout_s):
+            raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
+        if fresh:
+            time.sleep(self.settle_s)
+        on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
+        sent = self.in_executor(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), deadline)
+        handle = self.wait_future(sent, deadline, f'action {name} did not answer the goal', interrupted)
+        if not handle.accepted:
+            raise GraphTimeoutError(f'action {name} rejected the goal')
+        return handle
+
+    def action_result(self, handle: Any, timeout_s: float = 30.0, *,
+                      interrupted: Callable[[], bool] | None = None) -> Any:
+        """The result of an accepted goal; cancels the goal if it does not finish in time."""
+        deadline = time.monotonic() + timeout_s
+        try:
+            result = self.in_executor(handle.get_result_async, deadline)
+            return self.wait_future(result, deadline, f'the action did not finish within {timeout_s:g} s',
+                                    interrupted).result
+        except CellError:
+            with contextlib.suppress(CellError):  # an executor that is gone took the goal's client with it
+                self.in_executor(handle.cancel_goal_async, time.monotonic() + 2.0)
+            raise
+
+    def cancel_goal(self, handle: Any, timeout_s: float = 10.0) -> Any:
+        """Ask the server to cancel a goal; returns its CancelGoal response."""
+        deadline = time.monotonic() + timeout_s
+        future = self.in_executor(handle.cancel_goal_async, deadline)
+        return self.wait_future(future, deadline, 'the action did not answer the cancel request')
+
+    def in_executor(self, function: Callable[[], Any], deadline: float) -> Any:
+        """Run ``function`` in the executor's thread and return what it returns."""
+        task = self.executor.create_task(function)
+        return self.wait_future(task, deadline, "the node's executor did not run a task")
+
+    @staticmethod
+    def wait_future(future: Any, deadline: float, what: str,
+                    interrupted: Callable[[], bool] | None = None) -> Any:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        while True:
+            remaining = deadline - time.monotonic()
+            if done.wait(max(min(remaining, POLL_PERIOD_S if interrupted else remaining), 0.0)):
+                return future.result()
+            if interrupted is not None and interrupted():
+                raise CallInterruptedError(f'interrupted: {what.split(" did not", 1)[0]}')
+            if time.monotonic() >= deadline:
+                raise GraphTimeoutError(what)

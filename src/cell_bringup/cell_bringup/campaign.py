@@ -1,0 +1,319 @@
+"""The main job: a whole campaign on the simulated cell, recorded, with its report.
+
+``cell run`` (``run_campaign``):
+
+1. makes a run folder (``runs/<campaign id>/`` by default) and writes ``run.json`` (the options);
+2. launches the default graph (cell_bringup/config/cell.yaml) with the campaign's parameters
+   (real-time factor, seed, scenario, thresholds, the orchestrator's journal and the GPR's data
+   directory inside the run folder) plus a ``bag_record`` node recording every topic into
+   ``bag/`` (``--no-images`` / ``--no-raw-signals`` leave the camera images / the DAQ's raw blocks
+   out); the nodes' output goes to ``cell.log``;
+3. starts the campaign through the orchestrator's ``~/start`` service and shows a progress bar
+   (panel, hole, inspections so far, ETA) from its latched ``~/state``; Ctrl-C aborts the
+   campaign (the orchestrator leaves the cell safe) and still writes what was done;
+4. shuts the graph down (the recorder closes the bag), then reads the bag: the orchestrator's
+   HoleRecords and, for evaluation only, the simulator's ``sim/hole_truth`` (the orchestrator
+   never reads it) -> ``holes.csv``, ``summary.json``, ``report.html`` and the figures
+   (cell_bringup.report), and prints the summary beside the paper's figures and the wall time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TextIO
+
+from cell_bringup import report
+from cell_bringup.bag import BagReader
+from cell_bringup.config import GraphConfig, NodeSpec, load_config, make_node_spec
+from cell_bringup.errors import CellError, ConfigError
+from cell_bringup.launcher import Launcher
+
+DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
+VERDICTS = {0: 'in_tolerance', 1: 'out_of_tolerance_deep', 2: 'out_of_tolerance_shallow', 3: 'manual_inspection',
+            4: 'fault', 5: 'aborted'}
+FINAL_STATES = {'DONE', 'FAULT', 'ABORTED'}
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignOptions:
+    """What ``cell run`` can change; the defaults are the paper's campaign."""
+
+    panels: int = 7
+    first_panel: int = 1
+    seed: int = 0
+    scenario_file: str = ''
+    theta1_mm: float = 0.06
+    theta2_mm: float = 0.06
+    initial_dataset_size: int = 43
+    real_time_factor: float = 20.0
+    evaluation_mode: bool = True
+    bag_images: bool = True
+    bag_raw_signals: bool = True
+    campaign_id: str = ''
+    output: str = ''
+    config: str = DEFAULT_CONFIG
+    # Wall-time bound of the whole campaign, s.
+    timeout_s: float = 7200.0
+
+    def check(self) -> None:
+        if self.panels < 1 or self.first_panel < 1:
+            raise ConfigError('--panels and --first-panel must be >= 1')
+        if not 0.1 <= self.real_time_factor <= 1000:
+            raise ConfigError(f'--rtf must be in [0.1, 1000], got {self.real_time_factor}')
+        if self.initial_dataset_size < 2:
+            raise ConfigError(f'--initial-dataset-size must be >= 2, got {self.initial_dataset_size}')
+        if self.theta1_mm < 0 or self.theta2_mm < 0:
+            raise ConfigError('--theta1 and --theta2 must be >= 0')
+        if self.seed < 0:
+            raise ConfigError(f'--seed must be >= 0, got {self.seed}')
+        if self.campaign_id and not all(c.isalnum() or c in '_-' for c in self.campaign_id):
+            raise ConfigError(f'--campaign-id {self.campaign_id!r}: letters, digits, "_" and "-" only')
+        if self.scenario_file and not Path(self.scenario_file).is_file():
+            raise ConfigError(f'--scenario {self.scenario_file!r} does not exist')
+
+
+def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
+    return dataclasses.replace(spec, parameters=(*spec.parameters, parameters))
+
+
+def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
+    """The default graph with the campaign's parameters and a recorder writing ``run_dir/bag``."""
+    base = load_config(options.config)
+    simulated = {'seed': options.seed, 'scenario_file': str(Path(options.scenario_file).resolve())
+                 if options.scenario_file else ''}
+    per_node: dict[str, dict[str, Any]] = {
+        'sim_clock': {'real_time_factor': options.real_time_factor},
+        'gpr': {'data_dir': str(run_dir / 'gpr')},
+        'orchestrator': {
+            'theta1_mm': options.theta1_mm, 'theta2_mm': options.theta2_mm,
+            'initial_dataset_size': options.initial_dataset_size, 'seed': options.seed,
+            'evaluation_mode': options.evaluation_mode, 'first_panel': options.first_panel,
+            'last_panel': options.first_panel + options.panels - 1,
+            'journal_path': str(run_dir / 'journal.jsonl')},
+    }
+    nodes = []
+    for spec in base.nodes:
+        extra = dict(per_node.get(spec.executable, {}))
+        if spec.package == 'cell_sim' and spec.executable != 'sim_clock':
+            extra |= simulated
+        nodes.append(_with_parameters(spec, extra) if extra else spec)
+    exclude = [pattern for wanted, pattern in ((options.bag_images, r'/camera/image$'),
+                                               (options.bag_raw_signals, r'/daq/')) if not wanted]
+    arguments = ['-a', '-o', str(run_dir / 'bag'), '--compression', 'zstd', '--queue-depth', '2000']
+    if exclude:
+        arguments += ['-x', '|'.join(exclude)]
+    recorder = make_node_spec({'package': 'cell_bringup', 'executable': 'bag_record', 'name': 'recorder',
+                               'arguments': arguments, 'required': True, 'parameters': [{'use_sim_time': True}]},
+                              namespace=base.namespace)
+    # First in, last out: the recorder starts before the cell and stops after it.
+    return dataclasses.replace(base, nodes=(recorder, *nodes))
+
+
+# -- the record of a run, from its bag
+
+
+def _cut_columns(n: int, cut: Any) -> dict[str, Any]:
+    return {
+        f'target{n}_mm': cut.target_mm, f'predicted{n}': cut.predicted, f'pred{n}_mm': cut.predicted_depth_mm,
+        f'std_f{n}_mm': cut.predicted_std_f_mm, f'std_y{n}_mm': cut.predicted_std_y_mm,
+        f'threshold{n}_mm': cut.threshold_mm, f'dataset_size{n}': cut.dataset_size,
+        f'inspected{n}': cut.inspected, f'inspection_valid{n}': cut.inspection_valid,
+        f'measured{n}_mm': cut.measured_depth_mm, f'added{n}': cut.added_to_dataset,
+        f'evaluation{n}_mm': cut.evaluation_depth_mm if cut.evaluated else math.nan,
+        f'error{n}_mm': cut.error_mm, f'error_estimated{n}': cut.error_estimated,
+        f'features_valid{n}': cut.features_valid,
+    }
+
+
+def hole_rows(records: list[Any], truths: list[Any]) -> list[dict[str, Any]]:
+    """holes.csv rows from HoleRecord messages and (evaluation only) the simulator's HoleTruth."""
+    depth = {(t.panel, t.hole, t.cut): t.depth_mm for t in truths if not t.aborted}
+    rows = []
+    for record in records:
+        row: dict[str, Any] = {
+            'panel': record.panel, 'hole': record.hole, 'x_mm': record.x_mm, 'y_mm': record.y_mm,
+            'perturbation_mm': record.perturbation_mm, 'third_cut': record.third_cut,
+            'final_error_mm': record.final_error_mm, 'final_error_estimated': record.final_error_estimated,
+            'verdict': VERDICTS.get(record.verdict, str(record.verdict)), 'verdict_detail': record.verdict_detail}
+        for cut in record.cuts:
+            row |= _cut_columns(cut.cut, cut)
+        for n in (1, 2, 3):
+            row[f'true_depth{n}_mm'] = depth.get((record.panel, record.hole, n), math.nan) if any(
+                c.cut == n for c in record.cuts) else math.nan
+        rows.append(row)
+    return rows
+
+
+def read_run_bag(bag_dir: Path, namespace: str = '/cell') -> tuple[list[Any], list[Any]]:
+    """(HoleRecords, HoleTruths) of a run's bag, in recorded order."""
+    from rclpy.serialization import deserialize_message  # noqa: PLC0415 (no ROS for the pure parts)
+
+    from cell_bringup.recorder import get_message  # noqa: PLC0415
+    topics = {f'{namespace}/orchestrator/hole_records': 'records', f'{namespace}/sim/hole_truth': 'truths'}
+    reader = BagReader(bag_dir)
+    found: dict[str, list[Any]] = {'records': [], 'truths': []}
+    types = {name: get_message(reader.topics[name].type) for name in topics if name in reader.topics}
+    for message in reader.messages(set(types)):
+        found[topics[message.topic]].append(deserialize_message(message.data, types[message.topic]))
+    # A resumed hole may have been published twice: the last record of a hole wins.
+    latest = {(r.panel, r.hole): r for r in found['records']}
+    return list(latest.values()), found['truths']
+
+
+# -- running it
+
+
+class _Progress:
+    """A progress bar from the orchestrator's CellState (tqdm on a terminal, lines otherwise)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        from tqdm import tqdm  # noqa: PLC0415
+        self._bar = tqdm(total=0, unit='hole', file=stream, dynamic_ncols=True, mininterval=0.5)
+        self.state: Any = None
+        self.changed = threading.Event()
+        self._lock = threading.Lock()
+
+    def update(self, state: Any) -> None:
+        with self._lock:
+            self.state = state
+            if state.holes_total and self._bar.total != state.holes_total:
+                self._bar.total = state.holes_total
+            self._bar.n = state.holes_done
+            self._bar.set_description(f'panel {state.panel} hole {state.hole:2d} {state.state_name:<15}',
+                                      refresh=False)
+            self._bar.set_postfix_str(f'inspections M1 {state.inspections_model1} M2 {state.inspections_model2}')
+        self.changed.set()
+
+    def close(self) -> None:
+        with self._lock:
+            self._bar.close()
+
+
+def _wait_recorder(probe: Any, namespace: str, timeout_s: float) -> None:
+    """Until the recorder subscribes to the campaign's records (so that the bag holds every hole)."""
+    wanted = [f'{namespace}/orchestrator/hole_records', f'{namespace}/orchestrator/state',
+              f'{namespace}/sim/hole_truth']
+
+    def subscribed() -> bool:
+        return all(any(info.node_name == 'recorder' for info in probe.node.get_subscriptions_info_by_topic(topic))
+                   for topic in wanted)
+    probe.wait_until(subscribed, timeout_s, 'the recorder did not subscribe to the campaign topics')
+
+
+def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.ReportParameters]:
+    options.check()
+    campaign_id = options.campaign_id or time.strftime('c%Y%m%d_%H%M%S')
+    run_dir = Path(options.output or Path('runs') / campaign_id).resolve()
+    if run_dir.exists() and any(run_dir.iterdir()):
+        raise ConfigError(f'{run_dir} exists and is not empty: a run is never overwritten')
+    run_dir.mkdir(parents=True, exist_ok=True)
+    parameters = report.ReportParameters(
+        theta1_mm=options.theta1_mm, theta2_mm=options.theta2_mm, initial_dataset_size=options.initial_dataset_size,
+        seed=options.seed, panels=options.panels, campaign_id=campaign_id)
+    report.write_run_json(run_dir / 'run.json', parameters)
+    return campaign_id, run_dir, campaign_config(options, run_dir), parameters
+
+
+def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launcher: Launcher, probe: Any,
+           progress: _Progress, stop: threading.Event, out: Callable[[str], None]) -> Any:
+    """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
+    from cell_msgs.msg import CellState  # noqa: PLC0415
+    from cell_msgs.srv import StartCampaign  # noqa: PLC0415
+    from std_srvs.srv import Trigger  # noqa: PLC0415
+
+    from cell_bringup.graph import LATCHED_QOS  # noqa: PLC0415
+
+    began = time.monotonic()
+    launcher.start()
+    launcher.wait_ready(probe, stop=stop)
+    _wait_recorder(probe, namespace, 60.0)
+    probe.node.create_subscription(CellState, f'{namespace}/orchestrator/state', progress.update, LATCHED_QOS)
+    response = probe.call(StartCampaign, f'{namespace}/orchestrator/start',
+                          StartCampaign.Request(campaign_id=campaign_id), timeout_s=30.0)
+    if not response.success:
+        raise CellError(f'the orchestrator refused the campaign: {response.message}')
+    aborting = False
+    while True:
+        progress.changed.wait(0.5)
+        progress.changed.clear()
+        launcher.poll()  # a required node that died ends the run (RequiredNodeExitedError)
+        state = progress.state
+        if state is not None and state.campaign_id == campaign_id and state.state_name in FINAL_STATES:
+            return state
+        over = time.monotonic() - began > options.timeout_s
+        if (stop.is_set() or over) and not aborting:
+            aborting = True
+            why = 'interrupted' if stop.is_set() else f'over its {options.timeout_s:g} s bound'
+            out(f'\n[cell run] {why}: aborting the campaign (the cell is left safe)')
+            probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request(), timeout_s=30.0)
+
+
+def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print, stream: TextIO | None = None) -> int:
+    """The main job; 0 when the campaign completed, every node stopped cleanly and the report is written."""
+    import sys  # noqa: PLC0415
+
+    from cell_bringup.graph import GraphProbe  # noqa: PLC0415
+
+    began = time.monotonic()
+    campaign_id, run_dir, config, parameters = _prepare(options)
+    out(f'[cell run] campaign {campaign_id}: {options.panels} panels, seed {options.seed}, '
+        f'RTF {options.real_time_factor:g}, run folder {run_dir}')
+    stop = threading.Event()
+    previous = {signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)}
+    log = (run_dir / 'cell.log').open('a', encoding='utf-8')
+    log_lock = threading.Lock()
+
+    def to_log(line: str) -> None:
+        with log_lock:
+            log.write(line + '\n')
+            log.flush()
+
+    launcher = Launcher(config, output=to_log, log=to_log)
+    probe = GraphProbe(name='cell_run')
+    progress = _Progress(stream or sys.stderr)
+    final: Any = None
+    try:
+        final = _drive(options, campaign_id, config.namespace, launcher=launcher, probe=probe, progress=progress,
+                       stop=stop, out=out)
+    except CellError as error:
+        out(f'\n[cell run] error: {error}')
+    finally:
+        progress.close()
+        results = launcher.shutdown()
+        probe.close()
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        log.close()
+    code = 0 if final is not None and final.state_name == 'DONE' else 1
+    if final is not None and final.state_name == 'FAULT':
+        out(f'[cell run] the campaign faulted: {final.fault_reason}')
+    for result in results:
+        if not result.clean:
+            code = 1
+            out(f'[cell run] {result.name} did not stop cleanly ({result.signal}, exit {result.returncode}); '
+                'see cell.log')
+    if (run_dir / 'bag' / 'metadata.yaml').exists():
+        _write_record(run_dir, config.namespace, parameters, time.monotonic() - began, out)
+    else:
+        out(f'[cell run] no bag was closed in {run_dir / "bag"}: nothing to report (see cell.log)')
+        code = 1
+    return code
+
+
+def _write_record(run_dir: Path, namespace: str, parameters: report.ReportParameters, wall_s: float,
+                  out: Callable[[str], None]) -> None:
+    records, truths = read_run_bag(run_dir / 'bag', namespace)
+    rows = hole_rows(records, truths)
+    report.write_holes_csv(run_dir / 'holes.csv', rows)
+    parameters = dataclasses.replace(parameters, wall_time_s=wall_s)
+    report.write_run_json(run_dir / 'run.json', parameters)
+    summary = report.write_report(run_dir, rows, parameters)
+    out(report.summary_text(summary))
+    out(f'[cell run] {len(rows)} holes in {wall_s:.0f} s wall time ({wall_s / 60:.1f} min); '
+        f'report: {run_dir / "report.html"}')

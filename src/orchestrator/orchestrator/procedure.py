@@ -1,0 +1,626 @@
+"""The two-step active-learning procedure of the paper's table 2, hole after hole (no rclpy).
+
+Per hole (states as cell_msgs/CellState)::
+
+    MOVE_TO_HOLE -> CLAMP -> CUT(1) -> UNCLAMP -> FEATURES -> PREDICT -> [INSPECT] -> LEARN
+      -> CORRECT_TARGET (T2 = D2 - E1 + P) -> CLAMP -> CUT(2) -> UNCLAMP -> FEATURES -> PREDICT
+      -> [INSPECT] -> LEARN -> TOLERANCE_CHECK -> [THIRD_CUT when E2 < -delta] -> NEXT_HOLE
+
+For cut n (Model n, its own dataset): while the model's dataset is smaller than the initial
+size, every cut is inspected and added (table 2 lines 4-8; the rows are added without a fit
+until the initial size is reached, then the model is fitted). Afterwards the model predicts;
+the cut is inspected when the predicted standard deviation of the latent function exceeds theta
+(lines 15-17), and every inspected cut with valid signals is added and the model refitted
+before its next prediction (lines 11-13, 18): the gpr service's Train refits before it answers.
+Otherwise the error is estimated from the prediction (line 20). A cut whose signals are not
+valid cannot be predicted: it is inspected and never added. A third cut (T3 = T2 - E2) is
+offered when the hole is shallow by more than delta; it has no model and is always inspected.
+
+In evaluation mode (the paper's section 5) every cut that the algorithm did not inspect is also
+measured, and that value is only recorded (``evaluation_depth_mm``): it never enters a decision
+or a dataset.
+
+The procedure talks to the cell through a ``CellPort`` (the node's adapter, or fakes in the
+tests). Every port call is bounded by the port; a failure the port calls retryable is retried
+``retries`` times, then the campaign goes to FAULT with the failure named. An invalid inspection
+is retried once; if it is still invalid the hole is flagged for manual inspection, never guessed.
+Pause takes effect at the next state boundary; Abort at the next boundary or inside a running
+call (the port cancels it), and leaves the cell safe (``CellPort.make_safe``).
+
+The journal (orchestrator.journal) is written before each cut, so a restarted orchestrator
+resumes at the right step and never cuts a hole's cut twice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from orchestrator.errors import AbortRequestedError, FaultError, JournalError, StepError
+from orchestrator.journal import Journal
+
+
+class State(enum.IntEnum):
+    """The cell's states (the values of cell_msgs/CellState)."""
+
+    IDLE = 0
+    MOVE_TO_HOLE = 1
+    CLAMP = 2
+    CUT = 3
+    UNCLAMP = 4
+    FEATURES = 5
+    PREDICT = 6
+    INSPECT = 7
+    LEARN = 8
+    CORRECT_TARGET = 9
+    TOLERANCE_CHECK = 10
+    THIRD_CUT = 11
+    NEXT_HOLE = 12
+    DONE = 13
+    PAUSED = 14
+    FAULT = 15
+    ABORTED = 16
+
+
+class Verdict(enum.IntEnum):
+    """A hole's verdict (the values of cell_msgs/HoleRecord)."""
+
+    IN_TOLERANCE = 0
+    OUT_OF_TOLERANCE_DEEP = 1
+    OUT_OF_TOLERANCE_SHALLOW = 2
+    MANUAL_INSPECTION = 3
+    FAULT = 4
+    ABORTED = 5
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcedureConfig:
+    """The procedure's parameters; the defaults are the paper's (mm unless stated)."""
+
+    d1_mm: float = 2.0
+    d2_mm: float = 2.74
+    sigma_p_mm: float = 0.25
+    theta1_mm: float = 0.06
+    theta2_mm: float = 0.06
+    delta_mm: float = 0.2
+    initial_dataset_size: int = 43
+    third_cut: bool = True
+    evaluation_mode: bool = True
+    seed: int = 0
+    # Targets outside these limits are never sent: the hole goes to manual inspection.
+    min_target_mm: float = 0.5
+    max_target_mm: float = 4.0
+    # How often a retryable failure is retried before the campaign faults.
+    retries: int = 2
+    retry_delay_s: float = 0.5
+    # How often an invalid inspection is repeated before the hole goes to manual inspection.
+    inspection_retries: int = 1
+
+    def theta_mm(self, model: int) -> float:
+        return self.theta1_mm if model == 1 else self.theta2_mm
+
+    def check(self) -> None:
+        """ValueError naming the first parameter that makes no sense."""
+        if not 0 < self.d1_mm < self.d2_mm:
+            raise ValueError(f'need 0 < d1_mm < d2_mm, got {self.d1_mm} and {self.d2_mm}')
+        for name in ('sigma_p_mm', 'theta1_mm', 'theta2_mm'):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
+        if not self.delta_mm > 0:
+            raise ValueError(f'delta_mm must be > 0, got {self.delta_mm}')
+        if self.initial_dataset_size < 2:
+            raise ValueError(f'initial_dataset_size must be >= 2, got {self.initial_dataset_size}')
+        if not self.min_target_mm < self.max_target_mm:
+            raise ValueError('min_target_mm must be below max_target_mm')
+        if self.retries < 0 or self.inspection_retries < 0:
+            raise ValueError('retries and inspection_retries must be >= 0')
+
+
+def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float) -> float:
+    """P of a hole: normal(0, sigma_p), the same for every cut and for a resumed campaign."""
+    return float(np.random.default_rng([seed, panel, hole]).normal(0.0, sigma_p_mm))
+
+
+def record_id(campaign_id: str, panel: int, hole: int, cut: int) -> str:
+    """The acquisition record (and training sample) id of a cut, e.g. ``c1_p02_h13_c1``."""
+    return f'{campaign_id}_p{panel:02d}_h{hole:02d}_c{cut}'
+
+
+# -- what the procedure gets from the cell
+
+
+@dataclasses.dataclass(frozen=True)
+class Features:
+    record_id: str
+    names: tuple[str, ...]
+    values: tuple[float, ...]
+    valid: bool
+    issues: tuple[str, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Measurement:
+    valid: bool
+    depth_mm: float = math.nan
+    reason: str = ''
+
+
+@dataclasses.dataclass(frozen=True)
+class Prediction:
+    mean_mm: float
+    std_f_mm: float
+    std_y_mm: float
+    dataset_size: int
+
+
+class CellPort(Protocol):
+    """The cell as the procedure uses it. Every call is bounded; failures raise StepError, an abort
+    requested during a call raises AbortRequestedError (after the call canceled what it started)."""
+
+    def move_to_hole(self, panel: int, hole: int) -> None: ...
+    def clamp(self, clamped: bool) -> None: ...
+    def pivot(self, camera: bool) -> None: ...
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None: ...
+    def features(self, record_id: str) -> Features: ...
+    def inspect(self, capture_id: str) -> Measurement: ...
+    def predict(self, model: int, features: Features) -> Prediction: ...
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int: ...
+    def reset_models(self) -> None: ...
+    def make_safe(self) -> None: ...
+
+
+# -- what the procedure records
+
+
+@dataclasses.dataclass
+class CutRecord:
+    """One cut: the quantities of the paper's table 1 (cell_msgs/CutOutcome)."""
+
+    cut: int
+    target_mm: float
+    nominal_mm: float
+    record_id: str
+    features_valid: bool = False
+    predicted: bool = False
+    predicted_depth_mm: float = math.nan
+    predicted_std_f_mm: float = math.nan
+    predicted_std_y_mm: float = math.nan
+    threshold_mm: float = math.nan
+    dataset_size: int = 0
+    inspected: bool = False
+    inspection_valid: bool = False
+    measured_depth_mm: float = math.nan
+    added_to_dataset: bool = False
+    evaluated: bool = False
+    evaluation_depth_mm: float = math.nan
+    error_mm: float = math.nan
+    error_estimated: bool = False
+
+
+@dataclasses.dataclass
+class HoleResult:
+    """One finished hole (cell_msgs/HoleRecord)."""
+
+    campaign_id: str
+    panel: int
+    hole: int
+    perturbation_mm: float
+    cuts: list[CutRecord] = dataclasses.field(default_factory=list)
+    third_cut: bool = False
+    final_error_mm: float = math.nan
+    final_error_estimated: bool = False
+    tolerance_mm: float = 0.2
+    verdict: Verdict = Verdict.IN_TOLERANCE
+    verdict_detail: str = ''
+
+    def to_dict(self) -> dict[str, Any]:
+        data = dataclasses.asdict(self)
+        data['verdict'] = int(self.verdict)
+        return _finite(data)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> HoleResult:
+        data = _nan_back(dict(data))
+        cuts = [CutRecord(**cut) for cut in data.pop('cuts')]
+        verdict = Verdict(data.pop('verdict'))
+        return cls(cuts=cuts, verdict=verdict, **data)
+
+
+def _finite(value: Any) -> Any:
+    """NaN as None, so that the journal is strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_finite(item) for item in value]
+    return value
+
+
+def _nan_back(data: dict[str, Any]) -> dict[str, Any]:
+    float_fields = {f.name for f in dataclasses.fields(CutRecord) if f.type == 'float'}
+    float_fields |= {f.name for f in dataclasses.fields(HoleResult) if f.type == 'float'}
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key == 'cuts':
+            out[key] = [_nan_back(cut) for cut in value]
+        elif key in float_fields and value is None:
+            out[key] = math.nan
+        else:
+            out[key] = value
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Status:
+    """What the node publishes as CellState."""
+
+    state: State
+    campaign_id: str = ''
+    panel: int = 0
+    hole: int = 0
+    cut: int = 0
+    holes_done: int = 0
+    holes_total: int = 0
+    inspections_model1: int = 0
+    inspections_model2: int = 0
+    fault_reason: str = ''
+
+
+class Control:
+    """Pause, resume and abort requests from the operator (thread-safe)."""
+
+    def __init__(self) -> None:
+        self._condition = threading.Condition()
+        self._pause = False
+        self._abort = False
+
+    def request_pause(self) -> None:
+        with self._condition:
+            self._pause = True
+
+    def request_resume(self) -> None:
+        with self._condition:
+            self._pause = False
+            self._condition.notify_all()
+
+    def request_abort(self) -> None:
+        with self._condition:
+            self._abort = True
+            self._condition.notify_all()
+
+    @property
+    def abort_requested(self) -> bool:
+        with self._condition:
+            return self._abort
+
+    @property
+    def pause_requested(self) -> bool:
+        with self._condition:
+            return self._pause
+
+    def wait_while_paused(self) -> None:
+        """Block while a pause is requested; AbortRequestedError if an abort comes."""
+        with self._condition:
+            while self._pause and not self._abort:
+                self._condition.wait()
+            if self._abort:
+                raise AbortRequestedError('abort requested')
+
+
+class _ManualInspectionError(Exception):
+    """The hole cannot go on without a person (the detail names why)."""
+
+
+@dataclasses.dataclass
+class _HoleProgress:
+    """What the journal says about a hole in progress."""
+
+    started: set[int] = dataclasses.field(default_factory=set)
+    done: set[int] = dataclasses.field(default_factory=set)
+    decided: dict[int, CutRecord] = dataclasses.field(default_factory=dict)
+
+
+class Procedure:
+    """Runs a campaign: ``run`` returns when it is done, aborted or faulted (see ``outcome``)."""
+
+    def __init__(self, config: ProcedureConfig, port: CellPort, *, control: Control | None = None,
+                 journal: Journal | None = None, on_status: Callable[[Status], None] | None = None,
+                 on_hole: Callable[[HoleResult], None] | None = None,
+                 log: Callable[[str], None] | None = None) -> None:
+        config.check()
+        self.config, self.port = config, port
+        self.control = control or Control()
+        self.journal = journal or Journal(None)
+        self._on_status = on_status or (lambda status: None)
+        self._on_hole = on_hole or (lambda hole: None)
+        self._log = log or (lambda text: None)
+        self.campaign_id = ''
+        self.holes: list[tuple[int, int]] = []
+        self.results: list[HoleResult] = []
+        self.dataset_size = {1: 0, 2: 0}
+        self.inspections = {1: 0, 2: 0}
+        self.outcome = 'idle'
+        self.fault_reason = ''
+        self._status = Status(State.IDLE)
+
+    # -- the campaign
+
+    def run(self, campaign_id: str, holes: Sequence[tuple[int, int]], *, resume: bool = False) -> str:
+        """Machine ``holes`` ((panel, hole), in order); 'done', 'aborted' or 'fault'."""
+        self.campaign_id, self.holes = campaign_id, [(int(p), int(h)) for p, h in holes]
+        current: tuple[int, int] | None = None
+        try:
+            progress: dict[tuple[int, int], _HoleProgress] = {}
+            if resume:
+                progress = self._restore()
+            else:
+                self.journal.start_new({'event': 'campaign', 'campaign_id': campaign_id, 'holes': self.holes,
+                                        'config': dataclasses.asdict(self.config)})
+                self._call('reset the models', self.port.reset_models)
+            finished = {(r.panel, r.hole) for r in self.results}
+            for panel, hole in self.holes:
+                if (panel, hole) in finished:
+                    continue
+                current = (panel, hole)
+                result = self._hole(panel, hole, progress.get((panel, hole), _HoleProgress()), resumed=resume)
+                self._finish_hole(result)
+                current = None
+            self.outcome = 'done'
+            self._set(State.DONE, panel=0, hole=0, cut=0)
+        except AbortRequestedError:
+            self.outcome = 'aborted'
+            self._stop_safely(current, Verdict.ABORTED, 'aborted by the operator')
+            self._set(State.ABORTED)
+        except (FaultError, JournalError) as error:
+            reason = error.reason if isinstance(error, FaultError) else str(error)
+            self.outcome, self.fault_reason = 'fault', reason
+            self._log(f'FAULT: {reason}')
+            self._stop_safely(current, Verdict.FAULT, reason)
+            self._set(State.FAULT, fault_reason=reason)
+        return self.outcome
+
+    def _restore(self) -> dict[tuple[int, int], _HoleProgress]:
+        entries = self.journal.read()
+        campaigns = [e for e in entries if e['event'] == 'campaign']
+        if not campaigns or campaigns[-1].get('campaign_id') != self.campaign_id:
+            found = campaigns[-1].get('campaign_id') if campaigns else None
+            raise FaultError(f'resume: the journal holds campaign {found!r}, not {self.campaign_id!r}')
+        progress: dict[tuple[int, int], _HoleProgress] = {}
+        for entry in entries:
+            event = entry['event']
+            if event == 'hole_done':
+                result = HoleResult.from_dict(entry['record'])
+                self.results.append(result)
+                self._count(result)
+            elif event in ('cut_start', 'cut_done', 'cut_decided'):
+                hole = progress.setdefault((entry['panel'], entry['hole']), _HoleProgress())
+                cut = int(entry['cut'])
+                if event == 'cut_start':
+                    hole.started.add(cut)
+                elif event == 'cut_done':
+                    hole.done.add(cut)
+                else:
+                    hole.decided[cut] = CutRecord(**_nan_back(entry['outcome']))
+            if event in ('cut_decided', 'hole_done') and 'dataset_size' in entry:
+                self.dataset_size = {int(k): int(v) for k, v in entry['dataset_size'].items()}
+        self._log(f'resumed campaign {self.campaign_id}: {len(self.results)} holes done')
+        return progress
+
+    def _count(self, result: HoleResult) -> None:
+        for cut in result.cuts:
+            if cut.cut in (1, 2) and cut.inspected:
+                self.inspections[cut.cut] += 1
+
+    def _finish_hole(self, result: HoleResult) -> None:
+        self._set(State.NEXT_HOLE, panel=result.panel, hole=result.hole, cut=0)
+        self.results.append(result)
+        self._count(result)
+        self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
+                             'record': result.to_dict(), 'dataset_size': self.dataset_size})
+        self._on_hole(result)
+        self._set(State.NEXT_HOLE)
+
+    def _stop_safely(self, current: tuple[int, int] | None, verdict: Verdict, detail: str) -> None:
+        try:
+            self.port.make_safe()
+        except (StepError, AbortRequestedError) as error:
+            self._log(f'could not leave the cell safe: {error}')
+        if current is not None and self._current is not None:
+            self._current.verdict, self._current.verdict_detail = verdict, detail
+            result = self._current
+            self.results.append(result)
+            self._count(result)
+            self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
+                                 'record': result.to_dict(), 'dataset_size': self.dataset_size})
+            self._on_hole(result)
+
+    # -- states and calls
+
+    def _set(self, state: State, **changes: Any) -> None:
+        fields = dataclasses.asdict(self._status) | changes
+        fields.update(state=state, campaign_id=self.campaign_id, holes_done=len(self.results),
+                      holes_total=len(self.holes), inspections_model1=self.inspections[1],
+                      inspections_model2=self.inspections[2])
+        self._status = Status(**fields)
+        self._on_status(self._status)
+
+    def _enter(self, state: State, **changes: Any) -> None:
+        """A state boundary: honour pause and abort, then enter ``state``."""
+        if self.control.abort_requested:
+            raise AbortRequestedError('abort requested')
+        if self.control.pause_requested:
+            resume_to = self._status
+            self._set(State.PAUSED)
+            self.control.wait_while_paused()
+            self._set(resume_to.state)
+        self._set(state, **changes)
+
+    def _call(self, what: str, function: Callable[..., Any], *args: Any) -> Any:
+        """``function(*args)``, retrying retryable failures; FaultError naming ``what`` when they persist."""
+        for attempt in range(self.config.retries + 1):
+            try:
+                return function(*args)
+            except StepError as error:
+                if not error.retryable or attempt == self.config.retries:
+                    tries = f' after {attempt + 1} attempts' if attempt else ''
+                    raise FaultError(f'{what}{tries}: {error}') from error
+                self._log(f'{what}: {error}; retrying')
+                if self.control.abort_requested:
+                    raise AbortRequestedError('abort requested') from error
+                time.sleep(self.config.retry_delay_s * (attempt + 1))
+        raise AssertionError('not reached')
+
+    # -- one hole
+
+    _current: HoleResult | None = None
+
+    def _hole(self, panel: int, hole: int, progress: _HoleProgress, *, resumed: bool) -> HoleResult:
+        config = self.config
+        perturbation = perturbation_mm(config.seed, panel, hole, config.sigma_p_mm)
+        result = HoleResult(self.campaign_id, panel, hole, perturbation, tolerance_mm=config.delta_mm)
+        self._current = result
+        try:
+            self._enter(State.MOVE_TO_HOLE, panel=panel, hole=hole, cut=0)
+            if progress.started:
+                self._log(f'panel {panel} hole {hole}: resuming after cuts {sorted(progress.started)}')
+                self._call('release the panel', self.port.clamp, False)
+                self._call('pivot to the tool', self.port.pivot, False)
+            self._call(f'move to panel {panel} hole {hole}', self.port.move_to_hole, panel, hole)
+
+            first = self._cut(result, progress, 1, config.d1_mm + perturbation, config.d1_mm, model=1)
+            self._enter(State.CORRECT_TARGET, cut=2)
+            target2 = config.d2_mm - first.error_mm + perturbation
+            second = self._cut(result, progress, 2, target2, config.d2_mm, model=2)
+            self._enter(State.TOLERANCE_CHECK)
+            final = second
+            if second.error_mm < -config.delta_mm and config.third_cut:
+                self._enter(State.THIRD_CUT, cut=3)
+                result.third_cut = True
+                final = self._cut(result, progress, 3, second.target_mm - second.error_mm, config.d2_mm, model=0)
+            result.final_error_mm, result.final_error_estimated = final.error_mm, final.error_estimated
+            if abs(final.error_mm) <= config.delta_mm:
+                result.verdict = Verdict.IN_TOLERANCE
+            elif final.error_mm > 0:
+                result.verdict = Verdict.OUT_OF_TOLERANCE_DEEP
+            else:
+                result.verdict = Verdict.OUT_OF_TOLERANCE_SHALLOW
+            result.verdict_detail = f'E{final.cut} = {final.error_mm:+.3f} mm' + (
+                ' (estimated)' if final.error_estimated else ' (measured)')
+        except _ManualInspectionError as reason:
+            result.verdict, result.verdict_detail = Verdict.MANUAL_INSPECTION, str(reason)
+            self._log(f'panel {panel} hole {hole}: manual inspection: {reason}')
+            self._call('release the panel', self.port.clamp, False)
+        self._current = None
+        return result
+
+    def _cut(self, result: HoleResult, progress: _HoleProgress, n: int, target_mm: float, nominal_mm: float,
+             *, model: int) -> CutRecord:
+        """Cut n to ``target_mm`` and decide its error (model 0: no model, always measured)."""
+        if n in progress.decided:
+            result.cuts.append(progress.decided[n])
+            return progress.decided[n]
+        rid = record_id(self.campaign_id, result.panel, result.hole, n)
+        record = CutRecord(cut=n, target_mm=target_mm, nominal_mm=nominal_mm, record_id=rid)
+        result.cuts.append(record)
+        if n in progress.started and n not in progress.done:
+            raise _ManualInspectionError(
+                f'cut {n} was started before a restart and its end is unknown: it is not repeated')
+        if n in progress.done:  # cut before a restart: its features went out while nobody listened
+            features = Features(rid, (), (), False, ('features lost in a restart',))
+        else:
+            self._machine(result, record)
+            self._enter(State.FEATURES)
+            try:
+                features = self.port.features(rid)
+            except StepError as error:  # the extractor is late or down: the cut is inspected instead
+                features = Features(rid, (), (), False, (str(error),))
+        record.features_valid = features.valid
+        if not features.valid:
+            self._log(f'{rid}: signals not valid ({"; ".join(features.issues)}): inspected, not learnt')
+        if self._confident(record, features, model):
+            record.error_mm, record.error_estimated = record.predicted_depth_mm - nominal_mm, True
+            if self.config.evaluation_mode:
+                self._enter(State.INSPECT)
+                evaluation = self._inspect(f'{rid}_eval', attempts=1)
+                record.evaluated = evaluation.valid
+                record.evaluation_depth_mm = evaluation.depth_mm if evaluation.valid else math.nan
+        else:
+            self._measure_and_learn(record, features, model)
+        self.journal.append({'event': 'cut_decided', 'panel': result.panel, 'hole': result.hole, 'cut': n,
+                             'outcome': _finite(dataclasses.asdict(record)), 'dataset_size': self.dataset_size})
+        return record
+
+    def _machine(self, result: HoleResult, record: CutRecord) -> None:
+        """CLAMP, CUT, UNCLAMP; the journal says a cut started before it does."""
+        config, n = self.config, record.cut
+        if not (config.min_target_mm <= record.target_mm <= config.max_target_mm):
+            raise _ManualInspectionError(
+                f'cut {n} target {record.target_mm:.3f} mm is outside [{config.min_target_mm}, '
+                f'{config.max_target_mm}] mm')
+        self._enter(State.CLAMP, cut=n)
+        self._call('clamp the panel', self.port.clamp, True)
+        self._enter(State.CUT)
+        place = {'panel': result.panel, 'hole': result.hole, 'cut': n}
+        self.journal.append({'event': 'cut_start', **place, 'target_mm': record.target_mm,
+                             'record_id': record.record_id})
+        self._call(f'cut {n}', self.port.cut, record.record_id, result.panel, result.hole, n, record.target_mm)
+        self.journal.append({'event': 'cut_done', **place})
+        self._enter(State.UNCLAMP)
+        self._call('release the panel', self.port.clamp, False)
+
+    def _confident(self, record: CutRecord, features: Features, model: int) -> bool:
+        """PREDICT (table 2 line 15-16): True when the model is sure enough to skip the inspection."""
+        if not model:
+            return False
+        record.threshold_mm = self.config.theta_mm(model)
+        record.dataset_size = self.dataset_size[model]
+        if self.dataset_size[model] < self.config.initial_dataset_size or not features.valid:
+            return False
+        self._enter(State.PREDICT)
+        prediction = self._call(f'predict with model {model}', self.port.predict, model, features)
+        record.predicted = True
+        record.predicted_depth_mm = prediction.mean_mm
+        record.predicted_std_f_mm = prediction.std_f_mm
+        record.predicted_std_y_mm = prediction.std_y_mm
+        record.dataset_size = prediction.dataset_size
+        return prediction.std_f_mm <= record.threshold_mm  # a NaN std is not confident
+
+    def _measure_and_learn(self, record: CutRecord, features: Features, model: int) -> None:
+        """INSPECT and LEARN (table 2 lines 5-6 and 17-18)."""
+        self._enter(State.INSPECT)
+        measurement = self._inspect(record.record_id, attempts=1 + self.config.inspection_retries)
+        record.inspected = True
+        record.inspection_valid = measurement.valid
+        if not measurement.valid:
+            raise _ManualInspectionError(f'cut {record.cut}: no valid inspection ({measurement.reason})')
+        record.measured_depth_mm = measurement.depth_mm
+        record.evaluated, record.evaluation_depth_mm = True, measurement.depth_mm
+        record.error_mm = measurement.depth_mm - record.nominal_mm
+        if model and features.valid:
+            self._enter(State.LEARN)
+            fit = self.dataset_size[model] + 1 >= self.config.initial_dataset_size
+            self.dataset_size[model] = self._call(f'train model {model}', self.port.train, model,
+                                                  record.record_id, features, measurement.depth_mm, fit)
+            record.added_to_dataset = True
+
+    def _inspect(self, capture_id: str, *, attempts: int) -> Measurement:
+        """Pivot to the camera, measure (repeating an invalid one), pivot back."""
+        self._call('pivot to the camera', self.port.pivot, True)
+        measurement = Measurement(False, reason='not measured')
+        for attempt in range(attempts):
+            measurement = self._call('inspect', self.port.inspect, capture_id if not attempt else
+                                     f'{capture_id}_r{attempt}')
+            if measurement.valid and math.isfinite(measurement.depth_mm):
+                break
+            self._log(f'{capture_id}: invalid inspection ({measurement.reason})')
+            measurement = Measurement(False, reason=measurement.reason or 'not a finite depth')
+        self._call('pivot to the tool', self.port.pivot, False)
+        return measurement
