@@ -141,13 +141,13 @@ class RosCellPort:
     def clamp(self, clamped: bool) -> None:
         step = 'clamp' if clamped else 'release'
         result = self._action(step, Clamp, 'master_robot/clamp', Clamp.Goal(clamp=clamped), 'clamp_timeout_s')
-        self._check(step, result, Clamp.Result, (Clamp.Result.BUSY,))
+        self._check(step, result, Clamp.Result, (Clamp.Result.BUSY, Clamp.Result.CUT_RUNNING))
 
     def pivot(self, camera: bool) -> None:
         position = SetPivot.Goal.CAMERA if camera else SetPivot.Goal.TOOL
         result = self._action('pivot', SetPivot, 'master_robot/set_pivot', SetPivot.Goal(position=position),
                               'clamp_timeout_s')
-        self._check('pivot', result, SetPivot.Result)
+        self._check('pivot', result, SetPivot.Result, (SetPivot.Result.CUT_RUNNING,))
 
     def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
         goal = Countersink.Goal(record_id=record_id, panel=panel, hole=hole, cut=cut, target_depth_mm=target_mm)
