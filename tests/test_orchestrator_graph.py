@@ -180,7 +180,12 @@ def test_pause_resume_abort_and_a_killed_orchestrator_that_resumes_from_its_jour
         first.wait(timeout_s=10.0)
         graph.stop(first)
         cut_before = len(watch.truth)
+        with watch.lock:
+            watch.states.clear()
+        # The killed node stays in the graph until its lease ends: the new one is known by its first state.
         second = orchestrator()
+        watch.wait_state({'IDLE'}, 60.0)
+        time.sleep(1.0)
         resumed = start(probe, namespace, '', resume=True)
         assert resumed.success and resumed.campaign_id == 'journal', resumed.message
         final = watch.wait_state({'DONE', 'FAULT'}, 300.0, 'journal')
