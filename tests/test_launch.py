@@ -260,3 +260,20 @@ def test_missing_config_file_is_named(cli: list[CellCli], tmp_path: pathlib.Path
     cli.append(CellCli('launch', str(tmp_path / 'nowhere.yaml')))
     code, _, err = cli[-1].finish(timeout_s=30.0)
     assert code == 2 and 'nowhere.yaml' in err and 'does not exist' in err
+
+
+def test_a_nodes_inline_parameters_win_over_a_shared_file_that_names_it(
+        graph: GraphHarness, probe: GraphProbe, tmp_path: pathlib.Path) -> None:
+    from rcl_interfaces.srv import GetParameters  # noqa: PLC0415
+
+    (tmp_path / 'shared.yaml').write_text('/prec/sim_clock:\n  ros__parameters:\n    publish_rate_hz: 10.0\n')
+    config = write_config(tmp_path, '''
+        namespace: /prec
+        parameters: [shared.yaml]
+        nodes:
+          - {package: cell_sim, executable: sim_clock, parameters: [{publish_rate_hz: 20.0}]}
+    ''')
+    graph.launch(config)
+    response = probe.call(GetParameters, '/prec/sim_clock/get_parameters',
+                          GetParameters.Request(names=['publish_rate_hz']), timeout_s=20.0)
+    assert response.values[0].double_value == 20.0

@@ -31,7 +31,7 @@ from typing import Any, TextIO
 from cell_bringup import report
 from cell_bringup.bag import BagReader
 from cell_bringup.config import GraphConfig, NodeSpec, load_config, make_node_spec
-from cell_bringup.errors import CellError, ConfigError
+from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
@@ -97,6 +97,10 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
             'last_panel': options.first_panel + options.panels - 1,
             'journal_path': str(run_dir / 'journal.jsonl')},
     }
+    # The robots' joint states and poses: about 50 per wall second whatever the real-time factor.
+    state_rate_hz = min(50.0, max(1.0, 50.0 / options.real_time_factor))
+    for robot in ('master_robot', 'slave_robot'):
+        per_node[robot] = {'state_rate_hz': state_rate_hz}
     nodes = []
     for spec in base.nodes:
         extra = dict(per_node.get(spec.executable, {}))
@@ -234,10 +238,22 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     launcher.wait_ready(probe, stop=stop)
     _wait_recorder(probe, namespace, 60.0)
     probe.node.create_subscription(CellState, f'{namespace}/orchestrator/state', progress.update, LATCHED_QOS)
-    response = probe.call(StartCampaign, f'{namespace}/orchestrator/start',
-                          StartCampaign.Request(campaign_id=campaign_id), timeout_s=30.0)
-    if not response.success:
-        raise CellError(f'the orchestrator refused the campaign: {response.message}')
+    for attempt in range(3):
+        # A fresh client's first request can go unanswered while discovery settles: ask again
+        # unless the orchestrator's state shows that the first request got through.
+        try:
+            response = probe.call(StartCampaign, f'{namespace}/orchestrator/start',
+                                  StartCampaign.Request(campaign_id=campaign_id), timeout_s=15.0)
+        except GraphTimeoutError:
+            if attempt == 2:
+                raise
+            time.sleep(2.0)
+            if progress.state is not None and progress.state.campaign_id == campaign_id:
+                break
+            continue
+        if not response.success:
+            raise CellError(f'the orchestrator refused the campaign: {response.message}')
+        break
     aborting = False
     while True:
         progress.changed.wait(0.5)

@@ -60,11 +60,16 @@ def _die_with_parent() -> None:
 
 
 def write_inline_parameters(
-        parameters: Mapping[str, object], directory: pathlib.Path, stem: str) -> pathlib.Path:
-    """Write inline parameters as a ROS 2 parameter file that applies to any node name."""
+        parameters: Mapping[str, object], directory: pathlib.Path, stem: str, node: str = '/**') -> pathlib.Path:
+    """Write inline parameters as a ROS 2 parameter file for ``node`` (a fully qualified name).
+
+    The entry is keyed by the node's own name rather than ``/**``: rcl ranks an exact node name
+    above the wildcard whatever the order of the files, so a wildcard entry would lose to a
+    parameter file given earlier (cell_params.yaml names every node).
+    """
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f'{stem}.yaml'
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': dict(parameters)}}))
+    path.write_text(yaml.safe_dump({node: {'ros__parameters': dict(parameters)}}))
     return path
 
 
@@ -77,7 +82,7 @@ def node_command(spec: NodeSpec, parameter_dir: pathlib.Path) -> list[str]:
             path = entry
         else:
             stem = spec.full_name.strip('/').replace('/', '__') + f'__{index}'
-            path = write_inline_parameters(entry, parameter_dir, stem)
+            path = write_inline_parameters(entry, parameter_dir, stem, node=spec.full_name)
         command += ['--params-file', str(path)]
     for source, target in spec.remappings:
         command += ['-r', f'{source}:={target}']

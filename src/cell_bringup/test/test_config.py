@@ -125,6 +125,8 @@ def test_bad_parameter_file_is_refused(
 def test_inline_parameter_files_are_valid_ros_yaml(tmp_path: pathlib.Path) -> None:
     path = write_inline_parameters({'rate': 2.5, 'names': ['a']}, tmp_path, 'x')
     assert yaml.safe_load(path.read_text()) == {'/**': {'ros__parameters': {'rate': 2.5, 'names': ['a']}}}
+    named = write_inline_parameters({'rate': 1.0}, tmp_path, 'y', node='/cell/camera')
+    assert yaml.safe_load(named.read_text()) == {'/cell/camera': {'ros__parameters': {'rate': 1.0}}}
 
 
 def test_ament_lookup(fake_prefix: pathlib.Path) -> None:

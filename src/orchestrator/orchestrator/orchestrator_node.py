@@ -75,6 +75,7 @@ PROCEDURE_PARAMETERS = (
 )
 # (name, default, description): wall-time bounds of the calls, s.
 TIMEOUT_PARAMETERS = (
+    ('prepare_timeout_s', 120.0, 'Longest wait for every server to answer before a campaign, s (wall).'),
     ('move_timeout_s', 120.0, 'Longest wait for a robot move, s (wall).'),
     ('clamp_timeout_s', 60.0, 'Longest wait for a clamp, release or pivot, s (wall).'),
     ('cut_timeout_s', 120.0, 'Longest wait for a cut, s (wall).'),
@@ -131,6 +132,43 @@ class RosCellPort:
             names = {getattr(codes, k): k for k in dir(codes) if k.isupper() and isinstance(getattr(codes, k), int)}
             code = names.get(result.code, str(result.code))
             raise StepError(step, f'{code}: {result.message}', retryable=result.code in retryable)
+
+    def prepare(self) -> None:
+        """Reach every server once with a harmless request, repeated until it is answered.
+
+        A new client's first request can go unanswered while discovery is still under way (the
+        server then logs "failed to send response"): each of these is refused or does nothing, so
+        it can be sent again safely, and the campaign's real requests find matched clients.
+        """
+        deadline = time.monotonic() + self._timeout('prepare_timeout_s')
+        harmless: list[tuple[str, Any, str, Any]] = [
+            ('action', MoveToHole, 'slave_robot/move_to_hole', MoveToHole.Goal(panel=0, hole=0)),
+            ('action', MoveToHole, 'master_robot/move_to_hole', MoveToHole.Goal(panel=0, hole=0)),
+            ('action', Clamp, 'master_robot/clamp', Clamp.Goal(clamp=False)),
+            ('action', SetPivot, 'master_robot/set_pivot', SetPivot.Goal(position=SetPivot.Goal.TOOL)),
+            ('action', Countersink, 'spindle_drive/countersink', Countersink.Goal(target_depth_mm=0.0)),
+            ('action', Inspect, 'inspector/inspect', Inspect.Goal(record_id='prepare', timeout_s=5.0)),
+            ('service', GprPredict, 'gpr/predict', GprPredict.Request(model_name='-')),
+            ('service', GprTrain, 'gpr/train', GprTrain.Request(model_name='-')),
+            ('service', GprReset, 'gpr/reset', GprReset.Request(model_name='-')),
+        ]
+        for kind, interface, name, request in harmless:
+            while True:
+                attempt_s = min(10.0, max(deadline - time.monotonic(), 0.1))
+                try:
+                    if kind == 'action':
+                        self.calls.run_action(interface, name, request, attempt_s,
+                                              interrupted=lambda: self.control.abort_requested)
+                    else:
+                        self.calls.call(interface, name, request, attempt_s,
+                                        interrupted=lambda: self.control.abort_requested)
+                    break
+                except CallInterruptedError as error:
+                    raise AbortRequestedError(str(error)) from error
+                except GraphTimeoutError as error:
+                    if time.monotonic() >= deadline:
+                        raise StepError('prepare', f'{name}: {error}', retryable=False) from error
+                    self.node.get_logger().info(f'{name} did not answer yet ({error}); again')
 
     def move_to_hole(self, panel: int, hole: int) -> None:
         for robot, contact in (('slave_robot', True), ('master_robot', False)):
@@ -300,6 +338,9 @@ class Orchestrator(Node):
         self._state_publisher.publish(message)
 
     def _publish_hole(self, result: HoleResult) -> None:
+        procedure = self._procedure
+        if procedure is not None and len(procedure.results) % 10 == 0:
+            self.get_logger().info(f'{len(procedure.results)} holes; wall time per step: {procedure.timing_text()}')
         columns = int(self.get_parameter('columns').value)
         row, column = divmod(result.hole - 1, columns)
         message = HoleRecord(

@@ -164,6 +164,7 @@ class CellPort(Protocol):
     """The cell as the procedure uses it. Every call is bounded; failures raise StepError, an abort
     requested during a call raises AbortRequestedError (after the call canceled what it started)."""
 
+    def prepare(self) -> None: ...
     def move_to_hole(self, panel: int, hole: int) -> None: ...
     def clamp(self, clamped: bool) -> None: ...
     def pivot(self, camera: bool) -> None: ...
@@ -349,6 +350,8 @@ class Procedure:
         self.inspections = {1: 0, 2: 0}
         self.outcome = 'idle'
         self.fault_reason = ''
+        # Wall time spent in each port call: step -> (calls, seconds).
+        self.timings: dict[str, tuple[int, float]] = {}
         self._status = Status(State.IDLE)
 
     # -- the campaign
@@ -358,6 +361,7 @@ class Procedure:
         self.campaign_id, self.holes = campaign_id, [(int(p), int(h)) for p, h in holes]
         current: tuple[int, int] | None = None
         try:
+            self._call('reach every server of the cell', self.port.prepare)
             progress: dict[tuple[int, int], _HoleProgress] = {}
             if resume:
                 progress = self._restore()
@@ -385,6 +389,7 @@ class Procedure:
             self._log(f'FAULT: {reason}')
             self._stop_safely(current, Verdict.FAULT, reason)
             self._set(State.FAULT, fault_reason=reason)
+        self._log(f'campaign {campaign_id} {self.outcome}; wall time per step: {self.timing_text()}')
         return self.outcome
 
     def _restore(self) -> dict[tuple[int, int], _HoleProgress]:
@@ -466,6 +471,7 @@ class Procedure:
     def _call(self, what: str, function: Callable[..., Any], *args: Any) -> Any:
         """``function(*args)``, retrying retryable failures; FaultError naming ``what`` when they persist."""
         for attempt in range(self.config.retries + 1):
+            began = time.monotonic()
             try:
                 return function(*args)
             except StepError as error:
@@ -476,7 +482,19 @@ class Procedure:
                 if self.control.abort_requested:
                     raise AbortRequestedError('abort requested') from error
                 time.sleep(self.config.retry_delay_s * (attempt + 1))
+            finally:
+                self._account(getattr(function, '__name__', what), began)
         raise AssertionError('not reached')
+
+    def _account(self, step: str, began: float) -> None:
+        count, total = self.timings.get(step, (0, 0.0))
+        self.timings[step] = (count + 1, total + time.monotonic() - began)
+
+    def timing_text(self) -> str:
+        """Where the wall time went: calls, count, total and mean per step, the slowest first."""
+        rows = sorted(self.timings.items(), key=lambda item: -item[1][1])
+        return ', '.join(f'{step} {count}x {total:.1f} s ({1000 * total / count:.0f} ms)'
+                         for step, (count, total) in rows)
 
     # -- one hole
 
@@ -538,10 +556,13 @@ class Procedure:
         else:
             self._machine(result, record)
             self._enter(State.FEATURES)
+            began = time.monotonic()
             try:
                 features = self.port.features(rid)
             except StepError as error:  # the extractor is late or down: the cut is inspected instead
                 features = Features(rid, (), (), False, (str(error),))
+            finally:
+                self._account('features', began)
         record.features_valid = features.valid
         if not features.valid:
             self._log(f'{rid}: signals not valid ({"; ".join(features.issues)}): inspected, not learnt')

@@ -68,6 +68,9 @@ class FakeCell:
         if pending:
             raise pending.pop(0)
 
+    def prepare(self) -> None:
+        self._enter('prepare')
+
     def move_to_hole(self, panel: int, hole: int) -> None:
         self._enter('move_to_hole', panel, hole)
         assert not self.clamped
