@@ -34,7 +34,7 @@ $(STAMP_BUILD): $(STAMP_VENV) $(WORKSPACE_SOURCES)
 build: setup
 
 run: setup
-	$(IN_WS) cell launch --check package://cell_bringup/config/cell.yaml
+	$(IN_WS) cell run
 
 test: setup lint unit-test graph-test
 

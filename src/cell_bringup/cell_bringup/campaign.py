@@ -109,7 +109,7 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
         nodes.append(_with_parameters(spec, extra) if extra else spec)
     exclude = [pattern for wanted, pattern in ((options.bag_images, r'/camera/image$'),
                                                (options.bag_raw_signals, r'/daq/')) if not wanted]
-    arguments = ['-a', '-o', str(run_dir / 'bag'), '--compression', 'zstd', '--queue-depth', '2000']
+    arguments = ['-a', '-o', str(run_dir / 'bag'), '--queue-depth', '2000']
     if exclude:
         arguments += ['-x', '|'.join(exclude)]
     recorder = make_node_spec({'package': 'cell_bringup', 'executable': 'bag_record', 'name': 'recorder',

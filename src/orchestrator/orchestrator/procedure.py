@@ -16,6 +16,13 @@ Otherwise the error is estimated from the prediction (line 20). A cut whose sign
 valid cannot be predicted: it is inspected and never added. A third cut (T3 = T2 - E2) is
 offered when the hole is shallow by more than delta; it has no model and is always inspected.
 
+What the models learn is the depth reached relative to the commanded target, Y_n - T_n (the
+systematic error B_i plus the random and load terms of eq. 6), and a prediction is T_n plus it. The
+target is known before the cut, and learning the depth itself breaks down for Model 2: in its
+initial phase every E1 is measured, so every second cut ends near D2 whatever its target, and a
+model of Y2 learns a constant; once E1 comes from Model 1's predictions, Y2 moves with T2 and that
+constant is confidently wrong (seen on the cell: errors to 0.2 mm at a predicted std of 0.02 mm).
+
 In evaluation mode (the paper's section 5) every cut that the algorithm did not inspect is also
 measured, and that value is only recorded (``evaluation_depth_mm``): it never enters a decision
 or a dataset.
@@ -608,7 +615,7 @@ class Procedure:
         self._enter(State.PREDICT)
         prediction = self._call(f'predict with model {model}', self.port.predict, model, features)
         record.predicted = True
-        record.predicted_depth_mm = prediction.mean_mm
+        record.predicted_depth_mm = record.target_mm + prediction.mean_mm  # the model learns Y - T
         record.predicted_std_f_mm = prediction.std_f_mm
         record.predicted_std_y_mm = prediction.std_y_mm
         record.dataset_size = prediction.dataset_size
@@ -629,7 +636,8 @@ class Procedure:
             self._enter(State.LEARN)
             fit = self.dataset_size[model] + 1 >= self.config.initial_dataset_size
             self.dataset_size[model] = self._call(f'train model {model}', self.port.train, model,
-                                                  record.record_id, features, measurement.depth_mm, fit)
+                                                  record.record_id, features,
+                                                  measurement.depth_mm - record.target_mm, fit)
             record.added_to_dataset = True
 
     def _inspect(self, capture_id: str, *, attempts: int) -> Measurement:

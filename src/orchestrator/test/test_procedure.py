@@ -58,6 +58,8 @@ class FakeCell:
         self.last_cut: str | None = None
         self.predictions = {1: 0, 2: 0}
         self.datasets: dict[int, list[str]] = {1: [], 2: []}
+        self.targets: list[float] = []
+        self.last_target = 0.0
         self.measure: Callable[[str, float], Measurement] = lambda capture, depth: Measurement(True, depth)
         self.on_call: Callable[[str], None] = lambda name: None
 
@@ -92,11 +94,14 @@ class FakeCell:
         reached = target_mm + self.bias_mm + 0.001 * (hole % 5)
         self.depth[panel, hole] = max(self.depth.get((panel, hole), 0.0), reached)
         self.last_cut = record_id
+        self.last_target = target_mm
 
     def features(self, record_id: str) -> Features:
         self._enter('features', record_id)
         panel, hole = self.location or (0, 0)
-        return Features(record_id, ('depth_signal', 'hole'), (self.depth[panel, hole], float(hole)), True)
+        # A signal that tells the depth reached beyond the target, as the stroke and AE tell the cell's.
+        return Features(record_id, ('excess_signal', 'hole'), (self.depth[panel, hole] - self.last_target,
+                                                                float(hole)), True)
 
     def inspect(self, capture_id: str) -> Measurement:
         self._enter('inspect', capture_id)
@@ -112,6 +117,7 @@ class FakeCell:
 
     def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
         self._enter('train', model, sample_id, fit)
+        self.targets.append(depth_mm)
         assert sample_id not in self.datasets[model]
         self.datasets[model].append(sample_id)
         return len(self.datasets[model])
@@ -157,6 +163,12 @@ def test_the_initial_phase_inspects_and_adds_every_cut_then_fits_once_at_the_ini
         assert all(cut.predicted and not cut.inspected and not cut.added_to_dataset for cut in record.cuts)
     assert cell.predictions == {1: 2, 2: 2}
     assert procedure.inspections == {1: 3, 2: 3} and procedure.dataset_size == {1: 3, 2: 3}
+    # The models learn the depth beyond the commanded target (Y - T) and predict T + that.
+    learnt = [cut.measured_depth_mm - cut.target_mm for record in records[:3] for cut in record.cuts]
+    assert cell.targets == pytest.approx(learnt)
+    predicted = records[3].cuts[0]
+    # Hole 4 reached its target + 0.15 mm bias + 0.004 mm; the fake model is 0.01 mm off.
+    assert predicted.predicted_depth_mm == pytest.approx(predicted.target_mm + 0.154 + 0.01)
 
 
 def test_the_threshold_decides_both_ways_and_an_inspected_cut_refits_before_the_next_prediction() -> None:
