@@ -147,6 +147,19 @@ def test_a_short_campaign_runs_table_2_through_the_real_nodes(
         assert not [t for t in subscriptions if '/sim/' in t], (name, subscriptions)
 
 
+def abort_in_a_cut(probe: GraphProbe, namespace: str, watch: Watch, master: list[RobotStatus],
+                   drive: list[RobotStatus]) -> None:
+    """Abort in the middle of a new campaign: ABORTED, the foot released, nothing cutting."""
+    assert start(probe, namespace, 'aborted').success
+    probe.wait_until(lambda: (watch.state() or CellState()).state_name == 'CUT', 60.0, 'a cut running')
+    assert probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request()).success
+    aborted = watch.wait_state({'ABORTED'}, 60.0, 'aborted')
+    assert aborted.state_name == 'ABORTED'
+    time.sleep(0.5)
+    assert master and not master[-1].clamped and drive and not drive[-1].cutting
+    assert not probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request()).success
+
+
 def test_pause_resume_abort_and_a_killed_orchestrator_that_resumes_from_its_journal(
         graph: GraphHarness, probe: GraphProbe, namespace: str, tmp_path: Path) -> None:
     graph.launch(cell_config(namespace, tmp_path, rtf=10.0, with_orchestrator=False))
@@ -195,15 +208,7 @@ def test_pause_resume_abort_and_a_killed_orchestrator_that_resumes_from_its_jour
         assert len(cuts) == len(set(cuts)), cuts  # no hole's cut twice
         probe.wait_until(lambda: {r.hole for r in watch.records} >= set(range(1, 9)), 10.0, 'every hole recorded')
 
-        # Abort in the middle of a new campaign: ABORTED, the foot released, nothing cutting.
-        assert start(probe, namespace, 'aborted').success
-        probe.wait_until(lambda: (watch.state() or CellState()).state_name == 'CUT', 60.0, 'a cut running')
-        assert probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request()).success
-        aborted = watch.wait_state({'ABORTED'}, 60.0, 'aborted')
-        assert aborted.state_name == 'ABORTED'
-        time.sleep(0.5)
-        assert master and not master[-1].clamped and drive and not drive[-1].cutting
-        assert not probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request()).success
+        abort_in_a_cut(probe, namespace, watch, master, drive)
         graph.stop(second)
     finally:
         watch.close()

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import signal
 import threading
 import time
@@ -234,6 +235,12 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     from cell_bringup.graph import LATCHED_QOS  # noqa: PLC0415
 
     began = time.monotonic()
+    time.sleep(2.0)  # discovery: let a graph already running in this domain show itself
+    running = sorted(name for name in probe.node_names() if name.startswith(f'{namespace}/'))
+    if running:
+        raise ConfigError(f'a cell is already running in ROS domain {os.environ.get("ROS_DOMAIN_ID", "0")} '
+                          f'({", ".join(running[:4])}{", ..." if len(running) > 4 else ""}): stop it, or give this '
+                          'run its own ROS_DOMAIN_ID')
     launcher.start()
     launcher.wait_ready(probe, stop=stop)
     _wait_recorder(probe, namespace, 60.0)

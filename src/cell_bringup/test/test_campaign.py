@@ -1,0 +1,90 @@
+"""The campaign's pure parts: the graph it launches, its options, and holes.csv from the bag's records."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from cell_bringup import report
+from cell_bringup.campaign import CampaignOptions, campaign_config, hole_rows
+from cell_bringup.errors import ConfigError
+
+
+def parameters_of(spec: object) -> dict[str, object]:
+    merged: dict[str, object] = {}
+    for entry in spec.parameters:  # type: ignore[attr-defined]
+        if isinstance(entry, dict):
+            merged |= entry
+    return merged
+
+
+def test_the_campaign_graph_records_every_topic_first_and_passes_the_options(tmp_path: Path) -> None:
+    options = CampaignOptions(panels=2, first_panel=3, seed=5, theta1_mm=0.05, real_time_factor=25.0)
+    config = campaign_config(options, tmp_path)
+    names = [spec.executable for spec in config.nodes]
+    assert names[0] == 'bag_record' and 'orchestrator' in names and len(names) == 11
+    recorder = config.nodes[0]
+    assert recorder.required and recorder.name == 'recorder'
+    assert recorder.arguments[:3] == ('-a', '-o', str(tmp_path / 'bag')) and '-x' not in recorder.arguments
+    by_name = {spec.executable: parameters_of(spec) for spec in config.nodes}
+    assert by_name['sim_clock']['real_time_factor'] == 25.0
+    wanted = {'theta1_mm': 0.05, 'seed': 5, 'first_panel': 3, 'last_panel': 4,
+              'journal_path': str(tmp_path / 'journal.jsonl')}
+    assert by_name['orchestrator'].items() >= wanted.items()
+    assert by_name['gpr']['data_dir'] == str(tmp_path / 'gpr')
+    assert by_name['camera']['seed'] == 5 and by_name['daq']['seed'] == 5
+    assert by_name['master_robot']['state_rate_hz'] == pytest.approx(2.0)  # about 50 per wall second
+
+
+def test_a_small_bag_leaves_images_and_raw_signals_out(tmp_path: Path) -> None:
+    config = campaign_config(CampaignOptions(bag_images=False, bag_raw_signals=False), tmp_path)
+    arguments = config.nodes[0].arguments
+    pattern = arguments[arguments.index('-x') + 1]
+    assert pattern == r'/camera/image$|/daq/'
+
+
+@pytest.mark.parametrize(('changes', 'named'), [
+    ({'panels': 0}, '--panels'), ({'real_time_factor': 0.0}, '--rtf'), ({'initial_dataset_size': 1}, '--initial'),
+    ({'theta2_mm': -1.0}, '--theta'), ({'seed': -3}, '--seed'), ({'campaign_id': 'a b'}, '--campaign-id'),
+    ({'scenario_file': '/nowhere.yaml'}, '--scenario'),
+])
+def test_bad_options_are_named(changes: dict[str, object], named: str) -> None:
+    with pytest.raises(ConfigError, match=named):
+        CampaignOptions(**changes).check()  # type: ignore[arg-type]
+
+
+def cut(n: int, **changes: object) -> SimpleNamespace:
+    values: dict[str, object] = dict(
+        cut=n, target_mm=2.0 + n, nominal_mm=2.0, record_id=f'r{n}', features_valid=True, predicted=False,
+        predicted_depth_mm=math.nan, predicted_std_f_mm=math.nan, predicted_std_y_mm=math.nan,
+        threshold_mm=0.06, dataset_size=3, inspected=True, inspection_valid=True, measured_depth_mm=2.1 + n,
+        added_to_dataset=True, evaluated=True, evaluation_depth_mm=2.1 + n, error_mm=0.1, error_estimated=False)
+    values.update(changes)
+    return SimpleNamespace(**values)
+
+
+def test_holes_csv_rows_join_the_records_with_the_truth(tmp_path: Path) -> None:
+    records = [
+        SimpleNamespace(panel=1, hole=1, x_mm=0.0, y_mm=0.0, perturbation_mm=0.1, third_cut=False,
+                        final_error_mm=0.01, final_error_estimated=False, verdict=0, verdict_detail='E2',
+                        cuts=[cut(1), cut(2, predicted=True, inspected=False, predicted_depth_mm=2.75,
+                                      measured_depth_mm=math.nan, evaluated=False)]),
+        SimpleNamespace(panel=1, hole=2, x_mm=25.0, y_mm=0.0, perturbation_mm=-0.2, third_cut=False,
+                        final_error_mm=math.nan, final_error_estimated=False, verdict=3, verdict_detail='blurred',
+                        cuts=[cut(1, inspection_valid=False)]),
+    ]
+    truths = [SimpleNamespace(panel=1, hole=1, cut=1, depth_mm=2.15, aborted=False),
+              SimpleNamespace(panel=1, hole=1, cut=2, depth_mm=2.74, aborted=False),
+              SimpleNamespace(panel=1, hole=2, cut=1, depth_mm=1.8, aborted=False)]
+    rows = hole_rows(records, truths)
+    assert set().union(*rows) <= set(report.HOLE_COLUMNS)
+    assert rows[0]['true_depth1_mm'] == 2.15 and rows[0]['true_depth2_mm'] == 2.74
+    assert math.isnan(rows[0]['true_depth3_mm'])
+    assert rows[0]['pred2_mm'] == 2.75 and math.isnan(rows[0]['evaluation2_mm'])  # not evaluated
+    assert rows[1]['verdict'] == 'manual_inspection' and math.isnan(rows[1]['true_depth2_mm'])
+    report.write_holes_csv(tmp_path / 'holes.csv', rows)
+    again = report.read_holes_csv(tmp_path / 'holes.csv')
+    assert again[0]['true_depth2_mm'] == 2.74 and again[1]['verdict'] == 'manual_inspection'
