@@ -47,12 +47,14 @@ class CampaignOptions:
 
     panels: int = 7
     first_panel: int = 1
+    # Holes machined per panel (the first ones of the 44; fewer for a quick run).
+    holes_per_panel: int = 44
     seed: int = 0
     scenario_file: str = ''
     theta1_mm: float = 0.06
     theta2_mm: float = 0.06
     initial_dataset_size: int = 43
-    real_time_factor: float = 20.0
+    real_time_factor: float = 40.0
     evaluation_mode: bool = True
     bag_images: bool = True
     bag_raw_signals: bool = True
@@ -65,6 +67,8 @@ class CampaignOptions:
     def check(self) -> None:
         if self.panels < 1 or self.first_panel < 1:
             raise ConfigError('--panels and --first-panel must be >= 1')
+        if not 1 <= self.holes_per_panel <= 44:
+            raise ConfigError(f'--holes must be in [1, 44], got {self.holes_per_panel}')
         if not 0.1 <= self.real_time_factor <= 1000:
             raise ConfigError(f'--rtf must be in [0.1, 1000], got {self.real_time_factor}')
         if self.initial_dataset_size < 2:
@@ -95,7 +99,7 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
             'theta1_mm': options.theta1_mm, 'theta2_mm': options.theta2_mm,
             'initial_dataset_size': options.initial_dataset_size, 'seed': options.seed,
             'evaluation_mode': options.evaluation_mode, 'first_panel': options.first_panel,
-            'last_panel': options.first_panel + options.panels - 1,
+            'last_panel': options.first_panel + options.panels - 1, 'holes_per_panel': options.holes_per_panel,
             'journal_path': str(run_dir / 'journal.jsonl')},
     }
     # The robots' joint states and poses: about 50 per wall second whatever the real-time factor.
@@ -220,7 +224,7 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
     run_dir.mkdir(parents=True, exist_ok=True)
     parameters = report.ReportParameters(
         theta1_mm=options.theta1_mm, theta2_mm=options.theta2_mm, initial_dataset_size=options.initial_dataset_size,
-        seed=options.seed, panels=options.panels, campaign_id=campaign_id)
+        seed=options.seed, panels=options.panels, campaign_id=campaign_id, holes_per_panel=options.holes_per_panel)
     report.write_run_json(run_dir / 'run.json', parameters)
     return campaign_id, run_dir, campaign_config(options, run_dir), parameters
 

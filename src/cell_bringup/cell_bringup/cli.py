@@ -127,7 +127,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cell_bringup.campaign import CampaignOptions, run_campaign  # noqa: PLC0415 (pulls in matplotlib)
 
     options = CampaignOptions(
-        panels=args.panels, first_panel=args.first_panel, seed=args.seed, scenario_file=args.scenario or '',
+        panels=args.panels, first_panel=args.first_panel, holes_per_panel=args.holes, seed=args.seed,
+        scenario_file=args.scenario or '',
         theta1_mm=args.theta1, theta2_mm=args.theta2, initial_dataset_size=args.initial_dataset_size,
         real_time_factor=args.rtf, evaluation_mode=not args.no_evaluation, bag_images=not args.no_images,
         bag_raw_signals=not args.no_raw_signals, campaign_id=args.campaign_id or '', output=args.output or '',
@@ -277,12 +278,13 @@ def _add_run(verbs: Any) -> None:
                                        'report (runs/<campaign>/)')
     run.add_argument('--panels', type=int, default=7, help='panels of 44 holes (default 7, as the paper)')
     run.add_argument('--first-panel', type=int, default=1, help='first panel (default 1)')
+    run.add_argument('--holes', type=int, default=44, help='holes per panel, the first ones (default all 44)')
     run.add_argument('--seed', type=int, default=0, help='seed of the perturbations and the simulated process')
     run.add_argument('--scenario', help='scenario YAML merged over the default one (cell_sim)')
     run.add_argument('--theta1', type=float, default=0.06, help='uncertainty threshold of Model 1, mm')
     run.add_argument('--theta2', type=float, default=0.06, help='uncertainty threshold of Model 2, mm')
     run.add_argument('--initial-dataset-size', type=int, default=43, help='cuts per model before predicting')
-    run.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the simulated clock (default 20)')
+    run.add_argument('--rtf', type=float, default=40.0, help='real-time factor of the simulated clock (default 40)')
     run.add_argument('--no-evaluation', action='store_true',
                      help='measure only the cuts the algorithm inspects (default: every cut, for evaluation)')
     run.add_argument('--no-images', action='store_true', help='leave the camera images out of the bag')

@@ -65,6 +65,7 @@ PROCEDURE_PARAMETERS = (
     ('d1_mm', 2.0, 'Nominal depth D1 of the first cut, mm.', 0.5, 4.0),
     ('d2_mm', 2.74, 'Nominal final depth D2, mm.', 0.5, 4.0),
     ('sigma_p_mm', 0.25, 'Standard deviation of the perturbation P, mm.', 0.0, 1.0),
+    ('perturbation_limit_sigma', 2.0, 'P is redrawn beyond this many sigma_p (0: never).', 0.0, 10.0),
     ('theta1_mm', 0.06, 'Uncertainty threshold of Model 1 on the predicted std of f, mm.', 0.0, 10.0),
     ('theta2_mm', 0.06, 'Uncertainty threshold of Model 2 on the predicted std of f, mm.', 0.0, 10.0),
     ('delta_mm', 0.2, 'Depth tolerance delta of the final depth, mm.', 0.01, 1.0),
@@ -379,6 +380,7 @@ class Orchestrator(Node):
         value = self.get_parameter
         return ProcedureConfig(
             d1_mm=value('d1_mm').value, d2_mm=value('d2_mm').value, sigma_p_mm=value('sigma_p_mm').value,
+            perturbation_limit_sigma=value('perturbation_limit_sigma').value,
             theta1_mm=value('theta1_mm').value, theta2_mm=value('theta2_mm').value,
             delta_mm=value('delta_mm').value, initial_dataset_size=value('initial_dataset_size').value,
             third_cut=value('third_cut').value, evaluation_mode=value('evaluation_mode').value,

@@ -94,6 +94,8 @@ class ProcedureConfig:
     d1_mm: float = 2.0
     d2_mm: float = 2.74
     sigma_p_mm: float = 0.25
+    # P is redrawn beyond this many sigma_p (0: never); see perturbation_mm.
+    perturbation_limit_sigma: float = 2.0
     theta1_mm: float = 0.06
     theta2_mm: float = 0.06
     delta_mm: float = 0.2
@@ -130,9 +132,19 @@ class ProcedureConfig:
             raise ValueError('retries and inspection_retries must be >= 0')
 
 
-def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float) -> float:
-    """P of a hole: normal(0, sigma_p), the same for every cut and for a resumed campaign."""
-    return float(np.random.default_rng([seed, panel, hole]).normal(0.0, sigma_p_mm))
+def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float, limit_sigma: float = 2.0) -> float:
+    """P of a hole: normal(0, sigma_p) truncated at +-``limit_sigma`` sigma_p (redrawn; 0: not
+    truncated), the same for every cut and for a resumed campaign.
+
+    The truncation keeps a first cut short of the final depth: with sigma_p = 0.25 mm and a tool
+    that cuts 0.16 mm deep (the cell's calibration error), a 3.6-sigma P (seen in a 308-hole
+    campaign) cuts the hole past D2 + delta before any correction can act.
+    """
+    rng = np.random.default_rng([seed, panel, hole])
+    while True:
+        value = float(rng.normal(0.0, sigma_p_mm))
+        if limit_sigma <= 0 or abs(value) <= limit_sigma * sigma_p_mm:
+            return value
 
 
 def record_id(campaign_id: str, panel: int, hole: int, cut: int) -> str:
@@ -360,6 +372,7 @@ class Procedure:
         # Wall time spent in each port call: step -> (calls, seconds).
         self.timings: dict[str, tuple[int, float]] = {}
         self._status = Status(State.IDLE)
+        self._current: HoleResult | None = None  # the hole in progress
 
     # -- the campaign
 
@@ -450,8 +463,11 @@ class Procedure:
             result = self._current
             self.results.append(result)
             self._count(result)
-            self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
-                                 'record': result.to_dict(), 'dataset_size': self.dataset_size})
+            try:
+                self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
+                                     'record': result.to_dict(), 'dataset_size': self.dataset_size})
+            except JournalError as error:  # the record still goes out; a resume will redo this hole's check
+                self._log(str(error))
             self._on_hole(result)
 
     # -- states and calls
@@ -505,11 +521,9 @@ class Procedure:
 
     # -- one hole
 
-    _current: HoleResult | None = None
-
     def _hole(self, panel: int, hole: int, progress: _HoleProgress, *, resumed: bool) -> HoleResult:
         config = self.config
-        perturbation = perturbation_mm(config.seed, panel, hole, config.sigma_p_mm)
+        perturbation = perturbation_mm(config.seed, panel, hole, config.sigma_p_mm, config.perturbation_limit_sigma)
         result = HoleResult(self.campaign_id, panel, hole, perturbation, tolerance_mm=config.delta_mm)
         self._current = result
         try:

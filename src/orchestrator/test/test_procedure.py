@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from orchestrator.errors import AbortRequestedError, StepError
@@ -209,6 +210,10 @@ def test_the_second_target_corrects_the_first_error_with_the_same_perturbation()
     # Measured holes end at D2 + (the bias difference between cuts, here 0): in tolerance.
     assert all(r.verdict == Verdict.IN_TOLERANCE for r in records[:3])
     assert all(abs(r.final_error_mm) < 0.02 for r in records[:3])
+    # Perturbations stay within 2 sigma_p (redrawn beyond), unless told otherwise.
+    draws = [perturbation_mm(0, panel, hole, 0.25) for panel in range(1, 8) for hole in range(1, 45)]
+    assert max(abs(p) for p in draws) <= 0.5 and 0.2 < float(np.std(draws)) < 0.25
+    assert perturbation_mm(0, 3, 16, 0.25, limit_sigma=0.0) > 0.9  # the 3.6-sigma P that a campaign met
     # Perturbations differ between holes and are repeatable.
     assert len({r.perturbation_mm for r in records}) == 5
     assert perturbation_mm(7, 1, 2, 0.25) == perturbation_mm(7, 1, 2, 0.25) != perturbation_mm(8, 1, 2, 0.25)
