@@ -129,6 +129,8 @@ class RosCellPort:
 
     @staticmethod
     def _check(step: str, result: Any, codes: type, retryable: tuple[int, ...] = ()) -> None:
+        """StepError naming the result's code unless it succeeded; ``retryable``: codes of a refusal
+        before anything moved, which a later attempt can pass."""
         if not result.success:
             names = {getattr(codes, k): k for k in dir(codes) if k.isupper() and isinstance(getattr(codes, k), int)}
             code = names.get(result.code, str(result.code))
@@ -175,23 +177,28 @@ class RosCellPort:
         for robot, contact in (('slave_robot', True), ('master_robot', False)):
             result = self._action(f'{robot} move', MoveToHole, f'{robot}/move_to_hole',
                                   MoveToHole.Goal(panel=panel, hole=hole, contact=contact), 'move_timeout_s')
-            self._check(f'{robot} move', result, MoveToHole.Result, (MoveToHole.Result.BUSY,))
+            self._check(f'{robot} move', result, MoveToHole.Result, (MoveToHole.Result.BUSY, MoveToHole.Result.CLAMPED))
 
     def clamp(self, clamped: bool) -> None:
         step = 'clamp' if clamped else 'release'
         result = self._action(step, Clamp, 'master_robot/clamp', Clamp.Goal(clamp=clamped), 'clamp_timeout_s')
-        self._check(step, result, Clamp.Result, (Clamp.Result.BUSY, Clamp.Result.CUT_RUNNING))
+        self._check(step, result, Clamp.Result, (Clamp.Result.BUSY, Clamp.Result.CUT_RUNNING,
+                                                 Clamp.Result.SLAVE_NOT_IN_CONTACT, Clamp.Result.PIVOT_NOT_IN_TOOL))
 
     def pivot(self, camera: bool) -> None:
         position = SetPivot.Goal.CAMERA if camera else SetPivot.Goal.TOOL
         result = self._action('pivot', SetPivot, 'master_robot/set_pivot', SetPivot.Goal(position=position),
                               'clamp_timeout_s')
-        self._check('pivot', result, SetPivot.Result, (SetPivot.Result.CUT_RUNNING,))
+        self._check('pivot', result, SetPivot.Result, (SetPivot.Result.CUT_RUNNING, SetPivot.Result.CLAMPED))
 
     def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
         goal = Countersink.Goal(record_id=record_id, panel=panel, hole=hole, cut=cut, target_depth_mm=target_mm)
         result = self._action('cut', Countersink, 'spindle_drive/countersink', goal, 'cut_timeout_s')
-        self._check('cut', result, Countersink.Result)
+        # The interlocks refuse before the tool moves; they judge from the robots' latest status,
+        # which can trail the robots by a moment (seen: ROBOTS_MOVING right after the clamp).
+        codes = Countersink.Result
+        self._check('cut', result, codes, (codes.NOT_CLAMPED, codes.SLAVE_NOT_IN_CONTACT, codes.PIVOT_NOT_IN_TOOL,
+                                           codes.ROBOTS_MOVING, codes.CUT_RUNNING))
 
     def features(self, record_id: str) -> Features:
         message = self.node.wait_features(record_id, self._timeout('features_timeout_s'))
