@@ -32,11 +32,12 @@ from cell_msgs.srv import GprPredict, GprReset, GprTrain, StartCampaign
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from cell_bringup.calls import BlockingCalls, CallInterruptedError
 from cell_bringup.errors import GraphTimeoutError
+from cell_bringup.graph import LATCHED_QOS
 from cell_bringup.node_main import run_node
 from orchestrator.errors import AbortRequestedError, StepError
 from orchestrator.journal import Journal
@@ -52,8 +53,6 @@ from orchestrator.procedure import (
     Status,
 )
 
-LATCHED_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RECORD_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MODEL_NAMES = {1: 'model1', 2: 'model2'}
 # Feature vectors kept for cuts whose features arrived before the procedure asked for them.

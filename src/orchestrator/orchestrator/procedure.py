@@ -379,7 +379,6 @@ class Procedure:
     def run(self, campaign_id: str, holes: Sequence[tuple[int, int]], *, resume: bool = False) -> str:
         """Machine ``holes`` ((panel, hole), in order); 'done', 'aborted' or 'fault'."""
         self.campaign_id, self.holes = campaign_id, [(int(p), int(h)) for p, h in holes]
-        current: tuple[int, int] | None = None
         try:
             self._call('reach every server of the cell', self.port.prepare)
             progress: dict[tuple[int, int], _HoleProgress] = {}
@@ -393,21 +392,19 @@ class Procedure:
             for panel, hole in self.holes:
                 if (panel, hole) in finished:
                     continue
-                current = (panel, hole)
                 result = self._hole(panel, hole, progress.get((panel, hole), _HoleProgress()), resumed=resume)
                 self._finish_hole(result)
-                current = None
             self.outcome = 'done'
             self._set(State.DONE, panel=0, hole=0, cut=0)
         except AbortRequestedError:
             self.outcome = 'aborted'
-            self._stop_safely(current, Verdict.ABORTED, 'aborted by the operator')
+            self._stop_safely(Verdict.ABORTED, 'aborted by the operator')
             self._set(State.ABORTED)
         except (FaultError, JournalError) as error:
             reason = error.reason if isinstance(error, FaultError) else str(error)
             self.outcome, self.fault_reason = 'fault', reason
             self._log(f'FAULT: {reason}')
-            self._stop_safely(current, Verdict.FAULT, reason)
+            self._stop_safely(Verdict.FAULT, reason)
             self._set(State.FAULT, fault_reason=reason)
         self._log(f'campaign {campaign_id} {self.outcome}; wall time per step: {self.timing_text()}')
         return self.outcome
@@ -446,29 +443,31 @@ class Procedure:
 
     def _finish_hole(self, result: HoleResult) -> None:
         self._set(State.NEXT_HOLE, panel=result.panel, hole=result.hole, cut=0)
+        self._record_hole(result)
+        self._set(State.NEXT_HOLE)
+
+    def _record_hole(self, result: HoleResult) -> None:
+        """Count a finished hole, journal it and hand it out."""
         self.results.append(result)
         self._count(result)
         self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
                              'record': result.to_dict(), 'dataset_size': self.dataset_size})
         self._on_hole(result)
-        self._set(State.NEXT_HOLE)
 
-    def _stop_safely(self, current: tuple[int, int] | None, verdict: Verdict, detail: str) -> None:
+    def _stop_safely(self, verdict: Verdict, detail: str) -> None:
+        """Leave the cell safe; the hole in progress (if any) is recorded with ``verdict``."""
         try:
             self.port.make_safe()
         except (StepError, AbortRequestedError) as error:
             self._log(f'could not leave the cell safe: {error}')
-        if current is not None and self._current is not None:
-            self._current.verdict, self._current.verdict_detail = verdict, detail
-            result = self._current
-            self.results.append(result)
-            self._count(result)
+        result, self._current = self._current, None
+        if result is not None:
+            result.verdict, result.verdict_detail = verdict, detail
             try:
-                self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
-                                     'record': result.to_dict(), 'dataset_size': self.dataset_size})
-            except JournalError as error:  # the record still goes out; a resume will redo this hole's check
+                self._record_hole(result)
+            except JournalError as error:  # the campaign is stopping: hand the record out all the same
                 self._log(str(error))
-            self._on_hole(result)
+                self._on_hole(result)
 
     # -- states and calls
 
