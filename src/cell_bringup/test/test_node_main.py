@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import signal
+from collections.abc import Iterator
+
 import pytest
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from cell_bringup.node_main import run_node
+
+
+@pytest.fixture(autouse=True)
+def _restore_sigint() -> Iterator[None]:
+    """run_node ignores SIGINT from its cleanup on (its process ends there); pytest's must not."""
+    previous = signal.getsignal(signal.SIGINT)
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 def test_an_interrupt_during_construction_ends_cleanly() -> None:
@@ -45,3 +57,27 @@ def test_a_runtime_error_of_a_live_node_is_raised() -> None:
     with pytest.raises(RuntimeError, match='a real bug'):
         run_node(Broken, [])
     assert not rclpy.ok()
+
+
+def test_an_interrupt_arriving_during_cleanup_is_absorbed() -> None:
+    """The KeyboardInterrupt of the SIGINT that ended the spin may land in the cleanup (CI, gpr exit -2)."""
+    shutdowns: list[int] = []
+
+    class LateInterrupt(SingleThreadedExecutor):
+        def shutdown(self, timeout_sec: float | None = None) -> bool:
+            shutdowns.append(1)
+            if len(shutdowns) == 1:
+                raise KeyboardInterrupt
+            return super().shutdown(timeout_sec)
+
+    class Stops(Node):
+        def __init__(self) -> None:
+            super().__init__('stops')
+            self.create_timer(0.01, self._tick)
+
+        def _tick(self) -> None:
+            raise KeyboardInterrupt
+
+    run_node(Stops, [], LateInterrupt)
+    assert len(shutdowns) == 2 and not rclpy.ok()
+    assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
