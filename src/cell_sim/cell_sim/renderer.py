@@ -30,6 +30,8 @@ from scipy.special import ndtr
 from cell_sim.scenario import CameraModel
 
 SURFACE_LEVEL, CONE_LEVEL, BORE_LEVEL = 175.0, 95.0, 18.0
+TEXTURE_STEP = 8    # the weave and gloss are computed on a grid this many pixels apart
+STEP_REACH = 7.0    # sigmas from an edge beyond which its blurred step is exactly 0 or 1 in float32
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,10 +78,15 @@ def _breakout_table_mm(severity: float, rng: np.random.Generator, bins: int = 40
 
 
 def _texture(shape: tuple[int, int], mm_per_pixel: float, rng: np.random.Generator) -> npt.NDArray[np.float32]:
-    """CFRP weave with resin gloss, as a multiplicative factor around 1."""
+    """CFRP weave with resin gloss, as a multiplicative factor around 1.
+
+    Both vary over millimetres (1.6 mm tows, hundreds of pixels), so they are computed on a grid
+    ``TEXTURE_STEP`` times coarser and interpolated: the same surface for a tenth of the work.
+    """
     height, width = shape
-    x = np.arange(width, dtype=np.float32) * mm_per_pixel
-    y = np.arange(height, dtype=np.float32) * mm_per_pixel
+    small = (max(height // TEXTURE_STEP, 2), max(width // TEXTURE_STEP, 2))
+    x = np.arange(small[1], dtype=np.float32) * np.float32(mm_per_pixel * width / small[1])
+    y = np.arange(small[0], dtype=np.float32) * np.float32(mm_per_pixel * height / small[0])
     angle, wave = rng.uniform(0, math.pi), np.float32(2 * math.pi / 1.6)  # 1.6 mm tows
     c, s = math.cos(angle), math.sin(angle)
 
@@ -90,8 +97,30 @@ def _texture(shape: tuple[int, int], mm_per_pixel: float, rng: np.random.Generat
 
     weave = np.tanh(3.0 * rotated_sine(c, s) * rotated_sine(-s, c))
     coarse = rng.normal(0.0, 1.0, (9, 9)).astype(np.float32)
-    gloss = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_CUBIC)
-    return (1.0 + 0.07 * weave + 0.05 * gloss).astype(np.float32)
+    gloss = cv2.resize(coarse, (small[1], small[0]), interpolation=cv2.INTER_CUBIC)
+    factor = (1.0 + 0.07 * weave + 0.05 * gloss).astype(np.float32)
+    return cv2.resize(factor, (width, height), interpolation=cv2.INTER_LINEAR)
+
+
+def _blurred_step(distance_px: npt.NDArray[np.float32], sigma_px: float) -> npt.NDArray[np.float32]:
+    """ndtr(distance / sigma): 1 inside an edge, 0 outside, the Gaussian-blurred step across it.
+
+    Beyond ``STEP_REACH`` sigmas the step is 0 or 1 to float32 precision, so ndtr is evaluated only
+    in the band along the edge (a few percent of the pixels).
+    """
+    argument = distance_px / np.float32(max(sigma_px, 1e-3))
+    step = (argument > 0).astype(np.float32)
+    band = np.abs(argument) < STEP_REACH
+    step[band] = ndtr(argument[band])
+    return step
+
+
+def _sensor_noise(shape: tuple[int, ...], std: float, rng: np.random.Generator) -> npt.NDArray[np.float32]:
+    """White Gaussian noise: OpenCV's generator (3.5x numpy's speed here), seeded from ``rng``."""
+    noise = np.empty(shape, dtype=np.float32)
+    cv2.setRNGSeed(int(rng.integers(1, 2**31)))
+    cv2.randn(noise, 0.0, float(std))
+    return noise
 
 
 def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diameter_mm: float,
@@ -121,8 +150,8 @@ def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diam
         bins = ((angles * (bites.size / (2 * math.pi))).astype(np.int32)) % bites.size
         top_px = top_diameter_mm / 2.0 / scale + bites[bins] / scale
         bore_px = hole_diameter_mm / 2.0 / scale
-        inside_top = ndtr((top_px - radius_px) / max(conditions.blur_sigma_px, 1e-3)).astype(np.float32)
-        inside_bore = ndtr((bore_px - radius_px) / max(conditions.bore_blur_sigma_px, 1e-3)).astype(np.float32)
+        inside_top = _blurred_step(top_px - radius_px, conditions.blur_sigma_px)
+        inside_bore = _blurred_step(np.float32(bore_px) - radius_px, conditions.bore_blur_sigma_px)
         fibre = rng.uniform(0, math.pi)
         marks = np.sin(radius_px * np.float32(2 * math.pi * scale / 0.06) + np.float32(rng.uniform(0, 2 * math.pi)))
         cone = CONE_LEVEL * (1.0 + 0.25 * np.cos(2.0 * (angles - np.float32(fibre))) + 0.04 * marks)
@@ -132,7 +161,7 @@ def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diam
     ramp_x = conditions.light_gradient * (np.arange(width, dtype=np.float32) - width / 2.0) / width
     ramp_y = 0.5 * conditions.light_gradient * (np.arange(height, dtype=np.float32) - height / 2.0) / height
     image *= np.float32(conditions.light_level) * (1.0 + np.add.outer(ramp_y, ramp_x))
-    image += np.float32(conditions.noise_std) * rng.standard_normal(image.shape, dtype=np.float32)
+    image += _sensor_noise(image.shape, conditions.noise_std, rng)
     return RenderedHole(
         image=np.clip(image, 0, 255).astype(np.uint8), mm_per_pixel=scale, center_x_px=cx, center_y_px=cy,
         top_diameter_mm=top_diameter_mm, hole_diameter_mm=hole_diameter_mm)
