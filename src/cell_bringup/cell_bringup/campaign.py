@@ -87,6 +87,9 @@ def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
     return dataclasses.replace(spec, parameters=(*spec.parameters, parameters))
 
 
+STATE_RATE_WALL_HZ = 20.0
+
+
 def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
     """The default graph with the campaign's parameters and a recorder writing ``run_dir/bag``."""
     base = load_config(options.config)
@@ -102,8 +105,9 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
             'last_panel': options.first_panel + options.panels - 1, 'holes_per_panel': options.holes_per_panel,
             'journal_path': str(run_dir / 'journal.jsonl')},
     }
-    # The robots' joint states and poses: about 50 per wall second whatever the real-time factor.
-    state_rate_hz = min(50.0, max(1.0, 50.0 / options.real_time_factor))
+    # The robots' joint states and poses: about 20 per wall second whatever the real-time factor
+    # (more only loads a CPU that the campaign already fills).
+    state_rate_hz = min(50.0, max(0.1, STATE_RATE_WALL_HZ / options.real_time_factor))
     for robot in ('master_robot', 'slave_robot'):
         per_node[robot] = {'state_rate_hz': state_rate_hz}
     nodes = []

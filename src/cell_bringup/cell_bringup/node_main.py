@@ -17,11 +17,46 @@ A signal may land at any moment, and each of these ends with exit code 0:
 from __future__ import annotations
 
 import signal
+import time
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Task
+
+# How long the executor's thread waits for a worker to start the callback it was handed, s.
+HAND_OVER_S = 0.002
+
+
+class _HandOverPool:
+    """The thread pool of a MultiThreadedExecutor, made to wait until a worker starts each callback.
+
+    rclpy's MultiThreadedExecutor (Jazzy) submits a ready callback to its pool and goes straight back
+    to its loop, where the callback, not yet started, is found ready again and again until a worker
+    gets the GIL to start it (ros2/rclpy#1223, #1452). With /clock at 100 Hz an idle node burnt
+    20-80 % of a core that way; waiting here, sleeping, until the callback has started (or
+    ``HAND_OVER_S`` passed, when every worker is busy) costs what a single-threaded executor does.
+    """
+
+    def __init__(self, pool: ThreadPoolExecutor) -> None:
+        self._pool = pool
+
+    def submit(self, handler: Task, *args: Any, **kwargs: Any) -> Future[Any]:
+        future = self._pool.submit(handler, *args, **kwargs)
+        give_up = time.monotonic() + HAND_OVER_S
+        while not (handler.executing() or handler.done()) and time.monotonic() < give_up:
+            time.sleep(0.0001)
+        return future
+
+
+def threaded_executor(num_threads: int | None = None) -> MultiThreadedExecutor:
+    """A MultiThreadedExecutor without its busy loop (see _HandOverPool)."""
+    executor = MultiThreadedExecutor(num_threads=num_threads)
+    executor._executor = _HandOverPool(executor._executor)  # type: ignore[assignment]
+    return executor
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,

@@ -36,7 +36,7 @@ def test_the_campaign_graph_records_every_topic_first_and_passes_the_options(tmp
     assert by_name['orchestrator'].items() >= wanted.items()
     assert by_name['gpr']['data_dir'] == str(tmp_path / 'gpr')
     assert by_name['camera']['seed'] == 5 and by_name['daq']['seed'] == 5
-    assert by_name['master_robot']['state_rate_hz'] == pytest.approx(2.0)  # about 50 per wall second
+    assert by_name['master_robot']['state_rate_hz'] == pytest.approx(0.8)  # about 20 per wall second
 
 
 def test_a_small_bag_leaves_images_and_raw_signals_out(tmp_path: Path) -> None:

@@ -31,16 +31,18 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
-from cell_bringup.node_main import run_node
+from cell_bringup.node_main import run_node, threaded_executor
 from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, timed, wait_sim
 from cell_sim.renderer import render_countersink
 
 FRAME_ID = 'camera_optical'
+# How long a Capture result (holding its 2.56 MB image) is kept for a client to fetch, s. rclpy's
+# default, 15 minutes, kept a panel's worth of images in memory.
+RESULT_KEPT_S = 60
 
 
 def camera_info(width: int, height: int, mm_per_pixel: float) -> CameraInfo:
@@ -74,7 +76,7 @@ class Camera(Node):
         self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
         self._capture = ActionServer(
             self, Capture, '~/capture', timed(self, self._execute), callback_group=ReentrantCallbackGroup(),
-            cancel_callback=lambda _: CancelResponse.ACCEPT)
+            cancel_callback=lambda _: CancelResponse.ACCEPT, result_timeout=RESULT_KEPT_S)
 
     def _on_truth(self, truth: HoleTruth) -> None:
         with self._lock:
@@ -135,4 +137,4 @@ class Camera(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(Camera, args, MultiThreadedExecutor)
+    run_node(Camera, args, threaded_executor)

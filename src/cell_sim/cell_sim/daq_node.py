@@ -115,7 +115,9 @@ class Daq(Node):
         self._lock = threading.Lock()
         self._records: list[_Record] = []
         self.create_subscription(SimCutPhysics, 'sim/cut_physics', self._on_physics, 10)
-        self.create_timer(PUBLISH_PERIOD_S, self._publish_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Runs only while a record streams: an idle DAQ costs nothing (the timer was 200 wakeups a second).
+        self._publisher_timer = self.create_timer(PUBLISH_PERIOD_S, self._publish_due,
+                                                  clock=Clock(clock_type=ClockType.STEADY_TIME), autostart=False)
 
     def _on_physics(self, physics: SimCutPhysics) -> None:
         if physics.abort_after_s > 0:
@@ -135,6 +137,7 @@ class Daq(Node):
             for earlier in self._records:
                 self._flush(earlier, until=None)
             self._records = [record]
+            self._publisher_timer.reset()
 
     @staticmethod
     def _truncate(record: _Record, after_s: float) -> None:
@@ -149,6 +152,8 @@ class Daq(Node):
                 self._flush(record, until=now)
             self._records = [r for r in self._records
                              if any(s.next_index < s.samples.size for s in r.streams.values())]
+            if not self._records:
+                self._publisher_timer.cancel()
 
     def _flush(self, record: _Record, until: Time | None) -> None:
         """Publish every block of ``record`` whose last sample is not after ``until`` (None: all)."""

@@ -26,9 +26,8 @@ from cell_msgs.msg import RobotStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
-from rclpy.executors import MultiThreadedExecutor
 
-from cell_bringup.node_main import run_node
+from cell_bringup.node_main import run_node, threaded_executor
 from cell_sim.devices import LATCHED_QOS, timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
@@ -155,4 +154,4 @@ class MasterRobot(RobotBase):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(MasterRobot, args, MultiThreadedExecutor)
+    run_node(MasterRobot, args, threaded_executor)

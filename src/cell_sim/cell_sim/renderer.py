@@ -119,7 +119,7 @@ def _sensor_noise(shape: tuple[int, ...], std: float, rng: np.random.Generator) 
     """White Gaussian noise: OpenCV's generator (3.5x numpy's speed here), seeded from ``rng``."""
     noise = np.empty(shape, dtype=np.float32)
     cv2.setRNGSeed(int(rng.integers(1, 2**31)))
-    cv2.randn(noise, 0.0, float(std))
+    cv2.randn(noise, np.zeros(1), np.full(1, float(std)))
     return noise
 
 

@@ -36,7 +36,7 @@ class RobotBase(Node):
             'state_rate_hz', 50.0,
             ParameterDescriptor(
                 description='Rate of the joint-state and TCP-pose streams, Hz (simulated time).',
-                read_only=True, floating_point_range=[FloatingPointRange(from_value=1.0, to_value=500.0)]))
+                read_only=True, floating_point_range=[FloatingPointRange(from_value=0.1, to_value=500.0)]))
         self.declare_parameter(
             'speed_mm_per_s', 250.0,
             ParameterDescriptor(description='TCP speed of a move between holes, mm/s.',

@@ -16,9 +16,8 @@ from cell_msgs.action import MoveToHole
 from cell_msgs.msg import RobotStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action.server import ServerGoalHandle
-from rclpy.executors import MultiThreadedExecutor
 
-from cell_bringup.node_main import run_node
+from cell_bringup.node_main import run_node, threaded_executor
 from cell_sim.devices import LATCHED_QOS, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
@@ -55,4 +54,4 @@ class SlaveRobot(RobotBase):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(SlaveRobot, args, MultiThreadedExecutor)
+    run_node(SlaveRobot, args, threaded_executor)

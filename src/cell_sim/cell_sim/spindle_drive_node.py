@@ -31,11 +31,10 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.time import Time
 
-from cell_bringup.node_main import run_node
+from cell_bringup.node_main import run_node, threaded_executor
 from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
@@ -196,4 +195,4 @@ def _phase(phases: Timeline, t: float) -> str:
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(SpindleDrive, args, MultiThreadedExecutor)
+    run_node(SpindleDrive, args, threaded_executor)

@@ -40,11 +40,10 @@ from cell_msgs.msg import GprStatus
 from cell_msgs.srv import GprInfo, GprPredict, GprReset, GprTrain
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from cell_bringup.node_main import run_node
+from cell_bringup.node_main import run_node, threaded_executor
 
 from . import store
 from .model import GprConfig, GprError, GprModel, limit_threads
@@ -318,4 +317,4 @@ class Gpr(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(Gpr, args, lambda: MultiThreadedExecutor(num_threads=4))
+    run_node(Gpr, args, lambda: threaded_executor(num_threads=4))

@@ -27,6 +27,7 @@ import numpy as np
 import rclpy
 from cell_msgs.msg import CutFeatures, SensorBlock
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -37,7 +38,7 @@ from orchestrator.features import CHANNELS, Block, FeatureConfig, Record, Record
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
 # The orchestrator waits for every record's features.
 FEATURES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE)
-# How often stale records are looked for, s (simulated).
+# How often stale records are looked for, s (wall time).
 STALE_CHECK_PERIOD_S = 0.25
 
 # name: (default, description, (low, high)); all read-only: the cell's nominal process.
@@ -98,7 +99,9 @@ class FeatureExtractor(Node):
         self._features = self.create_publisher(CutFeatures, '~/features', FEATURES_QOS)
         for channel in CHANNELS:
             self.create_subscription(SensorBlock, f'daq/{channel}', self._on_block, SENSOR_QOS)
-        self.create_timer(STALE_CHECK_PERIOD_S, self._close_stale)
+        # Checked on wall time (staleness itself is judged on the blocks' simulated time): a timer on a
+        # fast simulated clock would wake the node hundreds of times a second.
+        self.create_timer(STALE_CHECK_PERIOD_S, self._close_stale, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._records: queue.SimpleQueue[Record | None] = queue.SimpleQueue()
         self._stopping = threading.Event()
         self._worker = threading.Thread(target=self._work, name='feature_worker', daemon=True)

@@ -3,7 +3,7 @@
 Interfaces (relative to the node's namespace):
 
 - ``~/state`` (cell_msgs/CellState, latched, on every change) and ``~/hole_records``
-  (cell_msgs/HoleRecord, reliable, one per finished hole); ``/diagnostics`` once a second;
+  (cell_msgs/HoleRecord, reliable, one per finished hole); ``/diagnostics`` once a wall second;
 - services ``~/start`` (cell_msgs/StartCampaign), ``~/pause``, ``~/resume`` and ``~/abort``
   (std_srvs/Trigger);
 - clients of ``master_robot/move_to_hole``, ``slave_robot/move_to_hole``, ``master_robot/clamp``,
@@ -31,6 +31,7 @@ from cell_msgs.msg import CellState, CutFeatures, CutOutcome, HoleRecord
 from cell_msgs.srv import GprPredict, GprReset, GprTrain, StartCampaign
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
@@ -310,7 +311,8 @@ class Orchestrator(Node):
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/abort', self._on_abort)
         self._publish_status(self._status)
-        self.create_timer(1.0, self._publish_diagnostics)
+        # Once a wall second, whatever the real-time factor.
+        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- features
 
