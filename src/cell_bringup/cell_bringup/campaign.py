@@ -88,6 +88,7 @@ def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
 
 
 STATE_RATE_WALL_HZ = 20.0
+DAQ_BLOCK_SIZE = 4096
 
 
 def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
@@ -97,6 +98,9 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
                  if options.scenario_file else ''}
     per_node: dict[str, dict[str, Any]] = {
         'sim_clock': {'real_time_factor': options.real_time_factor},
+        # Blocks of 4096 samples (160 ms of vibration at 25.6 kHz, 4 ms of wall time at RTF 40):
+        # a quarter of the messages, the same samples.
+        'daq': {'block_size': DAQ_BLOCK_SIZE},
         'gpr': {'data_dir': str(run_dir / 'gpr')},
         'orchestrator': {
             'theta1_mm': options.theta1_mm, 'theta2_mm': options.theta2_mm,

@@ -17,12 +17,18 @@ at the object (1 / mm_per_pixel), ``k[2], k[5]`` the optical axis in pixels,
 ``camera_optical``.
 
 Simulator side: it renders (cell_sim.renderer) the hole's real geometry from
-``sim/hole_truth``; a hole never cut shows only its pilot hole.
+``sim/hole_truth``; a hole never cut shows only its pilot hole. Rendering takes
+about 130 ms of wall time, so the first image of each cut is rendered ahead, on
+a worker thread, as soon as the cut's truth arrives (while the robot releases
+and swings the pivot); it is published only when it is captured. Each image's
+random draws (centring, texture, noise) are seeded by the hole, the cut and
+the how-many-th capture of that cut it is.
 """
 
 from __future__ import annotations
 
 import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 from cell_msgs.action import Capture
@@ -43,6 +49,8 @@ FRAME_ID = 'camera_optical'
 # How long a Capture result (holding its 2.56 MB image) is kept for a client to fetch, s. rclpy's
 # default, 15 minutes, kept a panel's worth of images in memory.
 RESULT_KEPT_S = 60
+# Images rendered ahead and not captured yet that are kept (the latest cuts).
+PREFETCH_KEPT = 4
 
 
 def camera_info(width: int, height: int, mm_per_pixel: float) -> CameraInfo:
@@ -68,7 +76,9 @@ class Camera(Node):
                                 floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
         self._lock = threading.Lock()
         self._truth: dict[tuple[int, int], HoleTruth] = {}
-        self._captures = 0
+        self._captures: dict[tuple[int, int, int], int] = {}  # (panel, hole, cut) -> images taken
+        self._ahead: dict[tuple[int, int, int], Future[tuple[Image, CameraInfo]]] = {}
+        self._renderer = ThreadPoolExecutor(max_workers=1, thread_name_prefix='render')
         self._master: RobotStatus | None = None
         self._image = self.create_publisher(Image, '~/image', qos_profile_sensor_data)
         self._info = self.create_publisher(CameraInfo, '~/camera_info', qos_profile_sensor_data)
@@ -78,9 +88,19 @@ class Camera(Node):
             self, Capture, '~/capture', timed(self, self._execute), callback_group=ReentrantCallbackGroup(),
             cancel_callback=lambda _: CancelResponse.ACCEPT, result_timeout=RESULT_KEPT_S)
 
+    def destroy_node(self) -> None:
+        self._renderer.shutdown(wait=True, cancel_futures=True)
+        super().destroy_node()
+
     def _on_truth(self, truth: HoleTruth) -> None:
+        key = (truth.panel, truth.hole, truth.cut)
         with self._lock:
             self._truth[truth.panel, truth.hole] = truth
+            if truth.aborted or key in self._captures or key in self._ahead:
+                return
+            self._ahead[key] = self._renderer.submit(self._draw, truth.panel, truth.hole, truth, 0)
+            while len(self._ahead) > PREFETCH_KEPT:
+                self._ahead.pop(next(iter(self._ahead))).cancel()
 
     def _on_master(self, status: RobotStatus) -> None:
         self._master = status
@@ -113,27 +133,33 @@ class Camera(Node):
         return Capture.Result(success=True, code=codes.OK, message='captured', image=image, camera_info=info)
 
     def _render(self, panel: int, hole: int, record_id: str) -> tuple[Image, CameraInfo]:
+        """The image of the hole as it is now, stamped now: the one rendered ahead if it is its first."""
         with self._lock:
             truth = self._truth.get((panel, hole))
-            self._captures += 1
-            capture = self._captures
-        camera, tool = self.scenario.camera, self.scenario.tool
-        top = truth.top_diameter_mm if truth is not None else tool.pilot_diameter_mm
-        cut = truth.cut if truth is not None else 0
-        rng = np.random.default_rng([self.scenario.seed, panel, hole, cut, capture, 3])
-        offset = rng.normal(0.0, camera.centring_std_mm, 2)
-        rendered = render_countersink(camera, top_diameter_mm=top, hole_diameter_mm=tool.pilot_diameter_mm,
-                                      offset_mm=(float(offset[0]), float(offset[1])), rng=rng)
+            key = (panel, hole, truth.cut if truth is not None else 0)
+            attempt = self._captures.get(key, 0)
+            self._captures[key] = attempt + 1
+            ahead = self._ahead.pop(key, None) if attempt == 0 else None
+        image, info = ahead.result() if ahead is not None else self._draw(panel, hole, truth, attempt)
         stamp = self.get_clock().now().to_msg()
-        image = Image(height=camera.height_px, width=camera.width_px, encoding='mono8', is_bigendian=0,
-                      step=camera.width_px)
-        image.data = rendered.image.tobytes()
-        info = camera_info(camera.width_px, camera.height_px, camera.mm_per_pixel)
         for message in (image, info):
             message.header.stamp = stamp
             message.header.frame_id = FRAME_ID
         self.get_logger().debug(f'captured {record_id or "(no record)"} of panel {panel} hole {hole}')
         return image, info
+
+    def _draw(self, panel: int, hole: int, truth: HoleTruth | None, attempt: int) -> tuple[Image, CameraInfo]:
+        camera, tool = self.scenario.camera, self.scenario.tool
+        top = truth.top_diameter_mm if truth is not None else tool.pilot_diameter_mm
+        cut = truth.cut if truth is not None else 0
+        rng = np.random.default_rng([self.scenario.seed, panel, hole, cut, attempt, 3])
+        offset = rng.normal(0.0, camera.centring_std_mm, 2)
+        rendered = render_countersink(camera, top_diameter_mm=top, hole_diameter_mm=tool.pilot_diameter_mm,
+                                      offset_mm=(float(offset[0]), float(offset[1])), rng=rng)
+        image = Image(height=camera.height_px, width=camera.width_px, encoding='mono8', is_bigendian=0,
+                      step=camera.width_px)
+        image.data = rendered.image.tobytes()
+        return image, camera_info(camera.width_px, camera.height_px, camera.mm_per_pixel)
 
 
 def main(args: list[str] | None = None) -> None:
