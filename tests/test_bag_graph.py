@@ -22,6 +22,7 @@ from cell_bringup.ament import find_executable
 from cell_bringup.bag import BagReader, BagWriter, TopicInfo
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
+from cell_bringup.testing import CellCommand as Command
 from cell_bringup.testing import GraphHarness
 
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -84,26 +85,6 @@ def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorde
                    if c.topic.endswith('features')]
     assert len(decoded) == 50 and decoded[1].record_id == 'r6' and list(decoded[1].values) == [6.0]
     assert f'{namespace}/features_ignored' not in reader.topics  # excluded
-
-
-class Command:
-    """A `cell ...` subprocess, ended by pid whatever happens."""
-
-    def __init__(self, *arguments: str) -> None:
-        self.process = subprocess.Popen([str(find_executable('cell_bringup', 'cell')), *arguments],
-                                        env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True)
-
-    def interrupt(self, timeout_s: float = 30.0) -> tuple[int, str]:
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-        out, err = self.process.communicate(timeout=timeout_s)
-        return self.process.returncode, out + err
-
-    def close(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.communicate()
 
 
 def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphProbe, tmp_path: Path) -> None:

@@ -22,7 +22,7 @@ import json
 import os
 import struct
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -370,6 +370,23 @@ class BagReader:
                         yield BagMessage(channel.topic, bytes(message.data), message.log_time, message.publish_time)
             except (McapError, OSError, ValueError) as error:
                 raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error})') from error
+
+
+def filter_bag(source: str | os.PathLike[str], destination: str | os.PathLike[str], *,
+               keep: Callable[[str], bool], compression: str = 'none') -> dict[str, int]:
+    """Copy the messages of the topics ``keep`` accepts into a new bag (what ``ros2 bag convert`` does
+    with an output's topic selection); returns the messages written per topic."""
+    reader = BagReader(source)
+    topics = {name: info for name, info in reader.topics.items() if keep(name)}
+    if not topics:
+        raise BagError(f'{source}: no topic is selected')
+    with BagWriter(destination, compression=compression,
+                   custom_data=reader.metadata.get('custom_data') or {}) as writer:
+        for info in topics.values():
+            writer.add_topic(info)
+        for message in reader.messages(set(topics)):
+            writer.write(message.topic, message.data, message.log_time_ns, message.publish_time_ns)
+        return dict(writer.counts)
 
 
 # ----- recovery

@@ -3,9 +3,11 @@
     cell node PACKAGE EXECUTABLE [ARGS...]   run one node, as `ros2 run` does
     cell launch CONFIG [--check]             run a graph config until Ctrl-C
     cell run [--panels N] [--seed S] ...      the main job: a whole campaign, recorded, with its report
-    cell report RUN_DIR                      rewrite a run's report from its holes.csv
+    cell report RUN_DIR [--studies]          rewrite a run's report from its holes.csv (and study its bag)
+    cell redecide BAG [--theta T] [--sweep]   the procedure offline on a recorded campaign, other parameters
     cell bag info BAG                        what `ros2 bag info` prints for a bag
     cell bag recover BAG                     rebuild a bag whose recorder died, chunk by chunk
+    cell bag filter BAG OUT [-e RE] [-x RE]  copy the selected topics into a new bag
     cell bag record [TOPIC...] [-a] [-e RE] [-x RE] [-o BAG]   record live topics until Ctrl-C
     cell bag play BAG [--rate R] [--loop] [--clock [HZ]] ...     publish a bag into the graph
 
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 import threading
@@ -139,11 +142,34 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from cell_bringup.report import report_main  # noqa: PLC0415
 
-    return report_main([str(args.run_dir)])
+    return report_main([str(args.run_dir), *(['--studies'] if args.studies else [])])
+
+
+def cmd_redecide(args: argparse.Namespace) -> int:
+    # orchestrator depends on cell_bringup, not the other way round: imported only for this verb.
+    try:
+        from orchestrator.redecide import redecide_main  # noqa: PLC0415
+    except ImportError as error:
+        raise CellError(f'cell redecide needs the orchestrator package ({error})') from error
+    return redecide_main(args.arguments)
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
     print(bag.info_text(args.bag), flush=True)
+    return EXIT_OK
+
+
+def cmd_bag_filter(args: argparse.Namespace) -> int:
+    include = re.compile(args.regex) if args.regex else None
+    exclude = re.compile(args.exclude_regex) if args.exclude_regex else None
+
+    def keep(topic: str) -> bool:
+        return ((include is None or include.search(topic) is not None)
+                and (exclude is None or exclude.search(topic) is None))
+
+    counts = bag.filter_bag(args.bag, args.output, keep=keep, compression=args.compression)
+    print(f'[cell bag filter] {sum(counts.values())} messages of {len(counts)} topics into {args.output}', flush=True)
+    print(bag.info_text(args.output), flush=True)
     return EXIT_OK
 
 
@@ -273,6 +299,14 @@ def _positive(text: str) -> float:
     return value
 
 
+def _regex(text: str) -> str:
+    try:
+        re.compile(text)
+    except re.error as error:
+        raise argparse.ArgumentTypeError(f'not a regular expression: {text!r} ({error})') from None
+    return text
+
+
 def _add_run(verbs: Any) -> None:
     run = verbs.add_parser('run', help='the main job: a whole campaign on the simulated cell, recorded, with its '
                                        'report (runs/<campaign>/)')
@@ -303,6 +337,15 @@ def _add_bag(verbs: Any) -> None:
     info = bags.add_parser('info', help='what `ros2 bag info` prints: duration, start, end, size, topics')
     info.add_argument('bag', help='the bag directory')
     info.set_defaults(func=cmd_bag_info)
+    convert = bags.add_parser('filter', help='copy the topics a regex selects into a new bag (as `ros2 bag convert` '
+                                             'with a topic selection)')
+    convert.add_argument('bag', help='the bag directory to read')
+    convert.add_argument('output', help='the bag directory to write (must not exist)')
+    convert.add_argument('-e', '--regex', type=_regex, help='keep the topics this regular expression matches')
+    convert.add_argument('-x', '--exclude-regex', type=_regex, help='leave out the topics it matches')
+    convert.add_argument('--compression', choices=('none', 'zstd'), default='none',
+                         help='MCAP chunk compression of the new bag (default none)')
+    convert.set_defaults(func=cmd_bag_filter)
     recover = bags.add_parser('recover', help='rebuild a bag whose recorder died: every message of every complete '
                                               'chunk, and a metadata.yaml (the originals are kept as *.orig)')
     recover.add_argument('bag', help='the bag directory')
@@ -361,7 +404,16 @@ def parser() -> argparse.ArgumentParser:
     report = verbs.add_parser('report', help="rewrite a run's figures, report.html and summary.json from its "
                                              'holes.csv')
     report.add_argument('run_dir', help='the run folder')
+    report.add_argument('--studies', action='store_true',
+                        help="also replay the run's bag under other parameters (cell redecide --sweep) and add the "
+                        'trade-off to the report')
     report.set_defaults(func=cmd_report)
+
+    redecide = verbs.add_parser('redecide', add_help=False,
+                                help='the procedure offline on a recorded evaluation-mode campaign, with other '
+                                'parameters (cell redecide --help)')
+    redecide.add_argument('arguments', nargs=argparse.REMAINDER)
+    redecide.set_defaults(func=cmd_redecide)
 
     _add_bag(verbs)
     return top

@@ -618,7 +618,34 @@ def summary_text(summary: Mapping[str, Any]) -> str:
     return '\n'.join(text)
 
 
-def _html(summary: Mapping[str, Any]) -> str:
+STUDIES_DIR = 'studies'  # cell report --studies: redecide.csv and redecide_tradeoff.png
+
+
+def _studies_html(run_dir: pathlib.Path) -> str:
+    """The studies section, from ``studies/redecide.csv`` if the run has one (else nothing)."""
+    table = run_dir / STUDIES_DIR / 'redecide.csv'
+    if not table.is_file():
+        return ''
+    e = html.escape
+    with table.open(newline='') as stream:
+        rows = list(csv.DictReader(stream))
+    columns = ('label', 'inspections_model1', 'inspections_model2', 'max_abs_error_noninspected_mm_model1',
+               'max_abs_error_noninspected_mm_model2', 'coverage2_pct_model1', 'coverage2_pct_model2',
+               'final_in_tol_pct')
+    head = ''.join(f'<th>{e(c)}</th>' for c in columns)
+    body = '\n'.join('<tr>' + ''.join(f'<td>{e(row.get(c, ""))}</td>' for c in columns) + '</tr>' for row in rows)
+    return f'''<h2>Studies: the same campaign redecided offline</h2>
+<p>The procedure replayed on this run's recorded features and measurements (cell redecide --sweep) with other
+thresholds, initial dataset sizes and feature subsets, and a random policy spending the same inspections;
+the paper's operating point is theta 0.06 mm, initial dataset 43. Full table: {STUDIES_DIR}/redecide.csv.</p>
+<img src="{STUDIES_DIR}/redecide_tradeoff.png" alt="trade-off" width="1200">
+<table><tr>{head}</tr>
+{body}
+</table>
+'''
+
+
+def _html(summary: Mapping[str, Any], studies: str = '') -> str:
     e = html.escape
     parameters = summary['parameters']
     comparison = '\n'.join(
@@ -656,7 +683,7 @@ Holes with verdict fault or aborted are left out of depth and error statistics.<
 <table><tr><th>ours</th><th>the paper's</th></tr>
 {figures}
 </table>
-</body></html>
+{studies}</body></html>
 '''
 
 
@@ -886,8 +913,20 @@ def write_report(
     except OSError as error:
         raise ReportError(f'{run_dir}: cannot write a figure: {error}') from error
     _write_text_atomically(run_dir / 'summary.json', json.dumps(summary, indent=2, allow_nan=False) + '\n')
-    _write_text_atomically(run_dir / 'report.html', _html(summary))
+    _write_text_atomically(run_dir / 'report.html', _html(summary, _studies_html(run_dir)))
     return summary
+
+
+def _run_studies(run_dir: pathlib.Path) -> None:
+    # orchestrator depends on cell_bringup, not the other way round: imported only for the studies.
+    try:
+        from orchestrator.redecide import redecide_main  # noqa: PLC0415
+    except ImportError as error:
+        raise ReportError(f'the studies need the orchestrator package ({error})') from error
+    if not (run_dir / 'bag').is_dir():
+        raise ReportError(f'{run_dir}: no bag/ to study')
+    if redecide_main([str(run_dir / 'bag'), '--sweep', '-o', str(run_dir / STUDIES_DIR)]) != 0:
+        raise ReportError(f'{run_dir}: the studies failed (see above)')
 
 
 def report_main(argv: Sequence[str] | None = None) -> int:
@@ -900,9 +939,14 @@ def report_main(argv: Sequence[str] | None = None) -> int:
         prog='cell report', description='Rewrite the figures, report.html and summary.json of a run from its '
         "holes.csv (and run.json), and print the figures beside the paper's.")
     parser.add_argument('run_dir', type=pathlib.Path, help='directory of the run (holes.csv, run.json)')
+    parser.add_argument('--studies', action='store_true',
+                        help="replay the run's bag under other parameters (cell redecide --sweep into "
+                        f'RUN_DIR/{STUDIES_DIR}) and add the trade-off to the report')
     args = parser.parse_args(argv)
     run_dir: pathlib.Path = args.run_dir
     try:
+        if args.studies:
+            _run_studies(run_dir)
         holes = run_dir / 'holes.csv'
         if not holes.is_file():
             raise ReportError(f'{run_dir}: no holes.csv')

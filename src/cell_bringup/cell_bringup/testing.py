@@ -19,15 +19,18 @@ import contextlib
 import fcntl
 import os
 import pathlib
+import signal
+import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator
 from typing import IO, Any
 
+from cell_bringup.ament import find_executable
 from cell_bringup.config import GraphConfig, load_config, make_node_spec
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
-from cell_bringup.process import NodeProcess, StopResult
+from cell_bringup.process import NodeProcess, StopResult, child_environment
 
 # Domain ids 1..100 stay clear of the ports of other domains on Linux
 # (the ROS 2 docs: 0-101 are safe; 0 is everyone's default).
@@ -177,3 +180,23 @@ def make_fake_package(prefix: pathlib.Path, package: str = 'fake_pkg',
         path.write_text(f'#!{sys.executable}\n{FAKE_NODE_SCRIPT}')
         path.chmod(0o755)
     return prefix
+
+
+class CellCommand:
+    """A `cell ...` subprocess (``cell bag play ...``), ended by pid whatever happens: ``close()`` in a finally."""
+
+    def __init__(self, *arguments: str) -> None:
+        self.process = subprocess.Popen(  # noqa: S603 - our own installed executable
+            [str(find_executable('cell_bringup', 'cell')), *arguments],
+            env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def interrupt(self, timeout_s: float = 30.0) -> tuple[int, str]:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        out, err = self.process.communicate(timeout=timeout_s)
+        return self.process.returncode, out + err
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.communicate()

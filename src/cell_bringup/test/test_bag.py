@@ -245,3 +245,24 @@ def test_cell_bag_recover_says_how_much_it_recovered(tmp_path: Path, capsys: pyt
     out = capsys.readouterr().out
     assert 'bag_0.mcap: ' in out and 'bytes after the last complete record dropped' in out and 'Messages:' in out
     assert main(['bag', 'recover', str(tmp_path / 'nothing')]) == 2
+
+
+def test_cell_bag_filter_keeps_the_selected_topics_byte_for_byte(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    written = write_sample(tmp_path / 'full', count=12)
+    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small'), '-x', '/daq/',
+                 '--compression', 'zstd']) == 0
+    assert '12 messages of 1 topics' in capsys.readouterr().out
+    small = BagReader(tmp_path / 'small')
+    assert list(small.topics) == ['/cell/feature_extractor/features']
+    assert small.topics['/cell/feature_extractor/features'].offered_qos_profiles == \
+        BagReader(tmp_path / 'full').topics['/cell/feature_extractor/features'].offered_qos_profiles
+    kept = [(m.topic, m.data, m.log_time_ns) for m in small.messages()]
+    assert kept == [w for w in written if w[0] == '/cell/feature_extractor/features']
+    # Nothing selected, an existing output, a bad regex: clear errors, nothing written.
+    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', '^/nothing$']) == 2
+    assert not (tmp_path / 'none').exists()
+    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small')]) == 2
+    with pytest.raises(SystemExit) as exit_info:
+        main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'x'), '-e', '(unclosed'])
+    assert exit_info.value.code == 2

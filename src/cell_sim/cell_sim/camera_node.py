@@ -3,7 +3,8 @@
 Interfaces (relative to the node's namespace), all timing in simulated time:
 
 - action ``~/capture`` (cell_msgs/Capture): one image of the hole under the
-  camera, only with the pivot in CAMERA position (else PIVOT_NOT_IN_CAMERA);
+  camera, only with the pivot in CAMERA position (else PIVOT_NOT_IN_CAMERA,
+  after waiting up to ``STATUS_WAIT_S`` for the status to show it);
   the result carries the image and its CameraInfo;
 - ``~/image`` (sensor_msgs/Image, mono8) and ``~/camera_info``
   (sensor_msgs/CameraInfo), sensor-data QoS, one pair per capture, with the
@@ -28,6 +29,7 @@ the how-many-th capture of that cut it is.
 from __future__ import annotations
 
 import threading
+import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
@@ -51,6 +53,10 @@ FRAME_ID = 'camera_optical'
 RESULT_KEPT_S = 60
 # Images rendered ahead and not captured yet that are kept (the latest cuts).
 PREFETCH_KEPT = 4
+# How long a capture waits for the master's status to show the pivot at the camera, s (wall time). The
+# SetPivot result and the status topic travel apart: a capture sent on the result can arrive first
+# (seen once in a 308-hole campaign, which lost that evaluation measurement).
+STATUS_WAIT_S = 1.0
 
 
 def camera_info(width: int, height: int, mm_per_pixel: float) -> CameraInfo:
@@ -105,10 +111,21 @@ class Camera(Node):
     def _on_master(self, status: RobotStatus) -> None:
         self._master = status
 
+    def _pivot_at_camera(self) -> RobotStatus | None:
+        """The master's status once it shows the pivot at the camera and still (None: not within the wait)."""
+        give_up = time.monotonic() + STATUS_WAIT_S
+        while True:
+            master = self._master
+            if master is not None and master.pivot == RobotStatus.PIVOT_CAMERA and not master.moving:
+                return master
+            if time.monotonic() >= give_up or not self.context.ok():
+                return None
+            time.sleep(0.005)
+
     def _execute(self, goal_handle: ServerGoalHandle) -> Capture.Result:
         codes = Capture.Result
-        master = self._master
-        if master is None or master.pivot != RobotStatus.PIVOT_CAMERA or master.moving:
+        master = self._pivot_at_camera()
+        if master is None:
             goal_handle.abort()
             return Capture.Result(success=False, code=codes.PIVOT_NOT_IN_CAMERA,
                                   message='the pivot is not in CAMERA position')

@@ -354,7 +354,11 @@ class Procedure:
     def __init__(self, config: ProcedureConfig, port: CellPort, *, control: Control | None = None,
                  journal: Journal | None = None, on_status: Callable[[Status], None] | None = None,
                  on_hole: Callable[[HoleResult], None] | None = None,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None,
+                 perturbation: Callable[[int, int], float] | None = None,
+                 skip_inspection: Callable[[int, int, CutRecord], bool] | None = None) -> None:
+        """``perturbation(panel, hole)`` replaces P's draw, and ``skip_inspection(panel, hole, record)``
+        (the record holding its prediction) the threshold rule: both for offline studies (redecide)."""
         config.check()
         self.config, self.port = config, port
         self.control = control or Control()
@@ -362,6 +366,10 @@ class Procedure:
         self._on_status = on_status or (lambda status: None)
         self._on_hole = on_hole or (lambda hole: None)
         self._log = log or (lambda text: None)
+        self._perturbation = perturbation or (lambda panel, hole: perturbation_mm(
+            config.seed, panel, hole, config.sigma_p_mm, config.perturbation_limit_sigma))
+        self._skip_inspection = skip_inspection or (
+            lambda panel, hole, record: record.predicted_std_f_mm <= record.threshold_mm)  # NaN: not confident
         self.campaign_id = ''
         self.holes: list[tuple[int, int]] = []
         self.results: list[HoleResult] = []
@@ -522,7 +530,7 @@ class Procedure:
 
     def _hole(self, panel: int, hole: int, progress: _HoleProgress, *, resumed: bool) -> HoleResult:
         config = self.config
-        perturbation = perturbation_mm(config.seed, panel, hole, config.sigma_p_mm, config.perturbation_limit_sigma)
+        perturbation = self._perturbation(panel, hole)
         result = HoleResult(self.campaign_id, panel, hole, perturbation, tolerance_mm=config.delta_mm)
         self._current = result
         try:
@@ -632,7 +640,8 @@ class Procedure:
         record.predicted_std_f_mm = prediction.std_f_mm
         record.predicted_std_y_mm = prediction.std_y_mm
         record.dataset_size = prediction.dataset_size
-        return prediction.std_f_mm <= record.threshold_mm  # a NaN std is not confident
+        assert self._current is not None
+        return self._skip_inspection(self._current.panel, self._current.hole, record)
 
     def _measure_and_learn(self, record: CutRecord, features: Features, model: int) -> None:
         """INSPECT and LEARN (table 2 lines 5-6 and 17-18)."""

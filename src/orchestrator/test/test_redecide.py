@@ -1,0 +1,129 @@
+"""Redecide on the recorded 7-panel campaign in bags/: the run's own decisions at its parameters, a
+higher theta never inspecting more, the random policy's budget, and the cut-2 shift."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from cell_bringup.bag import BagWriter
+from orchestrator.redecide import (
+    Outcome,
+    RecordedCampaign,
+    RedecideError,
+    ReplayPort,
+    Setting,
+    load_campaign,
+    redecide_main,
+    replay,
+    replay_check,
+    write_plots,
+    write_table,
+)
+
+CAMPAIGN_BAG = Path(__file__).resolve().parents[3] / 'bags' / 'campaign_seed0_eval'
+HOLES = 80  # 43 of initial phase, then 37 decided by each model: enough to see decisions differ
+
+
+@pytest.fixture(scope='module')
+def campaign() -> RecordedCampaign:
+    return load_campaign(CAMPAIGN_BAG, holes=HOLES)
+
+
+def test_the_bag_is_a_whole_evaluation_mode_campaign() -> None:
+    whole = load_campaign(CAMPAIGN_BAG)
+    assert len(whole.holes) == 308 and whole.has_truth
+    assert (whole.config.theta1_mm, whole.config.theta2_mm, whole.config.initial_dataset_size) == (0.06, 0.06, 43)
+    assert (whole.config.d1_mm, whole.config.d2_mm, whole.config.delta_mm) == (2.0, 2.74, 0.2)
+    measured = sum(math.isfinite(c.measured_mm) for h in whole.holes for c in h.cuts.values())
+    assert measured >= 0.99 * 616  # every cut measured, but for an evaluation capture that failed
+
+
+def test_at_the_recorded_parameters_the_replay_makes_the_runs_decisions(campaign: RecordedCampaign) -> None:
+    outcome = replay(campaign, Setting())
+    assert replay_check(campaign, outcome) == []
+    for result in outcome.results:
+        recorded = campaign.hole(result.panel, result.hole).record
+        for cut, was in zip(result.cuts, recorded.cuts, strict=True):
+            assert cut.inspected == was.inspected and cut.predicted == was.predicted
+            if cut.predicted:  # the same model: the same prediction, to rounding
+                assert cut.predicted_depth_mm == pytest.approx(was.predicted_depth_mm, abs=1e-9)
+                assert cut.predicted_std_f_mm == pytest.approx(was.predicted_std_f_mm, abs=1e-9)
+    assert outcome.inspections == {1: sum(h.record.cuts[0].inspected for h in campaign.holes),
+                                   2: sum(h.record.cuts[1].inspected for h in campaign.holes)}
+
+
+def test_a_higher_theta_never_requests_more_inspections(campaign: RecordedCampaign) -> None:
+    counts = []
+    for theta in (0.008, 0.012, 0.02, 0.06):
+        outcome = replay(campaign, Setting(theta1_mm=theta, theta2_mm=theta))
+        counts.append((outcome.inspections[1], outcome.inspections[2]))
+    for lower, higher in itertools.pairwise(counts):
+        assert higher[0] <= lower[0] and higher[1] <= lower[1], counts
+    assert counts[0][0] > counts[-1][0]  # the range of thetas does change the decisions
+
+
+def test_the_random_policy_spends_the_active_policys_budget(campaign: RecordedCampaign) -> None:
+    active = replay(campaign, Setting(theta1_mm=0.012, theta2_mm=0.012))
+    budget = (active.later_inspections[1], active.later_inspections[2])
+    assert budget[0] > 0
+    random = replay(campaign, dataclasses.replace(active.setting, policy='random', budget=budget, seed=3))
+    assert random.inspections == active.inspections
+    assert random.later_inspections == active.later_inspections
+    assert later_inspected(random, 1) != later_inspected(active, 1)  # other holes, drawn at random
+    assert len(random.errors_noninspected[1]) == len(active.errors_noninspected[1])
+
+
+def later_inspected(outcome: Outcome, model: int) -> set[tuple[int, int]]:
+    return {(r.panel, r.hole) for r in outcome.results for c in r.cuts
+            if c.cut == model and c.inspected and c.predicted}
+
+
+def test_cut_two_moves_with_its_target(campaign: RecordedCampaign) -> None:
+    from gpr_service.model import GprConfig  # noqa: PLC0415
+
+    hole = campaign.holes[0]
+    port = ReplayPort(campaign, GprConfig())
+    recorded = hole.cuts[2]
+    port.cut('x', hole.panel, hole.hole, 2, recorded.target_mm + 0.1)
+    rid = recorded.record.record_id
+    assert port.inspect(rid).depth_mm == pytest.approx(recorded.measured_mm + 0.1)
+    assert port.reached_mm(hole.panel, hole.hole, 2) == pytest.approx(recorded.truth_mm + 0.1)
+    assert port.features(rid) is recorded.features
+    # A third cut the run never made reaches its target plus cut 2's recorded error.
+    port.cut('x', hole.panel, hole.hole, 3, 2.9)
+    assert port.reached_mm(hole.panel, hole.hole, 3) == pytest.approx(2.9 + recorded.truth_mm - recorded.target_mm)
+
+
+def test_the_command_and_its_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert redecide_main([str(CAMPAIGN_BAG), '--holes', '50', '--theta', '0.015']) == 0
+    out = capsys.readouterr().out
+    assert 'the same decisions as the run' in out
+    row = json.loads(out.strip().splitlines()[-1])
+    assert row['holes'] == 50 and row['theta1_mm'] == 0.015 and row['inspections_model1'] >= 43
+    write_table(tmp_path / 'table.csv', [row])
+    assert (tmp_path / 'table.csv').read_text().splitlines()[0].startswith('label,policy,theta1_mm')
+    assert write_plots(tmp_path, [row, {**row, 'policy': 'random'}])[0].stat().st_size > 10_000
+
+
+def test_bad_bags_and_settings_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                          campaign: RecordedCampaign) -> None:
+    with BagWriter(tmp_path / 'empty'):
+        pass
+    with pytest.raises(RedecideError, match='not a campaign bag'):
+        load_campaign(tmp_path / 'empty')
+    with pytest.raises(RedecideError, match='metadata'):
+        load_campaign(tmp_path)
+    with pytest.raises(RedecideError, match='theta1_mm'):
+        replay(campaign, Setting(theta1_mm=-1.0))
+    with pytest.raises(RedecideError, match='policy'):
+        replay(campaign, Setting(policy='greedy'))
+    with pytest.raises(RedecideError, match='exceeds'):
+        replay(campaign, Setting(policy='random', budget=(1000, 0)))
+    assert redecide_main([str(tmp_path / 'empty')]) == 2
+    assert 'not a campaign bag' in capsys.readouterr().err
