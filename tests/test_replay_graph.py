@@ -2,7 +2,8 @@
 extractor, whose outputs must match what the bag recorded of the same nodes during the campaign.
 
 The bag's topics are remapped into a namespace of the test's own, and played with ``--clock`` so that
-the nodes (``use_sim_time``) run on the bag's time, which /rosout's stamps show.
+the nodes (``use_sim_time``) run on the bag's time, which the stamp of a node's parameter event shows
+(rclpy stamps those with the node's clock; its log lines always carry the system time).
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from typing import Any
 import numpy as np
 import pytest
 from cell_msgs.msg import CountersinkMeasurement, CutFeatures
-from rcl_interfaces.msg import Log
+from rcl_interfaces.msg import ParameterEvent
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
@@ -25,7 +28,7 @@ from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import CellCommand, GraphHarness
 
 SMALL_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'small_full_fidelity'
-RATE = 10.0  # the bag's simulated time, played ten times faster
+RATE = 20.0  # the bag's simulated time (recorded at RTF 40), played 20 times faster
 # The same code on the same bytes: the figures agree to rounding.
 DEPTH_TOLERANCE_MM = 1e-9
 FEATURE_RTOL = 1e-9
@@ -63,15 +66,24 @@ class Collector:
 
 
 def play(namespace: str, topics: list[str]) -> CellCommand:
+    """Play ``topics`` into ``namespace``, from a second before the first of them (the bag starts with the
+    graph's bring-up), with /clock."""
+    reader = BagReader(SMALL_BAG)
+    first_ns = min(m.log_time_ns for m in reader.messages(set(topics)))
+    offset_s = max((first_ns - bag_time_range_ns()[0]) / 1e9 - 1.0, 0.0)
     remaps = [f'{topic}:={namespace}{topic[len("/cell"):]}' for topic in topics]
     return CellCommand('bag', 'play', str(SMALL_BAG), '--rate', str(RATE), '--clock', '100', '--topics', *topics,
-                       '--remap', *remaps, '--start-paused', '--node-name', f'player{namespace.replace("/", "_")}')
+                       '--remap', *remaps, '--start-offset', f'{offset_s:.3f}', '--start-paused',
+                       '--node-name', f'player{namespace.replace("/", "_")}')
 
 
-def resume_and_wait(probe: GraphProbe, player: CellCommand, namespace: str) -> None:
+def resume_and_wait(probe: GraphProbe, player: CellCommand, namespace: str, topics: list[str]) -> None:
     name = f'/player{namespace.replace("/", "_")}'
     probe.wait_for_service(f'{name}/resume', 30.0)
-    time.sleep(1.0)  # the player's publishers and the node's subscriptions match
+    remapped = [f'{namespace}{topic[len("/cell"):]}' for topic in topics]
+    probe.wait_until(lambda: all(probe.node.count_publishers(t) > 0 and probe.node.count_subscribers(t) > 0
+                                 for t in remapped), 30.0, 'the player and the node on every played topic')
+    time.sleep(1.0)  # discovered on our side: let their endpoints match too (the blocks are best effort)
     assert probe.call(Trigger, f'{name}/resume', Trigger.Request(), timeout_s=10.0).success
     assert player.process.wait(timeout=120.0) == 0, player.interrupt()[1]
 
@@ -90,15 +102,14 @@ def test_the_inspector_measures_the_recorded_images_as_it_did(graph: GraphHarnes
     assert len(expected) >= 4
     graph.start_node('inspection', 'inspector', namespace=namespace, parameters=[{'use_sim_time': True}])
     measurements = Collector(probe, CountersinkMeasurement, f'{namespace}/inspector/measurement')
-    logs = Collector(probe, Log, '/rosout', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    player = play(namespace, ['/cell/camera/image', '/cell/camera/camera_info'])
+    topics = ['/cell/camera/image', '/cell/camera/camera_info']
+    player = play(namespace, topics)
     try:
-        resume_and_wait(probe, player, namespace)
+        resume_and_wait(probe, player, namespace, topics)
         probe.wait_until(lambda: len(measurements.snapshot()) >= len(expected), 30.0, 'a measurement per image')
     finally:
         player.close()
         measurements.close()
-        logs.close()
     got = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in measurements.snapshot()}
     assert set(got) == set(expected)
     for stamp, was in expected.items():
@@ -118,16 +129,23 @@ def test_the_feature_extractor_computes_the_recorded_features_on_the_bags_clock(
     graph.start_node('orchestrator', 'feature_extractor', namespace=namespace, parameters=[{'use_sim_time': True}])
     features = Collector(probe, CutFeatures, f'{namespace}/feature_extractor/features',
                          QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-    logs = Collector(probe, Log, '/rosout', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    events = Collector(probe, ParameterEvent, '/parameter_events',
+                       QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     player = play(namespace, channels)
     try:
-        resume_and_wait(probe, player, namespace)
-        probe.wait_until(lambda: len(features.snapshot()) >= len(expected), 30.0, 'features of every record')
-        time.sleep(0.5)
+        resume_and_wait(probe, player, namespace, channels)
+        probe.wait_until(lambda: len(features.snapshot()) >= len(expected), 30.0,
+                         f'features of every one of the {len(expected)} records')
+        # A parameter event carries the node's clock: set a parameter to its own value and read the stamp.
+        set_to = Parameter('record_timeout_s', value=5.0).to_parameter_msg()
+        answer = probe.call(SetParameters, f'{namespace}/feature_extractor/set_parameters',
+                            SetParameters.Request(parameters=[set_to]), timeout_s=10.0)
+        assert answer.results[0].successful
+        probe.wait_until(lambda: own_events(events.snapshot(), namespace), 10.0, "the extractor's parameter event")
     finally:
         player.close()
         features.close()
-        logs.close()
+        events.close()
     got = {f.record_id: f for f in features.snapshot()}
     assert set(got) == set(expected)
     for record_id, was in expected.items():
@@ -136,9 +154,12 @@ def test_the_feature_extractor_computes_the_recorded_features_on_the_bags_clock(
         assert list(now.quality_issues) == list(was.quality_issues)
         np.testing.assert_allclose(now.values, was.values, rtol=FEATURE_RTOL, atol=1e-12)
         assert now.time_in_cut_s == pytest.approx(was.time_in_cut_s, rel=FEATURE_RTOL)
-    # The extractor ran on the bag's clock: its log lines carry the bag's (simulated) time, not today's.
+    # The extractor ran on the bag's clock (played /clock), not on today's.
     start_ns, end_ns = bag_time_range_ns()
-    stamps = [log.stamp.sec * 1_000_000_000 + log.stamp.nanosec for log in logs.snapshot()
-              if log.name.endswith('feature_extractor') and 's in cut' in log.msg]
-    assert stamps, 'the extractor logged its records'
-    assert all(start_ns <= stamp <= end_ns + 5_000_000_000 for stamp in stamps), (stamps, start_ns, end_ns)
+    stamp = own_events(events.snapshot(), namespace)[-1].stamp
+    assert start_ns <= stamp.sec * 1_000_000_000 + stamp.nanosec <= end_ns, (stamp, start_ns, end_ns)
+
+
+def own_events(events: list[ParameterEvent], namespace: str) -> list[ParameterEvent]:
+    return [e for e in events if e.node == f'{namespace}/feature_extractor'
+            and any(p.name == 'record_timeout_s' for p in e.changed_parameters)]
