@@ -43,3 +43,13 @@ def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path
     assert '/cell/orchestrator/hole_records' in topics and '/cell/daq/accel_z' in topics
     assert '/cell/camera/image' not in topics  # --no-images
     assert 'holes in' in out and 'paper' in out
+
+    # The studies: the run's bag replayed under the sweep's settings, added to the report.
+    studies = subprocess.run([str(find_executable('cell_bringup', 'cell')), 'report', str(run_dir), '--studies'],
+                             env=child_environment(), capture_output=True, text=True, timeout=600, check=False)
+    assert studies.returncode == 0, studies.stdout[-3000:] + studies.stderr[-3000:]
+    table = (run_dir / 'studies' / 'redecide.csv').read_text().splitlines()
+    assert len(table) == 1 + 16 and table[0].startswith('label,policy')
+    html = (run_dir / 'report.html').read_text()
+    assert 'Studies: the same campaign redecided offline' in html and 'studies/redecide_tradeoff.png' in html
+    assert (run_dir / 'studies' / 'redecide_tradeoff.png').stat().st_size > 10_000

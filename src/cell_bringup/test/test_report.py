@@ -407,6 +407,22 @@ def test_report_main_names_a_missing_or_malformed_input_with_exit_2(
     assert not (tmp_path / 'summary.json').exists()
 
 
+def test_studies_need_a_bag_and_appear_in_the_report_when_written(
+        tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rows, _ = toy_campaign(1, initial=10)
+    write_holes_csv(tmp_path / 'holes.csv', rows)
+    assert report.report_main([str(tmp_path), '--studies']) == 2
+    assert 'no bag/ to study' in capsys.readouterr().err
+    assert not (tmp_path / 'report.html').exists()  # refused before anything was written
+    (tmp_path / 'studies').mkdir()
+    (tmp_path / 'studies' / 'redecide.csv').write_text(
+        'label,policy,inspections_model1,inspections_model2\nactive theta 0.01/0.01 initial 43 fs 20,active,82,177\n')
+    assert report.report_main([str(tmp_path)]) == 0
+    html = (tmp_path / 'report.html').read_text()
+    assert 'Studies: the same campaign redecided offline' in html
+    assert '<td>active theta 0.01/0.01 initial 43 fs 20</td><td>82</td><td>177</td>' in html
+
+
 def test_report_parameters_from_run_json() -> None:
     parameters = ReportParameters.from_mapping(
         {'d2_mm': 3, 'seed': None, 'panels': 7, 'wall_time_s': 12.5, 'campaign_id': 'c1', 'written_by': 'x'})
