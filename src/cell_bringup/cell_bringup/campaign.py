@@ -237,11 +237,28 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
     return campaign_id, run_dir, campaign_config(options, run_dir), parameters
 
 
+# How long the end of a campaign waits for its last hole records before the graph is stopped, s.
+RECORDS_WAIT_S = 10.0
+
+
+def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Callable[[str], None]) -> None:
+    """Stop the graph only once the hole records are out: this process has them all, and the recorder,
+    subscribed alike, a moment later (a run on a loaded machine once lost its last record)."""
+    give_up = time.monotonic() + RECORDS_WAIT_S
+    while len(holes_recorded) < holes_done and time.monotonic() < give_up:
+        time.sleep(0.05)
+    if len(holes_recorded) < holes_done:
+        out(f'[cell run] only {len(holes_recorded)} of {holes_done} hole records arrived within '
+            f'{RECORDS_WAIT_S:g} s')
+    time.sleep(1.0)
+
+
 def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launcher: Launcher, probe: Any,
            progress: _Progress, stop: threading.Event, out: Callable[[str], None]) -> Any:
     """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
-    from cell_msgs.msg import CellState  # noqa: PLC0415
+    from cell_msgs.msg import CellState, HoleRecord  # noqa: PLC0415
     from cell_msgs.srv import StartCampaign  # noqa: PLC0415
+    from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: PLC0415
     from std_srvs.srv import Trigger  # noqa: PLC0415
 
     from cell_bringup.graph import LATCHED_QOS  # noqa: PLC0415
@@ -257,6 +274,11 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     launcher.wait_ready(probe, stop=stop)
     _wait_recorder(probe, namespace, 60.0)
     probe.node.create_subscription(CellState, f'{namespace}/orchestrator/state', progress.update, LATCHED_QOS)
+    holes_recorded: set[tuple[int, int]] = set()
+    probe.node.create_subscription(
+        HoleRecord, f'{namespace}/orchestrator/hole_records',
+        lambda record: holes_recorded.add((record.panel, record.hole)) if record.campaign_id == campaign_id else None,
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
     for attempt in range(3):
         # A fresh client's first request can go unanswered while discovery settles: ask again
         # unless the orchestrator's state shows that the first request got through.
@@ -280,6 +302,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
         launcher.poll()  # a required node that died ends the run (RequiredNodeExitedError)
         state = progress.state
         if state is not None and state.campaign_id == campaign_id and state.state_name in FINAL_STATES:
+            _wait_records(holes_recorded, state.holes_done, out)
             return state
         over = time.monotonic() - began > options.timeout_s
         if (stop.is_set() or over) and not aborting:

@@ -54,7 +54,7 @@ PAPER_THETA_MM, PAPER_INITIAL = 0.06, 43
 # The sweep: thetas for both models together, then initial sizes and feature subsets at the paper's theta.
 SWEEP_THETAS_MM = (0.0075, 0.01, 0.015, 0.02, 0.03, 0.06)
 SWEEP_INITIAL_SIZES = (20, 80)
-SWEEP_FEATURE_SUBSETS = (10, 60)  # at 20 and 40 alike the relevance mass picks the 40 most relevant
+SWEEP_FEATURE_SUBSETS = (10, 60)  # at 10 or 20 the relevance mass already fills the cap of 40
 _RECORD_ID = re.compile(r'^(?P<base>.*_p(?P<panel>\d+)_h(?P<hole>\d+)_c(?P<cut>\d+))(?:_eval|_r\d+)*$')
 
 
