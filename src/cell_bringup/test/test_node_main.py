@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import signal
+import threading
+import time
 from collections.abc import Iterator
 
 import pytest
 import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from cell_bringup.node_main import run_node
+from cell_bringup.node_main import run_node, threaded_executor
 
 
 @pytest.fixture(autouse=True)
@@ -81,3 +84,32 @@ def test_an_interrupt_arriving_during_cleanup_is_absorbed() -> None:
     run_node(Stops, [], LateInterrupt)
     assert len(shutdowns) == 2 and not rclpy.ok()
     assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+
+
+def test_the_threaded_executor_still_runs_callbacks_side_by_side() -> None:
+    """threaded_executor's hand-over wait keeps a blocked callback from holding up the others."""
+    rclpy.init()
+    try:
+        node = Node('side_by_side')
+        group = ReentrantCallbackGroup()
+        other_ran = threading.Event()
+        started: list[bool] = []
+        waited: list[bool] = []
+
+        def blocking() -> None:
+            if not started:  # once: later ticks return at once and keep the second worker free
+                started.append(True)
+                waited.append(other_ran.wait(timeout=5.0))  # only another worker can set it
+
+        node.create_timer(0.01, blocking, callback_group=group)
+        node.create_timer(0.05, other_ran.set, callback_group=group)
+        executor = threaded_executor(num_threads=2)
+        executor.add_node(node)
+        deadline = time.monotonic() + 5.0
+        while not waited and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        executor.shutdown()
+        node.destroy_node()
+        assert waited == [True]
+    finally:
+        rclpy.try_shutdown()
