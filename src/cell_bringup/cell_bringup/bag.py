@@ -22,7 +22,7 @@ import json
 import os
 import struct
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -370,6 +370,18 @@ class BagReader:
                         yield BagMessage(channel.topic, bytes(message.data), message.log_time, message.publish_time)
             except (McapError, OSError, ValueError) as error:
                 raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error})') from error
+
+    def decoded(self, topics: Iterable[str]) -> dict[str, list[Any]]:
+        """The messages of ``topics`` deserialized (rclpy), per topic as ``messages`` orders them; a
+        topic the bag lacks has none."""
+        from rclpy.serialization import deserialize_message  # noqa: PLC0415 (reading needs no ROS)
+
+        from cell_bringup.recorder import get_message  # noqa: PLC0415 (the recorder imports this module)
+        found: dict[str, list[Any]] = {name: [] for name in topics}
+        types = {name: get_message(self.topics[name].type) for name in found if name in self.topics}
+        for message in self.messages(set(types)):
+            found[message.topic].append(deserialize_message(message.data, types[message.topic]))
+        return found
 
 
 def filter_bag(source: str | os.PathLike[str], destination: str | os.PathLike[str], *,

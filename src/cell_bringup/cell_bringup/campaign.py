@@ -169,18 +169,14 @@ def hole_rows(records: list[Any], truths: list[Any]) -> list[dict[str, Any]]:
 
 def read_run_bag(bag_dir: Path, namespace: str = '/cell') -> tuple[list[Any], list[Any]]:
     """(HoleRecords, HoleTruths) of a run's bag, in recorded order."""
-    from rclpy.serialization import deserialize_message  # noqa: PLC0415 (no ROS for the pure parts)
+    records, truths = f'{namespace}/orchestrator/hole_records', f'{namespace}/sim/hole_truth'
+    found = BagReader(bag_dir).decoded([records, truths])
+    return latest_per_hole(found[records]), found[truths]
 
-    from cell_bringup.recorder import get_message  # noqa: PLC0415
-    topics = {f'{namespace}/orchestrator/hole_records': 'records', f'{namespace}/sim/hole_truth': 'truths'}
-    reader = BagReader(bag_dir)
-    found: dict[str, list[Any]] = {'records': [], 'truths': []}
-    types = {name: get_message(reader.topics[name].type) for name in topics if name in reader.topics}
-    for message in reader.messages(set(types)):
-        found[topics[message.topic]].append(deserialize_message(message.data, types[message.topic]))
-    # A resumed hole may have been published twice: the last record of a hole wins.
-    latest = {(r.panel, r.hole): r for r in found['records']}
-    return list(latest.values()), found['truths']
+
+def latest_per_hole(records: list[Any]) -> list[Any]:
+    """HoleRecords, one per hole: a resumed hole may have been published twice, and the last one wins."""
+    return list({(r.panel, r.hole): r for r in records}.values())
 
 
 # -- running it

@@ -33,17 +33,24 @@ in the same order. ``replay_check`` compares them.
 
 from __future__ import annotations
 
+import argparse
 import concurrent.futures
+import csv
 import dataclasses
+import json
 import math
 import os
 import re
+import sys
+import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from cell_bringup.bag import BagError, BagReader
+from cell_bringup.campaign import latest_per_hole
 from cell_bringup.errors import CellError
 from orchestrator.errors import StepError
 from orchestrator.procedure import CutRecord, Features, HoleResult, Measurement, Prediction, Procedure, ProcedureConfig
@@ -109,30 +116,19 @@ def _suffix_topic(topics: Iterable[str], suffix: str) -> str | None:
 
 def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCampaign:
     """The recorded campaign of an evaluation-mode bag (its first ``holes`` holes if > 0)."""
-    from rclpy.serialization import deserialize_message  # noqa: PLC0415 (no ROS needed for the rest)
-
-    from cell_bringup.bag import BagError, BagReader  # noqa: PLC0415
-    from cell_bringup.recorder import get_message  # noqa: PLC0415
-
     try:
         reader = BagReader(bag)
+        wanted = {key: _suffix_topic(reader.topics, suffix) for key, suffix in (
+            ('records', '/orchestrator/hole_records'), ('features', '/feature_extractor/features'),
+            ('truths', '/sim/hole_truth'))}
+        for key, topic in (('records', 'orchestrator/hole_records'), ('features', 'feature_extractor/features')):
+            if wanted[key] is None:
+                raise RedecideError(f'{bag}: no */{topic} topic: not a campaign bag')
+        decoded = reader.decoded(name for name in wanted.values() if name is not None)
     except BagError as error:
         raise RedecideError(str(error)) from error
-    wanted = {key: _suffix_topic(reader.topics, suffix) for key, suffix in (
-        ('records', '/orchestrator/hole_records'), ('features', '/feature_extractor/features'),
-        ('truths', '/sim/hole_truth'))}
-    for key, topic in (('records', 'orchestrator/hole_records'), ('features', 'feature_extractor/features')):
-        if wanted[key] is None:
-            raise RedecideError(f'{bag}: no */{topic} topic: not a campaign bag')
-    topics = {name: key for key, name in wanted.items() if name is not None}
-    types = {name: get_message(reader.topics[name].type) for name in topics}
-    found: dict[str, list[Any]] = {'records': [], 'features': [], 'truths': []}
-    try:
-        for message in reader.messages(set(topics)):
-            found[topics[message.topic]].append(deserialize_message(message.data, types[message.topic]))
-    except BagError as error:
-        raise RedecideError(str(error)) from error
-    records = list({(r.panel, r.hole): r for r in found['records']}.values())  # a resumed hole: the last
+    found = {key: decoded[name] if name is not None else [] for key, name in wanted.items()}
+    records = latest_per_hole(found['records'])
     if not records:
         raise RedecideError(f'{bag}: no hole records')
     if holes > 0:
@@ -210,15 +206,17 @@ class ReplayPort:
     def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
         self.targets[panel, hole, cut] = target_mm
 
+    def _base(self, panel: int, hole: int, cut: int) -> RecordedCut:
+        """The recorded cut that cut ``cut`` moves from: itself, or cut 2 for a third cut the run never made."""
+        recorded = self.campaign.hole(panel, hole).cuts
+        return recorded.get(cut) or recorded[2]
+
     def shift_mm(self, panel: int, hole: int, cut: int) -> float:
         """How much deeper than recorded cut ``cut`` goes at its new target (see the module)."""
-        recorded = self.campaign.hole(panel, hole).cuts
-        base = recorded.get(cut) or recorded[2]
-        return self.targets[panel, hole, cut] - base.target_mm
+        return self.targets[panel, hole, cut] - self._base(panel, hole, cut).target_mm
 
     def reached_mm(self, panel: int, hole: int, cut: int) -> float:
-        recorded = self.campaign.hole(panel, hole).cuts
-        return (recorded.get(cut) or recorded[2]).reached_mm + self.shift_mm(panel, hole, cut)
+        return self._base(panel, hole, cut).reached_mm + self.shift_mm(panel, hole, cut)
 
     def _place(self, record_id: str) -> tuple[int, int, int]:
         match = _RECORD_ID.match(record_id)
@@ -235,8 +233,7 @@ class ReplayPort:
 
     def inspect(self, capture_id: str) -> Measurement:
         panel, hole, cut = self._place(capture_id)
-        recorded = self.campaign.hole(panel, hole).cuts
-        base = recorded.get(cut) or recorded[2]
+        base = self._base(panel, hole, cut)
         if not math.isfinite(base.measured_mm):
             return Measurement(False, reason='the recorded inspection was not valid')
         return Measurement(True, base.measured_mm + self.shift_mm(panel, hole, cut))
@@ -276,18 +273,20 @@ class Setting:
     budget: tuple[int, int] = (0, 0)
     seed: int = 0
 
-    def label(self, recorded: ProcedureConfig) -> str:
-        theta1 = recorded.theta1_mm if self.theta1_mm is None else self.theta1_mm
-        theta2 = recorded.theta2_mm if self.theta2_mm is None else self.theta2_mm
-        initial = recorded.initial_dataset_size if self.initial_dataset_size is None else self.initial_dataset_size
-        return (f'{self.policy} theta {theta1:g}/{theta2:g} initial {initial} '
-                f'fs {self.min_feature_subset}')
-
-    def config(self, recorded: ProcedureConfig) -> ProcedureConfig:
+    def _merged(self, recorded: ProcedureConfig) -> ProcedureConfig:
         changes: dict[str, Any] = {name: value for name, value in (
             ('theta1_mm', self.theta1_mm), ('theta2_mm', self.theta2_mm),
             ('initial_dataset_size', self.initial_dataset_size)) if value is not None}
-        config = dataclasses.replace(recorded, **changes)
+        return dataclasses.replace(recorded, **changes)
+
+    def label(self, recorded: ProcedureConfig) -> str:
+        config = self._merged(recorded)
+        return (f'{self.policy} theta {config.theta1_mm:g}/{config.theta2_mm:g} initial '
+                f'{config.initial_dataset_size} fs {self.min_feature_subset}')
+
+    def config(self, recorded: ProcedureConfig) -> ProcedureConfig:
+        """The procedure's parameters of this setting, checked."""
+        config = self._merged(recorded)
         try:
             config.check()
         except ValueError as error:
@@ -311,7 +310,6 @@ class Outcome:
     # errors M = Y' - Y-hat of the non-inspected cuts, and the +-2 std_y coverage of all predictions.
     inspections: dict[int, int]
     later_inspections: dict[int, int]
-    predicted_holes: dict[int, list[tuple[int, int]]]
     errors_noninspected: dict[int, list[float]]
     coverage2: dict[int, float]
     final_errors: list[float]
@@ -358,12 +356,13 @@ def replay(campaign: RecordedCampaign, setting: Setting = Setting(), *,
     except GprError as error:
         raise RedecideError(str(error)) from error
     port = ReplayPort(campaign, gpr_config)
-    chosen = _random_choice(campaign, setting) if setting.policy == 'random' else None
+    # The active policy is the procedure's own threshold rule; the random one skips all but its picks.
+    skip_inspection = None
+    if setting.policy == 'random':
+        chosen = _random_choice(campaign, setting)
 
-    def skip_inspection(panel: int, hole: int, record: CutRecord) -> bool:
-        if chosen is not None:
+        def skip_inspection(panel: int, hole: int, record: CutRecord) -> bool:
             return (panel, hole) not in chosen[record.cut]
-        return record.predicted_std_f_mm <= record.threshold_mm
 
     recorded_p = {(h.panel, h.hole): h.perturbation_mm for h in campaign.holes}
     procedure = Procedure(config, port, perturbation=lambda panel, hole: recorded_p[panel, hole],
@@ -401,7 +400,6 @@ def _judge(campaign: RecordedCampaign, setting: Setting, config: ProcedureConfig
            results: list[HoleResult], outcome: str) -> Outcome:
     inspections = {1: 0, 2: 0}
     later = {1: 0, 2: 0}
-    predicted_holes: dict[int, list[tuple[int, int]]] = {1: [], 2: []}
     errors: dict[int, list[float]] = {1: [], 2: []}
     covered: dict[int, list[bool]] = {1: [], 2: []}
     finals: list[float] = []
@@ -414,7 +412,6 @@ def _judge(campaign: RecordedCampaign, setting: Setting, config: ProcedureConfig
             if not record.predicted:
                 continue
             later[n] += record.inspected
-            predicted_holes[n].append((result.panel, result.hole))
             error = port.reached_mm(result.panel, result.hole, n) - record.predicted_depth_mm
             covered[n].append(abs(error) <= 2 * record.predicted_std_y_mm)
             if not record.inspected:
@@ -424,7 +421,7 @@ def _judge(campaign: RecordedCampaign, setting: Setting, config: ProcedureConfig
             finals.append(port.reached_mm(result.panel, result.hole, last.cut) - config.d2_mm)
     return Outcome(
         setting, setting.label(campaign.config), config.theta1_mm, config.theta2_mm, config.initial_dataset_size,
-        results, inspections, later, predicted_holes, errors,
+        results, inspections, later, errors,
         {n: float(np.mean(covered[n])) if covered[n] else math.nan for n in (1, 2)}, finals, config.delta_mm,
         sum(r.third_cut for r in results), sum(r.verdict.name == 'MANUAL_INSPECTION' for r in results), outcome)
 
@@ -512,7 +509,6 @@ def sweep(bag: str | os.PathLike[str], *, holes: int = 0, jobs: int = 0, setting
 
 
 def write_table(path: Path, rows: Sequence[dict[str, Any]]) -> None:
-    import csv  # noqa: PLC0415
     columns = list(rows[0]) if rows else []
     with path.open('w', newline='') as stream:
         writer = csv.DictWriter(stream, fieldnames=columns)
@@ -590,7 +586,7 @@ def table_text(rows: Sequence[dict[str, Any]]) -> str:
 # -- the command
 
 
-def _compare_text(campaign: RecordedCampaign, outcome: Outcome, recorded: dict[str, Any]) -> str:
+def _compare_text(outcome: Outcome, recorded: dict[str, Any]) -> str:
     new = outcome.row()
     lines = [f'{"":40s} {"recorded run":>16s} {"redecided":>16s}']
     for key, label, spec in (
@@ -607,11 +603,6 @@ def _compare_text(campaign: RecordedCampaign, outcome: Outcome, recorded: dict[s
 
 def redecide_main(argv: Sequence[str] | None = None) -> int:
     """``cell redecide BAG [options]``; exit codes 0 done, 2 a bad bag or option."""
-    import argparse  # noqa: PLC0415
-    import json  # noqa: PLC0415
-    import sys  # noqa: PLC0415
-    import time  # noqa: PLC0415
-
     parser = argparse.ArgumentParser(
         prog='cell redecide', description='Run the two-step active-learning procedure offline on an evaluation-mode '
         'campaign bag with other parameters, and report what they would have done.')
@@ -668,7 +659,7 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
                 f'{len(differences)} decisions differ, e.g. ' + '; '.join(differences[:3]))
         print(f'replay at the recorded parameters: {same}')
         print(f'redecided: {outcome.label}')
-        print(_compare_text(campaign, outcome, recorded_outcome.row()))
+        print(_compare_text(outcome, recorded_outcome.row()))
         print(json.dumps(outcome.row()))
         return 0
     except (RedecideError, CellError) as error:
