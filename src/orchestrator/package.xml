@@ -13,6 +13,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>cell_bringup</exec_depend>
+  <exec_depend>gpr_service</exec_depend>  <!-- redecide replays with gpr_service.model -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
