@@ -1,11 +1,12 @@
 """Benchmark of the bag tools (issue #6). Prints its figures; the last line is one JSON object.
 
 - record: a publisher in this process sends the campaign's message mix at the rates of a campaign
-  at real-time factor 20 (``--rtf``): the DAQ's SensorBlocks (1024 samples; accel_z and accel_x at
-  25.6 kHz, AE at 10 kHz, power and encoder at 1 kHz, best effort as the DAQ publishes them) and
-  one 2.56 MB camera image per second, for ``--seconds``; ``cell bag record`` records them in its
-  own process. Figures: messages and MB per second written, and the messages lost (sent and not
-  in the bag, which covers what the recorder counts from sequence gaps and what it cannot see).
+  (``cell run``'s real-time factor, 40, and DAQ block size, 4096 samples), as during a cut and
+  without a pause, for ``--seconds``: the DAQ's SensorBlocks (accel_z and accel_x at 25.6 kHz, AE at
+  10 kHz, power and encoder at 1 kHz, best effort as the DAQ publishes them), /clock at 100 Hz and
+  one 2.56 MB camera image per second; ``cell bag record`` records them in its own process.
+  Figures: messages and MB per second written, and the messages lost (sent and not in the bag,
+  which covers what the recorder counts from sequence gaps and what it cannot see).
 - play: the player (cell_bringup.player) publishes a bag of 100 Hz messages at rate 1 for 5 s ->
   lateness of each publication against its schedule, p50 and p99; and a bag of 20 000 small
   messages at rate 10 000 -> the most messages per second it publishes.
@@ -15,7 +16,7 @@
 JSON: record_msgs_per_s, record_mb_per_s, record_lost, record_sent, play_timing_error_ms_p50,
 play_timing_error_ms_p99, play_max_msgs_per_s, writer_mb_per_s, rosbags_writer_mb_per_s.
 
-Run: tools/in_workspace.sh python bench/bag_bench.py [--rtf 20] [--seconds 10]
+Run: tools/in_workspace.sh python bench/bag_bench.py [--rtf 40] [--seconds 10]
 """
 
 from __future__ import annotations
@@ -30,22 +31,25 @@ from pathlib import Path
 
 import numpy as np
 from cell_msgs.msg import SensorBlock
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from cell_bringup.ament import find_executable
 from cell_bringup.bag import BagReader, BagWriter, TopicInfo, message_definition, qos_to_dict, type_hash
+from cell_bringup.campaign import DAQ_BLOCK_SIZE, CampaignOptions
 from cell_bringup.graph import GraphProbe
 from cell_bringup.player import Player, PlayOptions
 from cell_bringup.process import child_environment
 from cell_bringup.testing import reserve_domain_id
 
 CHANNELS = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
-BLOCK = 1024
+BLOCK = DAQ_BLOCK_SIZE
+CLOCK_HZ = 100.0
 
 
 def record_campaign_mix(probe: GraphProbe, work: Path, rtf: float, seconds: float) -> dict[str, float]:
@@ -53,20 +57,24 @@ def record_campaign_mix(probe: GraphProbe, work: Path, rtf: float, seconds: floa
     publishers = {name: probe.node.create_publisher(SensorBlock, f'{namespace}/daq/{name}', qos_profile_sensor_data)
                   for name in CHANNELS}
     camera = probe.node.create_publisher(Image, f'{namespace}/camera/image', qos_profile_sensor_data)
+    clock = probe.node.create_publisher(Clock, f'{namespace}/clock', QoSProfile(depth=10))
     output = work / 'recorded'
-    command = [str(find_executable('cell_bringup', 'cell')), 'bag', 'record', '-e', f'^{namespace}/', '-o', str(output)]
+    command = [str(find_executable('cell_bringup', 'cell')), 'bag', 'record', '-e', f'{namespace}/.*',
+               '-o', str(output)]
     recorder = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE,  # noqa: S603 (our tool)
                                 stderr=subprocess.STDOUT, text=True)
     try:
         probe.wait_until(lambda: all(p.get_subscription_count() for p in publishers.values())
-                         and camera.get_subscription_count() > 0, 30.0, 'the recorder subscribed')
+                         and camera.get_subscription_count() > 0 and clock.get_subscription_count() > 0,
+                         30.0, 'the recorder subscribed')
         time.sleep(1.0)
         image = Image(height=1600, width=1600, encoding='mono8', step=1600)
         image.data = np.random.default_rng(0).integers(0, 255, 1600 * 1600, dtype=np.uint8).tobytes()
         samples = np.sin(np.arange(BLOCK) * 0.01).astype(np.float32).tolist()
         schedule = sorted([(k * BLOCK / (rate * rtf), name) for name, rate in CHANNELS.items()
                            for k in range(int(seconds * rate * rtf / BLOCK))]
-                          + [(float(k), 'image') for k in range(int(seconds))])
+                          + [(float(k), 'image') for k in range(int(seconds))]
+                          + [(k / CLOCK_HZ, 'clock') for k in range(int(seconds * CLOCK_HZ))])
         began = time.monotonic()
         sent = 0
         sent_bytes = 0
@@ -77,6 +85,10 @@ def record_campaign_mix(probe: GraphProbe, work: Path, rtf: float, seconds: floa
             if name == 'image':
                 camera.publish(image)
                 sent_bytes += len(image.data)
+            elif name == 'clock':
+                tick = Clock()
+                tick.clock.sec, tick.clock.nanosec = divmod(int(due * rtf * 1e9), 1_000_000_000)
+                clock.publish(tick)
             else:
                 block = SensorBlock(channel=name, unit='g', rate=CHANNELS[name], first_sample_index=sent * BLOCK,
                                     data=samples)
@@ -91,7 +103,7 @@ def record_campaign_mix(probe: GraphProbe, work: Path, rtf: float, seconds: floa
         if recorder.poll() is None:
             recorder.kill()
             recorder.communicate()
-        for publisher in [*publishers.values(), camera]:
+        for publisher in [*publishers.values(), camera, clock]:
             probe.node.destroy_publisher(publisher)
     print(out.strip())
     written = sum(1 for _ in BagReader(output).messages())
@@ -112,11 +124,13 @@ def play_figures(probe: GraphProbe, work: Path) -> dict[str, float]:
     small_bag(work / 'timed', 500, 10_000_000)  # 100 Hz for 5 s
     player = Player(probe.node, BagReader(work / 'timed'), PlayOptions(rate=1.0))
     player.play()
+    player.close()
     late = np.array(player.errors_ns) / 1e6
     small_bag(work / 'many', 20_000, 1_000_000)
     fast = Player(probe.node, BagReader(work / 'many'), PlayOptions(rate=10_000.0))
     began = time.perf_counter()
     fast.play()
+    fast.close()
     return {'play_timing_error_ms_p50': float(np.percentile(late, 50)),
             'play_timing_error_ms_p99': float(np.percentile(late, 99)),
             'play_max_msgs_per_s': fast.published / (time.perf_counter() - began)}
@@ -146,7 +160,8 @@ def writer_figures(work: Path) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
-    parser.add_argument('--rtf', type=float, default=20.0, help='real-time factor of the campaign mix')
+    parser.add_argument('--rtf', type=float, default=CampaignOptions().real_time_factor,
+                        help="real-time factor of the campaign mix (default: cell run's)")
     parser.add_argument('--seconds', type=float, default=10.0, help='how long to publish')
     args = parser.parse_args()
     figures: dict[str, float] = {}
@@ -161,7 +176,7 @@ def main() -> None:
         print(f'play at rate 1: lateness p50 {figures["play_timing_error_ms_p50"]:.3f} ms, '
               f'p99 {figures["play_timing_error_ms_p99"]:.3f} ms; at most {figures["play_max_msgs_per_s"]:.0f} msgs/s')
         figures.update(writer_figures(work))
-        print(f'writers, same 4000 SensorBlocks: ours {figures["writer_mb_per_s"]:.0f} MB/s, '
+        print(f'writers, same 4000 SensorBlocks of {BLOCK} samples: ours {figures["writer_mb_per_s"]:.0f} MB/s, '
               f'rosbags {figures["rosbags_writer_mb_per_s"]:.0f} MB/s')
     print(json.dumps(figures))
 

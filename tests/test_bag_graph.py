@@ -1,5 +1,6 @@
 """`cell bag record` and `cell bag play` on a live graph: every message, raw and in order, its QoS, nothing
-lost, a bag that rosbags decodes, recording from a graph config, and /clock from a played bag."""
+lost, a bag that rosbags decodes, recording from a graph config, /clock from a played bag, and the
+player's rosbag2 control services."""
 
 from __future__ import annotations
 
@@ -13,10 +14,10 @@ import pytest
 from cell_msgs.msg import CutFeatures
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
+from rosbag2_interfaces.srv import GetRate, IsPaused, Resume, SetRate, TogglePaused
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
-from std_srvs.srv import Trigger
 
 from cell_bringup.ament import find_executable
 from cell_bringup.bag import BagReader, BagWriter, TopicInfo
@@ -39,7 +40,7 @@ def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorde
     features = probe.node.create_publisher(CutFeatures, f'{namespace}/features', qos_profile_sensor_data)
     ignored = probe.node.create_publisher(String, f'{namespace}/features_ignored', 10)
     cell = find_executable('cell_bringup', 'cell')
-    process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'^{namespace}/', '-x', 'features_ignored$',
+    process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'{namespace}/.*', '-x', '.*features_ignored',
                                 '-o', str(recorder_output)], env=child_environment(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -92,7 +93,7 @@ def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphPr
     chatter = probe.node.create_publisher(String, f'{namespace}/a/chatter', QoSProfile(depth=50))
     commands: list[Command] = []
     try:
-        first = Command('bag', 'record', '-e', f'^{namespace}/a/', '-o', str(tmp_path / 'first'))
+        first = Command('bag', 'record', '-e', f'{namespace}/a/.*', '-o', str(tmp_path / 'first'))
         commands.append(first)
         probe.wait_until(lambda: chatter.get_subscription_count() > 0, 30.0, 'the first recorder subscribed')
         time.sleep(1.0)
@@ -103,7 +104,7 @@ def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphPr
         code, output = first.interrupt()
         assert code == 0, output
 
-        again = Command('bag', 'record', '-e', f'^{namespace}/b/', '-o', str(tmp_path / 'again'))
+        again = Command('bag', 'record', '-e', f'{namespace}/b/.*', '-o', str(tmp_path / 'again'))
         commands.append(again)
         player = Command('bag', 'play', str(tmp_path / 'first'),
                          '--remap', f'{namespace}/a/chatter:={namespace}/b/chatter',
@@ -113,8 +114,7 @@ def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphPr
                          and probe.node.count_publishers(f'{namespace}/b/chatter') > 0, 30.0,
                          'the player and the second recorder are on the remapped topic')
         time.sleep(1.0)
-        resumed = probe.call(Trigger, f'/player_{namespace[1:]}/resume', Trigger.Request(), timeout_s=10.0)
-        assert resumed.success
+        probe.call(Resume, f'/player_{namespace[1:]}/resume', Resume.Request(), timeout_s=10.0)
         code, output = player.process.wait(timeout=30.0), player.interrupt()[1]
         assert code == 0 and '100 messages' in output, output
         time.sleep(0.5)
@@ -144,7 +144,7 @@ def test_a_graph_config_records_on_the_graphs_simulated_time(
         nodes:
           - {{package: cell_sim, executable: sim_clock, parameters: [{{use_sim_time: false, start_time_s: 500.0}}]}}
           - {{package: cell_bringup, executable: bag_record, name: recorder,
-             arguments: [-e, '^{namespace}/chatter$', -o, {output}]}}
+             arguments: [-e, '{namespace}/chatter', -o, {output}]}}
     '''))
     chatter = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=50))
     try:
@@ -183,7 +183,7 @@ def test_play_publishes_clock_from_the_bag_time(probe: GraphProbe, tmp_path: Pat
         probe.wait_for_service(f'/player_{namespace[1:]}/resume', 30.0)
         probe.wait_until(lambda: probe.node.count_publishers('/clock') > 0, 30.0, 'the player offers /clock')
         time.sleep(1.0)
-        assert probe.call(Trigger, f'/player_{namespace[1:]}/resume', Trigger.Request(), timeout_s=10.0).success
+        probe.call(Resume, f'/player_{namespace[1:]}/resume', Resume.Request(), timeout_s=10.0)
         assert player.process.wait(timeout=30.0) == 0, player.interrupt()[1]
     finally:
         player.close()
@@ -193,3 +193,36 @@ def test_play_publishes_clock_from_the_bag_time(probe: GraphProbe, tmp_path: Pat
     assert len(from_bag) >= 60, (len(from_bag), seen[:5])
     assert from_bag == sorted(from_bag)
     assert from_bag[-1] - from_bag[0] >= 1_500_000_000
+
+
+def test_the_player_is_controlled_by_rosbag2s_services(probe: GraphProbe, tmp_path: Path) -> None:
+    namespace = f'/ctl_{int(time.monotonic() * 1000) % 100000}'
+    with BagWriter(tmp_path / 'bag') as writer:  # 2 s of bag time: 21 messages 100 ms apart
+        writer.add_topic(TopicInfo(f'{namespace}/chatter', 'std_msgs/msg/String', []))
+        for i in range(21):
+            writer.write(f'{namespace}/chatter', serialize_message(String(data=str(i))), 10**18 + i * 100_000_000)
+    arrivals: list[float] = []
+    subscription = probe.node.create_subscription(
+        String, f'{namespace}/chatter', lambda _: arrivals.append(time.monotonic()), QoSProfile(depth=50))
+    node = f'/player_{namespace[1:]}'
+    player = Command('bag', 'play', str(tmp_path / 'bag'), '--start-paused', '--node-name', node[1:])
+    try:
+        probe.wait_for_service(f'{node}/set_rate', 30.0)
+        probe.wait_until(lambda: probe.node.count_publishers(f'{namespace}/chatter') > 0, 30.0, 'the player publishes')
+        time.sleep(1.0)
+        assert probe.call(IsPaused, f'{node}/is_paused', IsPaused.Request(), timeout_s=10.0).paused
+        assert probe.call(GetRate, f'{node}/get_rate', GetRate.Request(), timeout_s=10.0).rate == 1.0
+        assert not probe.call(SetRate, f'{node}/set_rate', SetRate.Request(rate=0.0), timeout_s=10.0).success
+        assert probe.call(SetRate, f'{node}/set_rate', SetRate.Request(rate=4.0), timeout_s=10.0).success
+        assert probe.call(GetRate, f'{node}/get_rate', GetRate.Request(), timeout_s=10.0).rate == 4.0
+        time.sleep(0.5)
+        assert not arrivals  # still paused: a rate change does not start playback
+        probe.call(TogglePaused, f'{node}/toggle_paused', TogglePaused.Request(), timeout_s=10.0)
+        assert player.process.wait(timeout=30.0) == 0, player.interrupt()[1]
+        time.sleep(0.3)
+    finally:
+        player.close()
+        probe.node.destroy_subscription(subscription)
+    assert len(arrivals) == 21
+    # 2 s of bag time at rate 4: 0.5 s of wall time (at rate 1 it would be 2 s).
+    assert 0.4 < arrivals[-1] - arrivals[0] < 1.0, arrivals[-1] - arrivals[0]

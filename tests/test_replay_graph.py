@@ -21,7 +21,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from std_srvs.srv import Trigger
+from rosbag2_interfaces.srv import Resume
 
 from cell_bringup.bag import BagReader
 from cell_bringup.graph import GraphProbe
@@ -84,7 +84,7 @@ def resume_and_wait(probe: GraphProbe, player: CellCommand, namespace: str, topi
     probe.wait_until(lambda: all(probe.node.count_publishers(t) > 0 and probe.node.count_subscribers(t) > 0
                                  for t in remapped), 30.0, 'the player and the node on every played topic')
     time.sleep(1.0)  # discovered on our side: let their endpoints match too (the blocks are best effort)
-    assert probe.call(Trigger, f'{name}/resume', Trigger.Request(), timeout_s=10.0).success
+    probe.call(Resume, f'{name}/resume', Resume.Request(), timeout_s=10.0)
     assert player.process.wait(timeout=120.0) == 0, player.interrupt()[1]
 
 

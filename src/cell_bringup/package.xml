@@ -11,6 +11,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rosbag2_interfaces</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- mcap (bags) has no rosdep key: it comes from pip (requirements.txt). -->

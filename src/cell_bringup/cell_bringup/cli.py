@@ -164,8 +164,8 @@ def cmd_bag_filter(args: argparse.Namespace) -> int:
     exclude = re.compile(args.exclude_regex) if args.exclude_regex else None
 
     def keep(topic: str) -> bool:
-        return ((include is None or include.search(topic) is not None)
-                and (exclude is None or exclude.search(topic) is None))
+        return ((include is None or include.fullmatch(topic) is not None)  # whole names, as rosbag2
+                and (exclude is None or exclude.fullmatch(topic) is None))
 
     counts = bag.filter_bag(args.bag, args.output, keep=keep, compression=args.compression)
     print(f'[cell bag filter] {sum(counts.values())} messages of {len(counts)} topics into {args.output}', flush=True)
@@ -234,7 +234,8 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
                            max_bagfile_duration_s=args.max_bag_duration)
     ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
     use_sim_time = bool(ros.node.get_parameter('use_sim_time').value)
-    recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude),
+    recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude,
+                                                    args.include_hidden_topics),
                         use_sim_time=use_sim_time, queue_depth=args.queue_depth)
     print(f'[cell bag record] recording into {output}; Ctrl-C stops', flush=True)
     ros.spinner.start()  # messages are written from the executor's thread; topics are discovered here
@@ -269,7 +270,7 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
     ros = _RosNode(args.node_name, args.ros_args)
     try:
         player = Player(ros.node, reader, options)
-        ros.spinner.start()  # services and parameters; the messages go out from this thread
+        ros.spinner.start()  # the control services; the messages go out from this thread
         def stop_on_signal() -> None:
             ros.stop.wait()
             player.stop()
@@ -341,8 +342,9 @@ def _add_bag(verbs: Any) -> None:
                                              'with a topic selection)')
     convert.add_argument('bag', help='the bag directory to read')
     convert.add_argument('output', help='the bag directory to write (must not exist)')
-    convert.add_argument('-e', '--regex', type=_regex, help='keep the topics this regular expression matches')
-    convert.add_argument('-x', '--exclude-regex', type=_regex, help='leave out the topics it matches')
+    convert.add_argument('-e', '--regex', type=_regex,
+                         help='keep the topics whose whole name this regular expression matches')
+    convert.add_argument('-x', '--exclude-regex', type=_regex, help='leave out the topics whose whole name it matches')
     convert.add_argument('--compression', choices=('none', 'zstd'), default='none',
                          help='MCAP chunk compression of the new bag (default none)')
     convert.set_defaults(func=cmd_bag_filter)
@@ -353,8 +355,11 @@ def _add_bag(verbs: Any) -> None:
     record = bags.add_parser('record', help='record live topics raw until Ctrl-C or SIGTERM, counting losses')
     record.add_argument('topics', nargs='*', help='topic names to record')
     record.add_argument('-a', '--all', action='store_true', help='record every topic')
-    record.add_argument('-e', '--regex', default='', help='record the topics matching this regular expression')
-    record.add_argument('-x', '--exclude', default='', help='leave out the topics matching this regular expression')
+    record.add_argument('-e', '--regex', default='', help='record the topics whose whole name this regular '
+                        'expression matches (as rosbag2: "/cell/.*")')
+    record.add_argument('-x', '--exclude', default='', help='leave out the topics whose whole name it matches')
+    record.add_argument('--include-hidden-topics', action='store_true',
+                        help='record hidden topics too (a name part starting with "_", such as _action/status)')
     record.add_argument('-o', '--output', help='the bag directory to create (default: rosbag2_<date>-<time>)')
     record.add_argument('--use-sim-time', action='store_true', help="log times from the graph's /clock")
     record.add_argument('--compression', choices=('none', 'zstd'), default='none', help='MCAP chunk compression')
@@ -368,8 +373,9 @@ def _add_bag(verbs: Any) -> None:
     play.add_argument('-r', '--rate', type=float, default=1.0, help='playback rate (default 1)')
     play.add_argument('-l', '--loop', action='store_true', help='play again and again until Ctrl-C')
     play.add_argument('--topics', nargs='+', default=[], help='play only these topics')
-    play.add_argument('--regex', default='', help='play only the topics matching this regular expression')
-    play.add_argument('-x', '--exclude-topics', default='', help='leave out topics matching this expression')
+    play.add_argument('-e', '--regex', default='', help='play only the topics whose whole name this expression '
+                      'matches')
+    play.add_argument('-x', '--exclude-topics', default='', help='leave out the topics whose whole name it matches')
     play.add_argument('--remap', nargs='+', default=[], metavar='OLD:=NEW', help='publish OLD as NEW')
     play.add_argument('--clock', type=float, nargs='?', const=40.0, default=0.0, metavar='HZ',
                       help='publish /clock from the bag time (default 40 Hz when given without a value)')

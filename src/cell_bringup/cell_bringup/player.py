@@ -6,14 +6,16 @@ publishes the recorded CDR bytes as they are. Messages go out in log-time order,
 the order is kept at any rate. Message i is due at ``start + (t_i - t_0) / rate`` on a monotonic
 clock that stops while paused; the player sleeps until 1 ms before and spins for the rest.
 
-Control, like rosbag2's player: services ``~/pause``, ``~/resume`` and ``~/toggle_paused``
-(std_srvs/Trigger), and the parameter ``rate`` (``ros2 param set /cell_bag_player rate 2.0``; a
-rate change keeps the current position). With ``clock_hz`` > 0 it publishes ``/clock`` from the
-bag's time at that rate while playing, so ``use_sim_time`` nodes follow the bag.
+Control, as rosbag2's player: the services ``~/pause``, ``~/resume``, ``~/toggle_paused``,
+``~/is_paused``, ``~/get_rate`` and ``~/set_rate`` with rosbag2_interfaces' types (``ros2 service
+call /cell_bag_player/set_rate rosbag2_interfaces/srv/SetRate "{rate: 2.0}"``; a rate change keeps
+the current position, a rate that is not > 0 is refused). With ``clock_hz`` > 0 it publishes
+``/clock`` from the bag's time at that rate while playing, so ``use_sim_time`` nodes follow the bag.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import threading
 import time
@@ -21,11 +23,10 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbag2_interfaces.srv import GetRate, IsPaused, Pause, Resume, SetRate, TogglePaused
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from cell_bringup.bag import BagMessage, BagReader
 from cell_bringup.errors import ConfigError
@@ -55,11 +56,12 @@ class PlayOptions:
         check_patterns(self.exclude, self.regex)
 
     def selects(self, topic: str) -> bool:
-        if self.exclude and re.search(self.exclude, topic):
+        """Whether to play a topic; the expressions match whole names, as rosbag2's."""
+        if self.exclude and re.fullmatch(self.exclude, topic):
             return False
         if not self.topics and not self.regex:
             return True
-        return topic in self.topics or bool(self.regex and re.search(self.regex, topic))
+        return topic in self.topics or bool(self.regex and re.fullmatch(self.regex, topic))
 
 
 def qos_from_dict(entries: list[dict[str, Any]]) -> QoSProfile:
@@ -149,26 +151,41 @@ class Player:
         self.first_ns = start + int(options.start_offset_s * 1e9)
         self.last_ns = self.first_ns + int(options.playback_duration_s * 1e9) if options.playback_duration_s else None
         self.clock = PlaybackClock(self.first_ns, options.rate, options.start_paused)
-        if not node.has_parameter('rate'):  # a node may host several players one after another
-            node.declare_parameter('rate', options.rate, ParameterDescriptor(
-                description='Playback rate (1: as recorded).',
-                floating_point_range=[FloatingPointRange(from_value=0.001, to_value=100000.0)]))
-        node.add_on_set_parameters_callback(self._on_parameters)
-        for verb, paused in (('pause', True), ('resume', False), ('toggle_paused', None)):
-            node.create_service(Trigger, f'~/{verb}', self._pause_service(paused))
-
-    def _on_parameters(self, parameters: list[Any]) -> SetParametersResult:
-        for parameter in parameters:
-            if parameter.name == 'rate':
-                self.clock.set_rate(float(parameter.value))
-        return SetParametersResult(successful=True)
+        self.services = [
+            node.create_service(Pause, '~/pause', self._pause_service(True)),
+            node.create_service(Resume, '~/resume', self._pause_service(False)),
+            node.create_service(TogglePaused, '~/toggle_paused', self._pause_service(None)),
+            node.create_service(IsPaused, '~/is_paused', self._on_is_paused),
+            node.create_service(GetRate, '~/get_rate', self._on_get_rate),
+            node.create_service(SetRate, '~/set_rate', self._on_set_rate)]
 
     def _pause_service(self, paused: bool | None) -> Any:
-        def serve(_: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        def serve(_: Any, response: Any) -> Any:
             self.clock.set_paused(not self.clock.paused if paused is None else paused)
-            response.success, response.message = True, 'paused' if self.clock.paused else 'playing'
             return response
         return serve
+
+    def _on_is_paused(self, _: IsPaused.Request, response: IsPaused.Response) -> IsPaused.Response:
+        response.paused = self.clock.paused
+        return response
+
+    def _on_get_rate(self, _: GetRate.Request, response: GetRate.Response) -> GetRate.Response:
+        response.rate = self.clock.rate
+        return response
+
+    def _on_set_rate(self, request: SetRate.Request, response: SetRate.Response) -> SetRate.Response:
+        response.success = math.isfinite(request.rate) and request.rate > 0
+        if response.success:
+            self.clock.set_rate(request.rate)
+        else:
+            self.node.get_logger().warning(f'set_rate refused: the rate must be > 0, got {request.rate}')
+        return response
+
+    def close(self) -> None:
+        """Take the control services out of the node (a node may host several players in turn)."""
+        for service in self.services:
+            self.node.destroy_service(service)
+        self.services = []
 
     def stop(self) -> None:
         self._stop.set()

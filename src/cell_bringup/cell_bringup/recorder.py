@@ -1,8 +1,9 @@
 """``cell bag record``: live topics into a rosbag2 MCAP bag, raw, counting what was lost.
 
 The recorder is an rclpy node (default name ``cell_bag_recorder``). Every ``discovery_period_s``
-it looks at the graph for topics matching the selection (a list of names, a regular expression,
-or all, minus exclusions) and subscribes to each new one **raw** (the CDR bytes, never
+it looks at the graph for topics matching the selection (as rosbag2's: a list of names, a regular
+expression matching the whole name, or all, minus exclusions, hidden topics only on request) and
+subscribes to each new one **raw** (the CDR bytes, never
 deserialised) with a QoS that matches every publisher's offered QoS: reliable only if they all
 offer reliable, transient-local only if they all do, depth ``queue_depth``. The publishers' offered
 QoS profiles go into the bag. Each message is written with its receive time (or, with
@@ -10,9 +11,10 @@ QoS profiles go into the bag. Each message is written with its receive time (or,
 
 Lost messages are counted from gaps in the DDS publication sequence numbers of a topic's single
 publisher (a topic with several publishers is marked "not counted": rclpy's message info does not
-say which publisher sent a message). A gap is a message the publisher sent and we did not
-receive: a queue overflow, a best-effort loss, or a late subscription is not one (counting
-starts at the first message received).
+say which publisher sent a message). A gap is a message the publisher sent after our first
+received one that never reached our callback: dropped on the wire (best effort), or pushed out of
+our subscription's queue (``queue_depth``) while the recorder fell behind. Messages sent before
+the subscription matched are not counted as lost.
 """
 
 from __future__ import annotations
@@ -55,19 +57,31 @@ def check_patterns(*patterns: str) -> None:
             raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
 
 
+def topic_is_hidden(name: str) -> bool:
+    """A hidden topic has a name part starting with ``_`` (``/x/_action/status``), as rclpy and rosbag2 say."""
+    return any(part.startswith('_') for part in name.split('/') if part)
+
+
 @dataclass(frozen=True)
 class Selection:
-    """Which topics to record: ``topics`` by name, or ``regex``, or ``all``; minus ``exclude``."""
+    """Which topics to record, as rosbag2 selects them: ``topics`` by name, or the names ``regex``
+    matches in full, or ``all``; minus the names ``exclude`` matches in full; hidden topics only
+    with ``include_hidden``."""
 
     topics: tuple[str, ...] = ()
     regex: str = ''
     all: bool = False
     exclude: str = ''
+    include_hidden: bool = False
+
+    def selects(self, name: str) -> bool:
+        """Whether the name is selected, hidden or not."""
+        if self.exclude and re.fullmatch(self.exclude, name):
+            return False
+        return self.all or name in self.topics or bool(self.regex and re.fullmatch(self.regex, name))
 
     def matches(self, name: str) -> bool:
-        if self.exclude and re.search(self.exclude, name):
-            return False
-        return self.all or name in self.topics or bool(self.regex and re.search(self.regex, name))
+        return self.selects(name) and (self.include_hidden or not topic_is_hidden(name))
 
 
 class Recorder:
@@ -93,6 +107,9 @@ class Recorder:
                     count.counted = False
                 continue
             if not self.selection.matches(name):
+                if self.selection.selects(name):
+                    self._problem('hidden topics (such as actions\' _action/status) are not recorded; '
+                                  '--include-hidden-topics records them')
                 continue
             if len(types) != 1:
                 self._problem(f'{name}: skipped, it has several types {types}')

@@ -250,7 +250,7 @@ def test_cell_bag_recover_says_how_much_it_recovered(tmp_path: Path, capsys: pyt
 def test_cell_bag_filter_keeps_the_selected_topics_byte_for_byte(tmp_path: Path,
                                                                  capsys: pytest.CaptureFixture[str]) -> None:
     written = write_sample(tmp_path / 'full', count=12)
-    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small'), '-x', '/daq/',
+    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small'), '-x', '.*/daq/.*',
                  '--compression', 'zstd']) == 0
     assert '12 messages of 1 topics' in capsys.readouterr().out
     small = BagReader(tmp_path / 'small')
@@ -261,6 +261,8 @@ def test_cell_bag_filter_keeps_the_selected_topics_byte_for_byte(tmp_path: Path,
     assert kept == [w for w in written if w[0] == '/cell/feature_extractor/features']
     # Nothing selected, an existing output, a bad regex: clear errors, nothing written.
     assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', '^/nothing$']) == 2
+    # Expressions match whole names, as rosbag2's: a part of a name selects nothing.
+    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', 'features']) == 2
     assert not (tmp_path / 'none').exists()
     assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small')]) == 2
     with pytest.raises(SystemExit) as exit_info:

@@ -12,9 +12,12 @@ from cell_bringup.player import PlaybackClock, PlayOptions, qos_from_dict
 
 
 def test_options_select_and_check() -> None:
-    options = PlayOptions(topics=('/a',), regex='^/cell/', exclude='image$')
+    options = PlayOptions(topics=('/a',), regex='/cell/.*', exclude='.*image')
     assert options.selects('/a') and options.selects('/cell/daq/accel_z')
     assert not options.selects('/cell/camera/image') and not options.selects('/b')
+    # Whole names, as rosbag2's player: a part of a name is no match.
+    assert not PlayOptions(regex='/cell').selects('/cell/daq/accel_z')
+    assert PlayOptions(exclude='image').selects('/cell/camera/image')
     assert PlayOptions().selects('/anything')
     for bad in (PlayOptions(rate=0), PlayOptions(clock_hz=-1), PlayOptions(regex='(')):
         with pytest.raises(ConfigError):

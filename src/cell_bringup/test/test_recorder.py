@@ -1,0 +1,77 @@
+"""The recorder's pure parts: rosbag2's topic selection, and losses counted from sequence gaps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
+
+from cell_bringup.bag import BagReader, BagWriter
+from cell_bringup.recorder import Recorder, Selection, topic_is_hidden
+
+
+def test_selection_is_rosbag2s() -> None:
+    assert topic_is_hidden('/cell/camera/capture/_action/status') and topic_is_hidden('/_hidden')
+    assert not topic_is_hidden('/cell/daq/accel_z') and not topic_is_hidden('/a_b/c_')
+    everything = Selection(all=True)
+    assert everything.matches('/cell/daq/accel_z') and not everything.matches('/x/_action/status')
+    assert Selection(all=True, include_hidden=True).matches('/x/_action/status')
+    assert everything.selects('/x/_action/status')  # selected, but hidden
+    # Regular expressions match whole names.
+    assert Selection(regex='/cell/.*').matches('/cell/daq/accel_z')
+    assert not Selection(regex='/cell').matches('/cell/daq/accel_z')
+    assert not Selection(all=True, exclude='.*/daq/.*').matches('/cell/daq/accel_z')
+    assert Selection(all=True, exclude='/daq/').matches('/cell/daq/accel_z')
+    named = Selection(topics=('/a',), regex='/b.*')
+    assert named.matches('/a') and named.matches('/bc') and not named.matches('/c')
+
+
+class FakeNode:
+    """What Recorder uses of a node: the graph, subscriptions, a clock and a logger."""
+
+    def __init__(self, publishers: dict[str, int]) -> None:
+        self.publishers = publishers
+        self.callbacks: dict[str, Any] = {}
+        self.warnings: list[str] = []
+
+    def get_topic_names_and_types(self) -> list[tuple[str, list[str]]]:
+        return [(name, ['std_msgs/msg/String']) for name in self.publishers]
+
+    def get_publishers_info_by_topic(self, name: str) -> list[Any]:
+        return [SimpleNamespace(qos_profile=QoSProfile(depth=10))] * self.publishers[name]
+
+    def create_subscription(self, _type: Any, name: str, callback: Any, _qos: Any, raw: bool) -> str:
+        assert raw
+        self.callbacks[name] = callback
+        return name
+
+    def get_clock(self) -> Any:
+        return SimpleNamespace(now=lambda: SimpleNamespace(nanoseconds=0))
+
+    def get_logger(self) -> Any:
+        return SimpleNamespace(warning=self.warnings.append)
+
+
+def test_gaps_in_the_publishers_sequence_numbers_are_counted_as_lost(tmp_path: Path) -> None:
+    node = FakeNode({'/one': 1, '/two': 2, '/x/_action/status': 1})
+    writer = BagWriter(tmp_path / 'bag')
+    recorder = Recorder(node, writer, Selection(all=True))  # type: ignore[arg-type]
+    assert recorder.discover() == ['/one', '/two']
+    assert any('hidden topics' in w for w in node.warnings)
+    data = serialize_message(String(data='x'))
+    for sequence in (5, 6, 9, 10, 10, 14):  # 7, 8 and 11..13 never arrived; a repeat is no loss
+        node.callbacks['/one'](data, {'received_timestamp': sequence * 1000, 'source_timestamp': sequence,
+                                      'publication_sequence_number': sequence})
+    for sequence in (1, 5):  # two publishers: their numbers interleave, so no count
+        node.callbacks['/two'](data, {'received_timestamp': 20_000 + sequence, 'source_timestamp': 1,
+                                      'publication_sequence_number': sequence})
+    writer.close()
+    assert (recorder.counts['/one'].written, recorder.counts['/one'].lost) == (6, 5)
+    assert not recorder.counts['/two'].counted and recorder.counts['/two'].lost == 0
+    report = recorder.report()
+    assert '/one' in report and 'not counted (several publishers)' in report
+    assert BagReader(tmp_path / 'bag').metadata['message_count'] == 8
