@@ -3,14 +3,15 @@
 A bag is a directory: ``metadata.yaml`` (version 9, root ``rosbag2_bagfile_information``) and
 ``<bag>_0.mcap``, ``<bag>_1.mcap``, ... after splits. Inside each MCAP file (through the ``mcap``
 package, never hand-written records): profile ``ros2``; one ``ros2msg`` schema per type, its
-``.msg`` text followed by every type it references (alphabetical, each once) after a line of 80
-``=`` and ``MSG: pkg/Type``; one channel per topic with ``message_encoding: cdr`` and metadata
-``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01); messages with ``log_time`` = the
-receive time and ``publish_time`` = the source time; a metadata record ``rosbag2`` holding the
-bag's metadata as YAML, written at open, at every split and at close. Chunked (768 KiB, as
-rosbag2), uncompressed by default, zstd as an option. The ``.msg`` texts and type hashes come
-from the type descriptions installed with every interface package
-(``share/<pkg>/msg/<Type>.msg`` and ``.json``), found through the ament index.
+``.msg`` text followed by every type it references (depth first, siblings sorted, each once, as
+rosbag2's LocalMessageDefinitionSource) after a newline, a line of 80 ``=`` and ``MSG: pkg/Type``;
+one channel per topic with ``message_encoding: cdr`` and metadata ``offered_qos_profiles`` (YAML)
+and ``topic_type_hash`` (RIHS01); messages with ``log_time`` = the receive time and
+``publish_time`` = the source time; a metadata record ``rosbag2`` holding the bag's metadata as
+YAML, written at open, at every split and at close. Chunked (768 KiB, as rosbag2), uncompressed by
+default, zstd as an option. The ``.msg`` texts and type hashes come from the files installed with
+every interface package (``share/<pkg>/msg/<Type>.msg`` and ``.json``), found through the ament
+index.
 
 The command line (``cell bag ...``) is in cell_bringup.cli; recording and playback through a live
 graph build on this module (issue #6).
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import struct
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -106,16 +108,38 @@ def type_hash(type_name: str) -> str:
     raise UnknownTypeError(f'no type hash for {type_name!r} in its type description')
 
 
+# A field's type in a .msg text ("foo_msgs/Bar" in "foo_msgs/Bar[] bar"), the expression rosbag2 uses.
+_MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
+_PRIMITIVE_TYPES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+                              'int32', 'uint32', 'int64', 'uint64', 'string'})
+
+
+def _msg_dependencies(text: str, package: str) -> list[str]:
+    """The types a .msg text's fields name, as written (a bare name is of the same package), sorted."""
+    found = set()
+    for match in _MSG_FIELD_TYPE.finditer(text):
+        name = match.group(1)
+        if name not in _PRIMITIVE_TYPES:
+            found.add(name if '/' in name else f'{package}/{name}')
+    return sorted(found)
+
+
 def message_definition(type_name: str) -> str:
-    """The ``ros2msg`` schema text of a type, as rosbag2 writes it."""
-    text = _interface_file(type_name, '.msg').read_text()
-    description = json.loads(_interface_file(type_name, '.json').read_text())
-    referenced = sorted({t['type_name'] for t in description['type_description_msg']['referenced_type_descriptions']})
-    parts = [text.rstrip('\n')]
-    for dependency in referenced:
-        package, _, name = _split_type(dependency)
-        parts += [SEPARATOR, f'MSG: {package}/{name}', _interface_file(dependency, '.msg').read_text().rstrip('\n')]
-    return '\n'.join(parts) + '\n'
+    """The ``ros2msg`` schema text of a type, as rosbag2 Jazzy writes it (its
+    LocalMessageDefinitionSource): the type's .msg text, then each type it depends on, depth first,
+    siblings sorted, each once, as a newline, a line of 80 ``=``, ``MSG: <name as written>`` and its
+    .msg text."""
+    seen: set[str] = set()
+
+    def text_with_dependencies(name: str) -> str:
+        text = _interface_file(name, '.msg').read_bytes().decode()
+        for dependency in _msg_dependencies(text, _split_type(name)[0]):
+            if dependency not in seen:
+                seen.add(dependency)
+                text += f'\n{SEPARATOR}\nMSG: {dependency}\n' + text_with_dependencies(dependency)
+        return text
+
+    return text_with_dependencies(type_name)
 
 
 # ----- QoS as rosbag2 writes it

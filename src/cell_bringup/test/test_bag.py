@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from ament_index_python.packages import get_package_share_directory
 from cell_msgs.msg import CutFeatures, SensorBlock
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
@@ -96,8 +97,8 @@ def test_the_mcap_file_holds_what_rosbag2_writes(tmp_path: Path) -> None:
     schema = next(s for s in summary.schemas.values() if s.name == 'cell_msgs/msg/CutFeatures')
     assert schema.encoding == 'ros2msg'
     text = schema.data.decode()
-    assert f'{SEPARATOR}\nMSG: builtin_interfaces/Time\n' in text and f'{SEPARATOR}\nMSG: std_msgs/Header\n' in text
-    assert text.index('MSG: builtin_interfaces/Time') < text.index('MSG: std_msgs/Header')  # alphabetical
+    assert text == message_definition('cell_msgs/msg/CutFeatures')
+    assert text.startswith(share_text('cell_msgs/msg/CutFeatures.msg'))
     channel = next(c for c in summary.channels.values() if c.topic == '/cell/daq/accel_z')
     assert channel.message_encoding == 'cdr'
     assert channel.metadata['topic_type_hash'] == type_hash('cell_msgs/msg/SensorBlock')
@@ -138,10 +139,26 @@ def test_splitting_by_size_and_duration_and_zstd(tmp_path: Path) -> None:
     assert [(m.topic, m.data, m.log_time_ns) for m in reader.messages()] == timed
 
 
+def share_text(relative: str) -> str:
+    """An installed interface file's text, byte for byte ('pkg/msg/Type.msg')."""
+    package, rest = relative.split('/', 1)
+    return (Path(get_package_share_directory(package)) / rest).read_bytes().decode()
+
+
 def test_message_definitions_of_plain_and_nested_types() -> None:
-    assert message_definition('std_msgs/msg/String').strip().endswith('string data')
-    assert SEPARATOR not in message_definition('std_msgs/msg/String')
+    assert message_definition('std_msgs/msg/String') == share_text('std_msgs/msg/String.msg')
     assert message_definition('std_msgs/String') == message_definition('std_msgs/msg/String')
+    # As rosbag2's LocalMessageDefinitionSource: each file's text as it is, then per dependency a
+    # newline, 80 '=', "MSG: " and the name as the field wrote it; depth first.
+    assert message_definition('sensor_msgs/msg/Image') == (
+        share_text('sensor_msgs/msg/Image.msg') + f'\n{SEPARATOR}\nMSG: std_msgs/Header\n'
+        + share_text('std_msgs/msg/Header.msg') + f'\n{SEPARATOR}\nMSG: builtin_interfaces/Time\n'
+        + share_text('builtin_interfaces/msg/Time.msg'))
+    # Siblings sorted, each dependency's own dependencies right after it, every type once.
+    names = [line[5:] for line in message_definition('geometry_msgs/msg/PoseStamped').split('\n')
+             if line.startswith('MSG: ')]
+    assert names == ['geometry_msgs/Pose', 'geometry_msgs/Point', 'geometry_msgs/Quaternion', 'std_msgs/Header',
+                     'builtin_interfaces/Time']
     assert serialize_message(String(data='x'))  # the type is importable, so its files are installed
 
 
