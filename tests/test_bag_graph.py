@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from cell_msgs.action import Inspect
 from cell_msgs.msg import CutFeatures
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
@@ -87,6 +88,44 @@ def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorde
     assert len(decoded) == 50 and decoded[1].record_id == 'r6' and list(decoded[1].values) == [6.0]
     assert f'{namespace}/features_ignored' not in reader.topics  # excluded
 
+
+
+def test_hidden_topics_only_on_request_and_action_feedback_decodes(probe: GraphProbe, tmp_path: Path) -> None:
+    namespace = f'/hid_{int(time.monotonic() * 1000) % 100000}'
+    plain = probe.node.create_publisher(String, f'{namespace}/plain', QoSProfile(depth=50))
+    feedback_topic = f'{namespace}/inspect/_action/feedback'  # what an action server publishes feedback on
+    feedback = probe.node.create_publisher(Inspect.Impl.FeedbackMessage, feedback_topic, QoSProfile(depth=50))
+    commands = [Command('bag', 'record', '-e', f'{namespace}/.*', '-o', str(tmp_path / 'plain')),
+                Command('bag', 'record', '-e', f'{namespace}/.*', '--include-hidden-topics',
+                        '-o', str(tmp_path / 'hidden'))]
+    try:
+        probe.wait_until(lambda: plain.get_subscription_count() == 2 and feedback.get_subscription_count() == 1,
+                         30.0, 'both recorders on the plain topic, one on the hidden one')
+        time.sleep(1.0)
+        for i in range(10):
+            plain.publish(String(data=str(i)))
+            message = Inspect.Impl.FeedbackMessage()
+            message.goal_id.uuid = list(range(i, i + 16))
+            message.feedback.phase = f'phase {i}'
+            feedback.publish(message)
+            time.sleep(0.01)
+        time.sleep(0.5)
+        outputs = [command.interrupt() for command in commands]
+    finally:
+        for command in commands:
+            command.close()
+        probe.node.destroy_publisher(plain)
+        probe.node.destroy_publisher(feedback)
+    assert all(code == 0 for code, _ in outputs), outputs
+    assert 'hidden topics' in outputs[0][1] and '--include-hidden-topics' in outputs[0][1]
+    assert list(BagReader(tmp_path / 'plain').topics) == [f'{namespace}/plain']
+    hidden = BagReader(tmp_path / 'hidden')
+    assert hidden.topics[feedback_topic].type == 'cell_msgs/action/Inspect_FeedbackMessage'
+    assert hidden.topics[feedback_topic].type_description_hash.startswith('RIHS01_')
+    with AnyReader([tmp_path / 'hidden']) as reader:  # the definition comes from the bag's own schema
+        decoded = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages() if c.topic == feedback_topic]
+    assert [m.feedback.phase for m in decoded] == [f'phase {i}' for i in range(10)]
+    assert list(decoded[3].goal_id.uuid) == list(range(3, 19))
 
 def test_record_play_record_gives_the_same_bytes_order_and_timing(probe: GraphProbe, tmp_path: Path) -> None:
     namespace = f'/rt_{int(time.monotonic() * 1000) % 100000}'

@@ -99,9 +99,41 @@ def _interface_file(type_name: str, suffix: str) -> Path:
     return path
 
 
+def _action_part(type_name: str) -> tuple[str, str, str] | None:
+    """(package, action, part) of one of an action's messages (``pkg/action/Fibonacci_Feedback``:
+    part Goal, Result, Feedback, or FeedbackMessage, what an action's feedback topic carries)."""
+    package, kind, name = _split_type(type_name)
+    action, _, part = name.rpartition('_')
+    if kind != 'action':
+        return None
+    if not action or part not in ('Goal', 'Result', 'Feedback', 'FeedbackMessage'):
+        raise UnknownTypeError(f'{type_name!r} is not one of an action\'s messages (Goal, Result, Feedback, '
+                               'FeedbackMessage)')
+    return package, action, part
+
+
+def _msg_text(type_name: str) -> str:
+    """A message type's .msg text as installed. An action's messages have no .msg file: theirs is
+    the section of the .action file, and a FeedbackMessage is the goal id and the feedback (as
+    rosidl makes it)."""
+    action = _action_part(type_name)
+    if action is None:
+        return _interface_file(type_name, '.msg').read_bytes().decode()
+    package, name, part = action
+    text = _interface_file(f'{package}/action/{name}', '.action').read_bytes().decode()
+    if part == 'FeedbackMessage':
+        return f'unique_identifier_msgs/UUID goal_id\n{package}/action/{name}_Feedback feedback\n'
+    sections = re.split(r'^---[ \t]*\r?\n', text, flags=re.MULTILINE)
+    if len(sections) != 3:
+        raise UnknownTypeError(f'unknown message type {type_name!r}: its .action file has not 3 sections')
+    return sections[('Goal', 'Result', 'Feedback').index(part)]
+
+
 def type_hash(type_name: str) -> str:
-    """The type's RIHS01 hash, from its installed type description."""
-    description = json.loads(_interface_file(type_name, '.json').read_text())
+    """The type's RIHS01 hash, from its installed type description (an action's messages: the action's)."""
+    action = _action_part(type_name)
+    described = type_name if action is None else f'{action[0]}/action/{action[1]}'
+    description = json.loads(_interface_file(described, '.json').read_text())
     for entry in description.get('type_hashes', []):
         if entry.get('type_name') == '/'.join(_split_type(type_name)):
             return str(entry['hash_string'])
@@ -128,11 +160,13 @@ def message_definition(type_name: str) -> str:
     """The ``ros2msg`` schema text of a type, as rosbag2 Jazzy writes it (its
     LocalMessageDefinitionSource): the type's .msg text, then each type it depends on, depth first,
     siblings sorted, each once, as a newline, a line of 80 ``=``, ``MSG: <name as written>`` and its
-    .msg text."""
+    .msg text. rosbag2 Jazzy finds no .msg for an action's feedback topic and writes an empty
+    schema of encoding "unknown", which makes rosbags refuse the whole bag; we write the
+    FeedbackMessage's definition from the .action file instead."""
     seen: set[str] = set()
 
     def text_with_dependencies(name: str) -> str:
-        text = _interface_file(name, '.msg').read_bytes().decode()
+        text = _msg_text(name)
         for dependency in _msg_dependencies(text, _split_type(name)[0]):
             if dependency not in seen:
                 seen.add(dependency)

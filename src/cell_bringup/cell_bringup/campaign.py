@@ -120,12 +120,12 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
         if spec.package == 'cell_sim' and spec.executable != 'sim_clock':
             extra |= simulated
         nodes.append(_with_parameters(spec, extra) if extra else spec)
-    exclude = [pattern for wanted, pattern in ((options.bag_images, r'.*/camera/image'),
-                                               (options.bag_raw_signals, r'.*/daq/.*')) if not wanted]
-    # Hidden topics too: the actions' goal status, as the interlocks saw it.
-    arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / 'bag'), '--queue-depth', '2000']
-    if exclude:
-        arguments += ['-x', '|'.join(exclude)]
+    # Hidden topics too: the actions' goal status, as the interlocks saw it; not their feedback
+    # (progress nobody reads back, and load on a campaign timed to the second).
+    exclude = [r'.*/_action/feedback'] + [pattern for wanted, pattern in (
+        (options.bag_images, r'.*/camera/image'), (options.bag_raw_signals, r'.*/daq/.*')) if not wanted]
+    arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / 'bag'), '--queue-depth', '2000',
+                 '-x', '|'.join(exclude)]
     recorder = make_node_spec({'package': 'cell_bringup', 'executable': 'bag_record', 'name': 'recorder',
                                'arguments': arguments, 'required': True, 'parameters': [{'use_sim_time': True}]},
                               namespace=base.namespace)

@@ -35,9 +35,15 @@ from cell_bringup.errors import ConfigError
 
 def get_message(type_name: str) -> Any:
     """The Python class of ``pkg/msg/Type`` (what rosidl_runtime_py.utilities.get_message does;
-    that package is not among the wheels here)."""
+    that package is not among the wheels here), or of one of an action's messages such as
+    ``pkg/action/Fibonacci_FeedbackMessage``, which rosidl keeps inside the action's class."""
     package, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    module = importlib.import_module(f'{package}.{kind}')
+    if kind == 'action' and not hasattr(module, name):
+        action, _, part = name.rpartition('_')
+        action_class = getattr(module, action)
+        return getattr(action_class, part, None) or getattr(action_class.Impl, part)
+    return getattr(module, name)
 
 
 @dataclass

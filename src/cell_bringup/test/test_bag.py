@@ -159,6 +159,21 @@ def test_message_definitions_of_plain_and_nested_types() -> None:
              if line.startswith('MSG: ')]
     assert names == ['geometry_msgs/Pose', 'geometry_msgs/Point', 'geometry_msgs/Quaternion', 'std_msgs/Header',
                      'builtin_interfaces/Time']
+
+
+def test_an_actions_messages_are_defined_from_its_action_file() -> None:
+    goal, result, feedback = share_text('cell_msgs/action/Inspect.action').split('---\n')
+    assert message_definition('cell_msgs/action/Inspect_Goal') == goal
+    assert message_definition('cell_msgs/action/Inspect_Feedback') == feedback
+    assert message_definition('cell_msgs/action/Inspect_Result').startswith(result)  # then its measurement's types
+    text = message_definition('cell_msgs/action/Inspect_FeedbackMessage')  # what a feedback topic carries
+    assert text.startswith('unique_identifier_msgs/UUID goal_id\ncell_msgs/action/Inspect_Feedback feedback\n')
+    assert f'{SEPARATOR}\nMSG: cell_msgs/action/Inspect_Feedback\n{feedback}' in text
+    assert f'{SEPARATOR}\nMSG: unique_identifier_msgs/UUID\n' in text
+    assert type_hash('cell_msgs/action/Inspect_FeedbackMessage').startswith('RIHS01_')
+    assert type_hash('cell_msgs/action/Inspect_FeedbackMessage') != type_hash('cell_msgs/action/Inspect_Feedback')
+    with pytest.raises(UnknownTypeError, match='not one of an action'):
+        message_definition('cell_msgs/action/Inspect_SendGoal')
     assert serialize_message(String(data='x'))  # the type is importable, so its files are installed
 
 

@@ -30,7 +30,7 @@ def test_the_campaign_graph_records_every_topic_first_and_passes_the_options(tmp
     recorder = config.nodes[0]
     assert recorder.required and recorder.name == 'recorder'
     assert recorder.arguments[:4] == ('-a', '--include-hidden-topics', '-o', str(tmp_path / 'bag'))
-    assert '-x' not in recorder.arguments
+    assert recorder.arguments[recorder.arguments.index('-x') + 1] == r'.*/_action/feedback'
     by_name = {spec.executable: parameters_of(spec) for spec in config.nodes}
     assert by_name['sim_clock']['real_time_factor'] == 25.0
     wanted = {'theta1_mm': 0.05, 'seed': 5, 'first_panel': 3, 'last_panel': 4,
@@ -45,7 +45,7 @@ def test_a_small_bag_leaves_images_and_raw_signals_out(tmp_path: Path) -> None:
     config = campaign_config(CampaignOptions(bag_images=False, bag_raw_signals=False), tmp_path)
     arguments = config.nodes[0].arguments
     pattern = arguments[arguments.index('-x') + 1]
-    assert pattern == r'.*/camera/image|.*/daq/.*'
+    assert pattern == r'.*/_action/feedback|.*/camera/image|.*/daq/.*'
     assert re.fullmatch(pattern, '/cell/daq/accel_z') and re.fullmatch(pattern, '/cell/camera/image')
     assert not re.fullmatch(pattern, '/cell/camera/camera_info')
 
