@@ -110,13 +110,15 @@ def test_hidden_topics_only_on_request_and_action_feedback_decodes(probe: GraphP
             feedback.publish(message)
             time.sleep(0.01)
         time.sleep(0.5)
-        outputs = [command.interrupt() for command in commands]
+        # SIGINT ends one, SIGTERM the other: both close their bag.
+        outputs = [commands[0].interrupt(), commands[1].interrupt(signum=signal.SIGTERM)]
     finally:
         for command in commands:
             command.close()
         probe.node.destroy_publisher(plain)
         probe.node.destroy_publisher(feedback)
     assert all(code == 0 for code, _ in outputs), outputs
+    assert all(f'messages in {tmp_path}' in output for _, output in outputs), outputs
     assert 'hidden topics' in outputs[0][1] and '--include-hidden-topics' in outputs[0][1]
     assert list(BagReader(tmp_path / 'plain').topics) == [f'{namespace}/plain']
     hidden = BagReader(tmp_path / 'hidden')

@@ -190,9 +190,9 @@ class CellCommand:
             [str(find_executable('cell_bringup', 'cell')), *arguments],
             env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-    def interrupt(self, timeout_s: float = 30.0) -> tuple[int, str]:
+    def interrupt(self, timeout_s: float = 30.0, signum: int = signal.SIGINT) -> tuple[int, str]:
         if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
+            self.process.send_signal(signum)
         out, err = self.process.communicate(timeout=timeout_s)
         return self.process.returncode, out + err
 
