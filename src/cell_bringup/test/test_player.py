@@ -1,14 +1,21 @@
-"""The player's pure parts: options, QoS from a bag, the playback clock."""
+"""The player without a graph: options, QoS from a bag, the playback clock, what it publishes in which order."""
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
+from typing import Any
 
 import pytest
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
 
+from cell_bringup.bag import BagReader, BagWriter, TopicInfo
 from cell_bringup.errors import ConfigError
-from cell_bringup.player import PlaybackClock, PlayOptions, qos_from_dict
+from cell_bringup.player import PlaybackClock, Player, PlayOptions, qos_from_dict
+
+T0 = 1_700_000_000_000_000_000
 
 
 def test_options_select_and_check() -> None:
@@ -42,3 +49,74 @@ def test_the_playback_clock_runs_at_its_rate_and_stops_while_paused() -> None:
     clock.set_rate(1.0)
     position = clock.now_ns()
     assert clock.wall_until(position + 1e9) == pytest.approx(1.0, abs=0.05)
+
+
+class FakePublisher:
+    def __init__(self, name: str, sent: list[tuple[str, bytes]], on_publish: Any) -> None:
+        self.name, self.sent, self.on_publish = name, sent, on_publish
+
+    def publish(self, data: bytes) -> None:
+        self.sent.append((self.name, data))
+        self.on_publish()
+
+
+class FakeNode:
+    """What Player uses of a node: publishers (which record what is sent) and services."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[str, bytes]] = []
+        self.on_publish: Any = lambda: None
+        self.services: list[str] = []
+
+    def create_publisher(self, _type: Any, name: str, _qos: Any) -> FakePublisher:
+        return FakePublisher(name, self.sent, lambda: self.on_publish())
+
+    def create_service(self, _type: Any, name: str, _callback: Any) -> str:
+        self.services.append(name)
+        return name
+
+    def destroy_service(self, name: str) -> None:
+        self.services.remove(name)
+
+
+def two_topic_bag(path: Path) -> list[tuple[str, bytes, int]]:
+    """Messages every 10 ms for 1 s, alternating /a and /b/c (same log time twice: order kept)."""
+    written = []
+    with BagWriter(path) as bag:
+        for name in ('/a', '/b/c'):
+            bag.add_topic(TopicInfo(name, 'std_msgs/msg/String', []))
+        for i in range(101):
+            topic = '/a' if i % 2 == 0 else '/b/c'
+            time_ns = T0 + (i // 2) * 20_000_000
+            data = serialize_message(String(data=f'{topic} {i}'))
+            bag.write(topic, data, time_ns)
+            written.append((topic, data, time_ns))
+    return written
+
+
+def test_play_keeps_the_order_and_honours_selection_offset_duration_and_loop(tmp_path: Path) -> None:
+    written = two_topic_bag(tmp_path / 'bag')
+    node = FakeNode()
+    player = Player(node, BagReader(tmp_path / 'bag'), PlayOptions(rate=1000.0))  # type: ignore[arg-type]
+    assert sorted(node.services) == ['~/get_rate', '~/is_paused', '~/pause', '~/resume', '~/set_rate',
+                                     '~/toggle_paused']
+    assert player.play() == 101
+    assert node.sent == [(topic, data) for topic, data, _ in written]  # log-time order, ties as written
+    player.close()
+    assert node.services == []
+
+    node.sent.clear()
+    options = PlayOptions(rate=1000.0, exclude='/b/.*', start_offset_s=0.2, playback_duration_s=0.5,
+                          remap={'/a': '/renamed'})
+    Player(node, BagReader(tmp_path / 'bag'), options).play()  # type: ignore[arg-type]
+    expected = [('/renamed', data) for topic, data, t in written
+                if topic == '/a' and T0 + 200_000_000 <= t <= T0 + 700_000_000]
+    assert node.sent == expected and len(expected) == 26
+
+    node.sent.clear()
+    looping = Player(node, BagReader(tmp_path / 'bag'), PlayOptions(rate=1000.0, loop=True,  # type: ignore[arg-type]
+                                                                    topics=('/b/c',)))
+    node.on_publish = lambda: len(node.sent) >= 120 and looping.stop()
+    looping.play()
+    once = [data for topic, data, _ in written if topic == '/b/c']
+    assert [data for _, data in node.sent] == (once * 3)[:120]  # the second pass starts from the beginning
