@@ -52,12 +52,12 @@ def test_the_playback_clock_runs_at_its_rate_and_stops_while_paused() -> None:
 
 
 class FakePublisher:
-    def __init__(self, name: str, sent: list[tuple[str, bytes]], on_publish: Any) -> None:
-        self.name, self.sent, self.on_publish = name, sent, on_publish
+    def __init__(self, name: str, node: FakeNode) -> None:
+        self.name, self.node = name, node
 
     def publish(self, data: bytes) -> None:
-        self.sent.append((self.name, data))
-        self.on_publish()
+        self.node.sent.append((self.name, data))
+        self.node.on_publish()
 
 
 class FakeNode:
@@ -69,7 +69,7 @@ class FakeNode:
         self.services: list[str] = []
 
     def create_publisher(self, _type: Any, name: str, _qos: Any) -> FakePublisher:
-        return FakePublisher(name, self.sent, lambda: self.on_publish())
+        return FakePublisher(name, self)
 
     def create_service(self, _type: Any, name: str, _callback: Any) -> str:
         self.services.append(name)
