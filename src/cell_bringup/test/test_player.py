@@ -120,3 +120,11 @@ def test_play_keeps_the_order_and_honours_selection_offset_duration_and_loop(tmp
     looping.play()
     once = [data for topic, data, _ in written if topic == '/b/c']
     assert [data for _, data in node.sent] == (once * 3)[:120]  # the second pass starts from the beginning
+
+
+def test_a_type_that_is_not_installed_is_named(tmp_path: Path) -> None:
+    with BagWriter(tmp_path / 'bag') as bag:  # a bag from elsewhere: its own definition, a type we lack
+        bag.add_topic(TopicInfo('/thing', 'no_pkg/msg/Thing', [], 'RIHS01_' + '0' * 64), definition='int32 x\n')
+        bag.write('/thing', b'\x00\x01\x00\x00\x05\x00\x00\x00', T0)
+    with pytest.raises(ConfigError, match=r"/thing: unknown message type 'no_pkg/msg/Thing'"):
+        Player(FakeNode(), BagReader(tmp_path / 'bag'), PlayOptions())  # type: ignore[arg-type]
