@@ -28,6 +28,7 @@ from typing import Any, cast
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden  # what rosbag2 asks too
 
 from cell_bringup.bag import BagWriter, TopicInfo, qos_to_dict
 from cell_bringup.errors import ConfigError
@@ -63,11 +64,6 @@ def check_patterns(*patterns: str) -> None:
             raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
 
 
-def topic_is_hidden(name: str) -> bool:
-    """A hidden topic has a name part starting with ``_`` (``/x/_action/status``), as rclpy and rosbag2 say."""
-    return any(part.startswith('_') for part in name.split('/') if part)
-
-
 @dataclass(frozen=True)
 class Selection:
     """Which topics to record, as rosbag2 selects them: ``topics`` by name, or the names ``regex``
@@ -87,7 +83,7 @@ class Selection:
         return self.all or name in self.topics or bool(self.regex and re.fullmatch(self.regex, name))
 
     def matches(self, name: str) -> bool:
-        return self.selects(name) and (self.include_hidden or not topic_is_hidden(name))
+        return self.selects(name) and (self.include_hidden or not topic_or_service_is_hidden(name))
 
 
 class Recorder:

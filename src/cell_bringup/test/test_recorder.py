@@ -11,15 +11,14 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from cell_bringup.bag import BagReader, BagWriter
-from cell_bringup.recorder import Recorder, Selection, topic_is_hidden
+from cell_bringup.recorder import Recorder, Selection
 
 
 def test_selection_is_rosbag2s() -> None:
-    assert topic_is_hidden('/cell/camera/capture/_action/status') and topic_is_hidden('/_hidden')
-    assert not topic_is_hidden('/cell/daq/accel_z') and not topic_is_hidden('/a_b/c_')
     everything = Selection(all=True)
     assert everything.matches('/cell/daq/accel_z') and not everything.matches('/x/_action/status')
     assert Selection(all=True, include_hidden=True).matches('/x/_action/status')
+    assert not everything.matches('/_hidden') and everything.matches('/a_b/c_')  # a part starting with '_'
     assert everything.selects('/x/_action/status')  # selected, but hidden
     # Regular expressions match whole names.
     assert Selection(regex='/cell/.*').matches('/cell/daq/accel_z')
