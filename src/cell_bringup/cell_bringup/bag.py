@@ -103,9 +103,9 @@ def _action_part(type_name: str) -> tuple[str, str, str] | None:
     """(package, action, part) of one of an action's messages (``pkg/action/Fibonacci_Feedback``:
     part Goal, Result, Feedback, or FeedbackMessage, what an action's feedback topic carries)."""
     package, kind, name = _split_type(type_name)
-    action, _, part = name.rpartition('_')
     if kind != 'action':
         return None
+    action, _, part = name.rpartition('_')
     if not action or part not in ('Goal', 'Result', 'Feedback', 'FeedbackMessage'):
         raise UnknownTypeError(f'{type_name!r} is not one of an action\'s messages (Goal, Result, Feedback, '
                                'FeedbackMessage)')
@@ -120,9 +120,9 @@ def _msg_text(type_name: str) -> str:
     if action is None:
         return _interface_file(type_name, '.msg').read_bytes().decode()
     package, name, part = action
-    text = _interface_file(f'{package}/action/{name}', '.action').read_bytes().decode()
-    if part == 'FeedbackMessage':
+    if part == 'FeedbackMessage':  # its Feedback dependency reads the .action file
         return f'unique_identifier_msgs/UUID goal_id\n{package}/action/{name}_Feedback feedback\n'
+    text = _interface_file(f'{package}/action/{name}', '.action').read_bytes().decode()
     sections = re.split(r'^---[ \t]*\r?\n', text, flags=re.MULTILINE)
     if len(sections) != 3:
         raise UnknownTypeError(f'unknown message type {type_name!r}: its .action file has not 3 sections')
