@@ -13,6 +13,10 @@ uint8 cut
 float64 target_mm
 float64 engage_depth_mm
 float64 depth_mm
+# Where the tool first touches material, on the drive's stroke, mm, and the
+# spring-back of the cone after the cut (the tip went this much deeper), mm.
+float64 contact_stroke_mm
+float64 springback_mm
 # Robots' pose at the hole: relative compliance, structural mode.
 float64 compliance_ratio
 float64 mode_frequency_hz

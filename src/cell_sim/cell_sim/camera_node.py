@@ -45,6 +45,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from cell_bringup.node_main import run_node, threaded_executor
 from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, timed, wait_sim
+from cell_sim.process_model import ProcessModel
 from cell_sim.renderer import render_countersink
 
 FRAME_ID = 'camera_optical'
@@ -76,6 +77,7 @@ class Camera(Node):
     def __init__(self) -> None:
         super().__init__('camera')
         self.scenario = declare_scenario(self)
+        self.model = ProcessModel(self.scenario)
         self.declare_parameter(
             'exposure_time_s', 0.6,
             ParameterDescriptor(description='Time to expose and transfer an image, s (simulated).',
@@ -167,8 +169,10 @@ class Camera(Node):
 
     def _draw(self, panel: int, hole: int, truth: HoleTruth | None, attempt: int) -> tuple[Image, CameraInfo]:
         camera, tool = self.scenario.camera, self.scenario.tool
-        top = truth.top_diameter_mm if truth is not None else tool.pilot_diameter_mm
         cut = truth.cut if truth is not None else 0
+        top = tool.pilot_diameter_mm
+        if truth is not None:  # the rim as it looks, not the cone's geometric edge (the gauge's error)
+            top = truth.top_diameter_mm + 2.0 * self.model.rim_offset_mm(self.model.site(panel, hole), cut)
         rng = np.random.default_rng([self.scenario.seed, panel, hole, cut, attempt, 3])
         offset = rng.normal(0.0, camera.centring_std_mm, 2)
         rendered = render_countersink(camera, top_diameter_mm=top, hole_diameter_mm=tool.pilot_diameter_mm,

@@ -74,7 +74,8 @@ def outcome_from_physics(model: ProcessModel, physics: SimCutPhysics) -> CutOutc
         pose=PoseEffects(physics.compliance_ratio, 0.0, physics.mode_frequency_hz, physics.mode_damping_ratio),
         energy_factor=physics.energy_factor, ae_factor=physics.ae_factor,
         bad_signal_kind=physics.bad_signal_kind, bad_signal_channel=physics.bad_signal_channel,
-        signal_seed=physics.signal_seed)
+        signal_seed=physics.signal_seed, contact_stroke_mm=physics.contact_stroke_mm,
+        springback_mm=physics.springback_mm)
 
 
 class Daq(Node):

@@ -2,7 +2,7 @@
 
 Depth reached by cut n of hole i (paper eqs. 1, 4, 6):
 
-    Y_n = T_n + B_i + L_n + Q_n (+ N_r for n > 1)
+    Y_n = T_n + B_i + L_n + Q_n (+ N_r for n > 1) - S_n
 
 - B_i, systematic and the same for every cut of a hole: the tool calibration
   offset (first cuts mostly deeper than D1, paper Fig. 6), a smooth deflection
@@ -10,7 +10,19 @@ Depth reached by cut n of hole i (paper eqs. 1, 4, 6):
   panel's condition;
 - L_n, the small load-dependent part: the thrust at the target depth pushes
   the compliant robot back, so it differs between the cuts of a hole;
-- Q_n, random (material), and N_r, the re-clamp error of later cuts.
+- Q_n, random (material), and N_r, the re-clamp error of later cuts;
+- S_n, the spring-back: the CFRP recovers elastically once the tool leaves, so
+  the cone left behind is shallower than the deepest point the tip reached.
+
+What a sensor can see of these is the physics of ``signals.py``: the tool
+first touches material (AE and power rise) when the tip reaches the surface
+it meets (the pilot hole's edge on a first cut, the cone of the previous cut
+after), so the drive's stroke at that moment reveals the surface-position
+terms B_i + N_r, blurred by the edge's condition (chamfer, burr, resin:
+``contact_mm``); L_n builds with the thrust and Q_n and S_n act at the bottom
+of the cut, after contact: no signal sees Q_n or S_n. The camera sees the
+rim, whose definition in CFRP (rounding, resin, fraying) moves its edge from
+the cone's geometric one (``rim_offset_mm``): the gauge's own error.
 
 The robots' compliance at a hole also sets the frequency and damping of the
 structural mode the accelerometers see, so the signals carry the information
@@ -80,11 +92,32 @@ class CutOutcome:
     bad_signal_kind: str
     bad_signal_channel: str
     signal_seed: int
+    # Where the cutting edges first touch material, on the drive's stroke, mm (nan: at the engage
+    # depth less the whole offset, as for a cut whose physics has no contact model).
+    contact_stroke_mm: float = math.nan
+    springback_mm: float = 0.0
 
     @property
     def offset_mm(self) -> float:
-        """Depth reached minus target: where the tool tip really is relative to the drive's scale."""
+        """Depth reached minus target."""
         return self.depth_mm - self.target_mm
+
+    @property
+    def tip_offset_mm(self) -> float:
+        """Deepest tip position minus target: where the tool tip really went relative to the drive's scale."""
+        return self.depth_mm + self.springback_mm - self.target_mm
+
+    @property
+    def engaged_depth_mm(self) -> float:
+        """The depth the signals see the tool cut to: its advance past the contact, from the engage depth."""
+        return self.engage_depth_mm + self.target_mm - self.contact_mm
+
+    @property
+    def contact_mm(self) -> float:
+        """The drive's stroke at which the tool touches material, mm."""
+        if math.isfinite(self.contact_stroke_mm):
+            return self.contact_stroke_mm
+        return self.engage_depth_mm - self.tip_offset_mm
 
 
 class ProcessModel:
@@ -149,21 +182,44 @@ class ProcessModel:
         wear_rate = (condition.tool_wear_mm_per_cut if condition.tool_wear_mm_per_cut is not None
                      else errors.tool_wear_mm_per_cut)
         systematic_mm = self.systematic_mm(site) - wear_rate * tool_cuts_before
-        depth = target_mm + systematic_mm + load_mm + random_mm + reclamp_mm
         kind, channel = '', ''
         if rng.random() < signals.bad_signal_fraction:
             kind = str(rng.choice(BAD_SIGNAL_KINDS))
             channel = str(rng.choice(BAD_SIGNAL_CHANNELS))
         energy_factor = condition.energy_factor * float(
             np.clip(1.0 + rng.normal(0.0, signals.energy_variation), 0.5, 1.5))
+        signal_seed = int(rng.integers(0, 2**31 - 1))
+        # The terms no signal sees in full, from a stream of their own (the draws above stay
+        # those of a scenario without them).
+        hidden = np.random.default_rng([self.scenario.seed, site.panel, site.hole, cut, 5])
+        # Spring-back depends on the local laminate (resin, fibre angle): mostly the hole's, a little the cut's.
+        local = np.random.default_rng([self.scenario.seed, site.panel, site.hole, 7])
+        springback_mm = max(0.0, float(errors.springback_mean_mm + local.normal(0.0, errors.springback_hole_std_mm)
+                                       + hidden.normal(0.0, errors.springback_std_mm)))
+        contact_std = errors.pilot_edge_std_mm if engage_depth_mm <= 0.0 else errors.cone_contact_std_mm
+        contact_mm = float(hidden.normal(0.0, contact_std))
+        tip_depth = target_mm + systematic_mm + load_mm + random_mm + reclamp_mm
+        # A cut never makes a cone shallower: a target above it cuts air.
+        depth = max(tip_depth - springback_mm, engage_depth_mm)
         return CutOutcome(
-            site=site, cut=cut, target_mm=target_mm, engage_depth_mm=engage_depth_mm,
-            # A cut never makes a cone shallower: a target above it cuts air.
-            depth_mm=max(depth, engage_depth_mm),
+            site=site, cut=cut, target_mm=target_mm, engage_depth_mm=engage_depth_mm, depth_mm=depth,
             systematic_mm=systematic_mm, load_mm=load_mm, random_mm=random_mm, reclamp_mm=reclamp_mm,
             pose=pose, energy_factor=energy_factor, ae_factor=condition.ae_factor,
-            bad_signal_kind=kind, bad_signal_channel=channel,
-            signal_seed=int(rng.integers(0, 2**31 - 1)))
+            bad_signal_kind=kind, bad_signal_channel=channel, signal_seed=signal_seed,
+            # The surface the tool meets is where the foot's reference puts it (B_i + N_r); the
+            # load and the material terms act only once it cuts.
+            contact_stroke_mm=engage_depth_mm + contact_mm - systematic_mm - reclamp_mm,
+            springback_mm=max(0.0, min(springback_mm, tip_depth - engage_depth_mm)))
+
+    def rim_offset_mm(self, site: HoleSite, cut: int) -> float:
+        """How far outside the cone's geometric edge the rim a camera sees lies after ``cut``, mm.
+
+        The rim of a countersink in CFRP is not a sharp edge: rounding, resin and frayed fibre ends
+        move the visible boundary by tens of micrometres, differently at every hole and cut but the
+        same for every image of one cut. It is the gauge's own error (depth = 0.42 x diameter).
+        """
+        rng = np.random.default_rng([self.scenario.seed, site.panel, site.hole, cut, 6])
+        return float(rng.normal(0.0, self.scenario.camera.rim_definition_std_mm))
 
     def top_diameter_mm(self, depth_mm: float) -> float:
         tool = self.scenario.tool

@@ -90,6 +90,11 @@ class Errors:
     random_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
     reclamp_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
     tool_wear_mm_per_cut: float = dataclasses.field(metadata=_range(0.0, 0.01))
+    springback_mean_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    springback_hole_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    springback_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    pilot_edge_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    cone_contact_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,6 +150,7 @@ class CameraModel:
     light_level: float = dataclasses.field(metadata=_range(0.0, 5.0))
     light_gradient: float = dataclasses.field(metadata=_range(0.0, 1.0))
     breakout_severity: float = dataclasses.field(metadata=_range(0.0, 1.0))
+    rim_definition_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,10 +5,11 @@ step is the acquisition trigger) and ends shortly after the drive is home:
 
     clamp | rapid approach | feed (cutting once the tip engages) | dwell | retract | post
 
-The tool tip's real position is the drive's stroke plus the cut's offset
-(depth reached minus target), so the tip engages the material at the
-previous depth of the cone (0 on a first cut) and stops at the depth reached.
-While it cuts:
+The encoder measures the drive's stroke against the end-effector, not the
+tool tip against the panel. The tool engages the material at the cut's
+contact stroke (the surface it meets, seen through the foot's reference, with
+the edge's condition) and the tip goes on to the depth reached plus the
+spring-back (which no signal sees). While it cuts:
 
 - removal rate MRR = A(z) v_f (A = dV/dz of the cone, v_f the feed);
 - thrust = k A(z); spindle power = idle + e MRR through a first-order lag;
@@ -82,14 +83,19 @@ def _times(rate_hz: float, duration_s: float) -> Array:
 
 
 def cutting_state(scenario: Scenario, cut: CutOutcome, times_s: Array) -> tuple[Array, Array]:
-    """(removal rate mm^3/s, thrust N) at ``times_s``: nonzero while the tip advances in material."""
+    """(removal rate mm^3/s, thrust N) at ``times_s``: nonzero while the tool advances in material.
+
+    From its contact on, the tool cuts as deep into the cone as the stroke has advanced past the
+    contact stroke: what the signals know of the depth is where the material began.
+    """
     tool, process = scenario.tool, scenario.process
-    tip = stroke_mm(scenario, cut.target_mm, times_s) + cut.offset_mm
+    stroke = stroke_mm(scenario, cut.target_mm, times_s)
     phases = timeline(scenario, cut.target_mm)
     feeding = (times_s >= phases.feed_start_s) & (times_s < phases.feed_end_s)
-    in_material = feeding & (tip > cut.engage_depth_mm)
+    in_material = feeding & (stroke > cut.contact_mm)
+    depth = cut.engage_depth_mm + np.maximum(stroke - cut.contact_mm, 0.0)
     area = np.where(in_material, removal_area_mm2(
-        tip, pilot_diameter_mm=tool.pilot_diameter_mm, included_angle_deg=tool.included_angle_deg), 0.0)
+        depth, pilot_diameter_mm=tool.pilot_diameter_mm, included_angle_deg=tool.included_angle_deg), 0.0)
     return area * process.feed_mm_per_s, area * process.thrust_n_per_mm2
 
 

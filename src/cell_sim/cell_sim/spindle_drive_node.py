@@ -150,8 +150,8 @@ class SpindleDrive(Node):
 
     def _abort_cut(self, outcome: CutOutcome, at_s: float) -> CutOutcome:
         """A cut stopped at ``at_s`` of its record reached only the depth the tip had then."""
-        tip = float(stroke_mm(self.scenario, outcome.target_mm, np.array([at_s]))[0]) + outcome.offset_mm
-        depth = min(outcome.depth_mm, max(tip, outcome.engage_depth_mm))
+        tip = float(stroke_mm(self.scenario, outcome.target_mm, np.array([at_s]))[0]) + outcome.tip_offset_mm
+        depth = min(outcome.depth_mm, max(tip - outcome.springback_mm, outcome.engage_depth_mm))
         state = self.world.state(outcome.site.panel, outcome.site.hole)
         state.depth_mm = depth
         return dataclasses.replace(outcome, depth_mm=depth)
@@ -163,7 +163,8 @@ class SpindleDrive(Node):
             compliance_ratio=outcome.pose.compliance_ratio, mode_frequency_hz=outcome.pose.mode_frequency_hz,
             mode_damping_ratio=outcome.pose.mode_damping_ratio, energy_factor=outcome.energy_factor,
             ae_factor=outcome.ae_factor, bad_signal_kind=outcome.bad_signal_kind,
-            bad_signal_channel=outcome.bad_signal_channel, signal_seed=outcome.signal_seed)
+            bad_signal_channel=outcome.bad_signal_channel, signal_seed=outcome.signal_seed,
+            contact_stroke_mm=outcome.contact_mm, springback_mm=outcome.springback_mm)
         message.header.stamp = record_start.to_msg()
         message.header.frame_id = 'spindle'
         return message

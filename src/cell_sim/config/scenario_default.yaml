@@ -31,15 +31,45 @@ process:                           # the machining parameters and the feed drive
   clamp_time_s: 0.4                # time for the foot to seat and reach the force, s
   thrust_n_per_mm2: 1.8            # thrust per mm^2 of removal area dV/dz, N/mm^2
 
-errors:                            # depth reached Y = T + B_i + Q (+ N_r on re-clamp), mm
+# The error budget: the depth a cut reaches, Y = T + B_i + L_n + Q_n (+ N_r after a re-clamp) - S_n.
+# Each term, its cause, its size here, and what can see it (the system under test has the DAQ's
+# signals and the camera, never the truth):
+#
+# | term                          | physical cause                                  | size (mm)          | observability |
+# |-------------------------------|-------------------------------------------------|--------------------|---------------|
+# | B: calibration offset         | tool length / cone apex against the foot's zero | +0.16              | constant; the contact stroke (AE and power rise) shows it, blurred by the edge |
+# | B: pose deflection            | robot stiffness over the panel under the clamp  | 0.05 x shape(u, v) | hole position features; the structural mode's frequency (accelerometers); the contact stroke |
+# | B: panel offset               | fixture, laminate thickness, anvil support      | 0.010 std / panel  | only the contact stroke, blurred by the edge (0.04) |
+# | B: batch (panel_conditions)   | a different material batch (panel 5)            | +0.03 on panel 5   | energy x1.25, AE x1.4: the power and AE levels show the batch, not the offset |
+# | L: thrust push-back           | compliance x thrust at the target (differs by cut) | -0.015 .. -0.03 | thrust through the accelerometer lines and the power; the encoder cannot (it measures the drive against the end-effector) |
+# | Q: random material            | local fibre/resin content, compaction            | 0.025 std         | none |
+# | S: spring-back                | elastic recovery of the cone after the tool leaves | 0.03; 0.04 std by hole (the local laminate, shared by its cuts), 0.008 by cut | none (the signals see where the tip went, not where the cone settles) |
+# | N_r: re-clamp                 | the foot re-seats between cuts                  | 0.010 std          | the contact stroke of the later cut |
+# | contact jitter (not a depth)  | the pilot hole's edge: chamfer, burr, resin     | 0.04 std (cut 1), 0.01 (later) | blurs the contact stroke: where cutting starts is not where the surface is |
+# | camera gauge (a reading)      | rim rounding, resin, fraying of the CFRP rim    | 0.024 std radial = 0.020 depth | none (the paper's +-0.05 mm); repeated images of one cut share it |
+# | tool wear (off)               | flank wear shortens the tool                    | 0 per cut          | the power per volume rises with wear |
+#
+# At these values (cell_bringup.process_study; bench/process_bench.py prints them for seeds 0-4,
+# test_process_calibration.py checks seed 0): 65-71 % of first cuts deeper than D1, E2 std
+# 0.042-0.045 mm and every final depth within +-0.2 mm (largest 0.12-0.13), camera error 0.020 mm
+# rms, 0.044-0.062 mm (cut 1) and 0.045-0.065 mm (cut 2) of the depth error that a ridge fit of
+# the features cannot explain (panel 1 -> panels 2-4), no feature with |r| above 0.69 against
+# Y - T, the drifted batch's AE level 3.6-4.3 std above panels 2-4.
+# scenario_easy.yaml keeps the earlier, nearly deterministic magnitudes.
+errors:                            # depth reached Y = T + B_i + L_n + Q_n (+ N_r on re-clamp) - S_n, mm
   calibration_offset_mm: 0.16      # tool length / cone apex calibration: first cuts deeper than D1
   pose_deflection_mm: 0.05         # amplitude of the smooth pose-dependent deflection over the panel
   compliance_variation: 0.35       # relative change of robot compliance over the panel (0 = uniform)
-  panel_offset_std_mm: 0.025       # per-panel offset (fixture, thickness), standard deviation
+  panel_offset_std_mm: 0.010       # per-panel offset (fixture, thickness), standard deviation
   load_compliance_mm_per_n: 0.00015  # tool pushed back by the thrust: differs between the two cuts
-  random_std_mm: 0.015             # Q: random error of a cut (material), standard deviation
-  reclamp_std_mm: 0.006            # N_r: re-clamp error of cuts after the first, standard deviation
+  random_std_mm: 0.025             # Q: random error of a cut (material), standard deviation
+  reclamp_std_mm: 0.010            # N_r: re-clamp error of cuts after the first, standard deviation
   tool_wear_mm_per_cut: 0.0        # depth lost per cut by tool wear (0: the paper's negligible wear)
+  springback_mean_mm: 0.03         # S: elastic recovery of the cone after the tool leaves, mean,
+  springback_hole_std_mm: 0.04     #    its std from hole to hole (the local laminate: the same for every cut),
+  springback_std_mm: 0.008         #    and from cut to cut (never below 0 in all)
+  pilot_edge_std_mm: 0.04          # where a first cut touches the pilot hole's edge (chamfer, burr, resin), std
+  cone_contact_std_mm: 0.01        # where a later cut touches the cone of the previous one, std
 
 dynamics:                          # robot structure as the accelerometers see it
   mode_frequency_hz: 28.0          # first structural mode at nominal compliance, Hz
@@ -86,3 +116,4 @@ camera:                            # the telecentric camera and its images
   light_level: 1.0                 # exposure (1 = nominal)
   light_gradient: 0.15             # uneven light across the field (fraction)
   breakout_severity: 0.5           # fibre breakout and chipping on the rim (0 = none, 1 = heavy)
+  rim_definition_std_mm: 0.024     # visible rim off the cone's edge (rounding, resin), radial std, mm

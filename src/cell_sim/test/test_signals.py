@@ -32,7 +32,7 @@ def test_cutting_energy_tracks_the_removed_volume(scenario: Scenario, target: fl
     cut = cut_of(scenario, target, second=second)
     power = synthesize(scenario, cut, RATES)['spindle_power']
     tool = scenario.tool
-    removed = (removed_volume_mm3(cut.depth_mm, pilot_diameter_mm=tool.pilot_diameter_mm,
+    removed = (removed_volume_mm3(cut.engaged_depth_mm, pilot_diameter_mm=tool.pilot_diameter_mm,
                                   included_angle_deg=tool.included_angle_deg)
                - removed_volume_mm3(cut.engage_depth_mm, pilot_diameter_mm=tool.pilot_diameter_mm,
                                     included_angle_deg=tool.included_angle_deg))
@@ -49,7 +49,7 @@ def test_time_in_cut_is_depth_increment_over_feed(scenario: Scenario, target: fl
     t = np.arange(int(timeline(scenario, cut.target_mm).end_s * rate)) / rate
     removal, thrust = cutting_state(scenario, cut, t)
     time_in_cut = np.count_nonzero(removal) / rate
-    expected = (cut.depth_mm - cut.engage_depth_mm) / scenario.process.feed_mm_per_s
+    expected = (cut.engaged_depth_mm - cut.engage_depth_mm) / scenario.process.feed_mm_per_s
     assert time_in_cut == pytest.approx(expected, abs=2.0 / rate)
     assert np.all((removal > 0) == (thrust > 0))
 

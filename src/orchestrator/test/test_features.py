@@ -70,7 +70,7 @@ def simulated(scenario: Scenario, cut: CutOutcome) -> dict[str, np.ndarray]:
 
 
 def expected_time_in_cut(scenario: Scenario, cut: CutOutcome) -> float:
-    return (cut.depth_mm - cut.engage_depth_mm) / scenario.process.feed_mm_per_s
+    return (cut.engaged_depth_mm - cut.engage_depth_mm) / scenario.process.feed_mm_per_s
 
 
 # -- descriptors
@@ -195,8 +195,8 @@ def test_the_cutting_region_lasts_depth_increment_over_feed(scenario: Scenario, 
         tolerance = 0.006 if cut.cut == 1 else 0.003
         assert features.time_in_cut_s == pytest.approx(expected_time_in_cut(scenario, cut), abs=tolerance)
         assert features.values[features.names.index('time_in_cut_s')] == features.time_in_cut_s
-        # The stroke where the tip engaged: the depth before the cut, on the drive's scale.
-        assert segmentation.cut_start_stroke_mm == pytest.approx(cut.engage_depth_mm - cut.offset_mm, abs=0.03)
+        # The stroke where the tool touched material (the cut's contact stroke).
+        assert segmentation.cut_start_stroke_mm == pytest.approx(cut.contact_mm, abs=0.03)
 
 
 def test_a_2_mm_first_cut_and_its_0_74_mm_second_step(scenario: Scenario) -> None:
@@ -231,7 +231,7 @@ def test_time_in_cut_energy_and_ae_follow_the_depth(scenario: Scenario) -> None:
         features = extract_features(assemble(blocks_of(scenario, simulated(scenario, cut), cut)))
         assert features.signal_valid, features.quality_issues
         value = dict(zip(features.names, features.values, strict=True))
-        rows.append((cut.depth_mm, value['time_in_cut_s'], value['spindle_power.cut_energy_j'],
+        rows.append((cut.engaged_depth_mm, value['time_in_cut_s'], value['spindle_power.cut_energy_j'],
                      value['spindle_power.td.mean'], value['ae_rms.td.mean'], value['ae_rms.excess_integral_v_s']))
     depth, *features_of_depth = np.array(rows).T
     correlations = [float(np.corrcoef(depth, f)[0, 1]) for f in features_of_depth]
