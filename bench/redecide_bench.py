@@ -6,7 +6,7 @@
   run's own decisions, 44 + 47 inspections: the cheapest setting); sweep_per_baseline is the ratio;
 - replay_matches_run: whether that replay made the run's decisions (it must).
 
-Run: tools/in_workspace.sh python bench/redecide_bench.py [--bag bags/campaign_seed0_eval] [--jobs N]
+Run: tools/in_workspace.sh python bench/redecide_bench.py [--bag bags/campaign_seed0_paper] [--jobs N]
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from orchestrator.redecide import (
     write_table,
 )
 
-BAG = Path(__file__).resolve().parents[1] / 'bags' / 'campaign_seed0_eval'
+BAG = Path(__file__).resolve().parents[1] / 'bags' / 'campaign_seed0_paper'
 TARGET_S = 300.0
 
 

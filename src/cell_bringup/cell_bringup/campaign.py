@@ -34,6 +34,7 @@ from cell_bringup.bag import BagReader
 from cell_bringup.config import GraphConfig, NodeSpec, load_config, make_node_spec
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
+from orchestrator.procedure import PROTOCOLS
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
 VERDICTS = {0: 'in_tolerance', 1: 'out_of_tolerance_deep', 2: 'out_of_tolerance_shallow', 3: 'manual_inspection',
@@ -55,7 +56,7 @@ class CampaignOptions:
     theta2_mm: float = 0.06
     initial_dataset_size: int = 43
     real_time_factor: float = 40.0
-    evaluation_mode: bool = True
+    protocol: str = 'paper'
     bag_images: bool = True
     bag_raw_signals: bool = True
     campaign_id: str = ''
@@ -77,6 +78,8 @@ class CampaignOptions:
             raise ConfigError('--theta1 and --theta2 must be >= 0')
         if self.seed < 0:
             raise ConfigError(f'--seed must be >= 0, got {self.seed}')
+        if self.protocol not in PROTOCOLS:
+            raise ConfigError(f'--protocol must be one of {", ".join(PROTOCOLS)}, got {self.protocol!r}')
         if self.campaign_id and not all(c.isalnum() or c in '_-' for c in self.campaign_id):
             raise ConfigError(f'--campaign-id {self.campaign_id!r}: letters, digits, "_" and "-" only')
         if self.scenario_file and not Path(self.scenario_file).is_file():
@@ -105,7 +108,7 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
         'orchestrator': {
             'theta1_mm': options.theta1_mm, 'theta2_mm': options.theta2_mm,
             'initial_dataset_size': options.initial_dataset_size, 'seed': options.seed,
-            'evaluation_mode': options.evaluation_mode, 'first_panel': options.first_panel,
+            'protocol': options.protocol, 'first_panel': options.first_panel,
             'last_panel': options.first_panel + options.panels - 1, 'holes_per_panel': options.holes_per_panel,
             'journal_path': str(run_dir / 'journal.jsonl')},
     }
@@ -229,7 +232,8 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
     run_dir.mkdir(parents=True, exist_ok=True)
     parameters = report.ReportParameters(
         theta1_mm=options.theta1_mm, theta2_mm=options.theta2_mm, initial_dataset_size=options.initial_dataset_size,
-        seed=options.seed, panels=options.panels, campaign_id=campaign_id, holes_per_panel=options.holes_per_panel)
+        seed=options.seed, panels=options.panels, campaign_id=campaign_id, holes_per_panel=options.holes_per_panel,
+        protocol=options.protocol)
     report.write_run_json(run_dir / 'run.json', parameters)
     return campaign_id, run_dir, campaign_config(options, run_dir), parameters
 

@@ -41,6 +41,7 @@ from cell_bringup.errors import CellError, ConfigError, NodeNotReadyError, Requi
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.process import child_environment
+from orchestrator.procedure import PROTOCOLS
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
 EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_NOT_READY = 0, 1, 2, 3
@@ -133,7 +134,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         panels=args.panels, first_panel=args.first_panel, holes_per_panel=args.holes, seed=args.seed,
         scenario_file=args.scenario or '',
         theta1_mm=args.theta1, theta2_mm=args.theta2, initial_dataset_size=args.initial_dataset_size,
-        real_time_factor=args.rtf, evaluation_mode=not args.no_evaluation, bag_images=not args.no_images,
+        real_time_factor=args.rtf, protocol=args.protocol, bag_images=not args.no_images,
         bag_raw_signals=not args.no_raw_signals, campaign_id=args.campaign_id or '', output=args.output or '',
         config=args.config, timeout_s=args.timeout)
     return run_campaign(options)
@@ -320,8 +321,11 @@ def _add_run(verbs: Any) -> None:
     run.add_argument('--theta2', type=float, default=0.06, help='uncertainty threshold of Model 2, mm')
     run.add_argument('--initial-dataset-size', type=int, default=43, help='cuts per model before predicting')
     run.add_argument('--rtf', type=float, default=40.0, help='real-time factor of the simulated clock (default 40)')
-    run.add_argument('--no-evaluation', action='store_true',
-                     help='measure only the cuts the algorithm inspects (default: every cut, for evaluation)')
+    run.add_argument('--protocol', choices=PROTOCOLS, default='paper',
+                     help='paper (default): every cut measured, the measured E1 corrects cut 2, the models learn '
+                          'only the labels they request; closed-loop: the predicted E1 corrects cut 2 when the '
+                          'model did not ask, every cut still measured for scoring; production: no measurement '
+                          'beyond those requested')
     run.add_argument('--no-images', action='store_true', help='leave the camera images out of the bag')
     run.add_argument('--no-raw-signals', action='store_true', help="leave the DAQ's sample blocks out of the bag")
     run.add_argument('--campaign-id', help='campaign id (default: c<date>_<time>)')

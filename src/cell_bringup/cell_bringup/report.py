@@ -142,6 +142,9 @@ class ReportParameters:
     seed: int | None = None
     panels: int | None = None
     campaign_id: str = ''
+    protocol: str = ''  # the procedure's protocol (cell run --protocol); '' when not recorded
+    drifted_panel: int = 5  # the scenario's different material batch (the paper's panel 5)
+    decision_std: str = 'y'  # the predictive std the threshold rule compared with theta ('y' or 'f')
 
     def __post_init__(self) -> None:
         if self.rows < 1 or self.columns < 1 or self.holes_per_panel < 1:
@@ -392,6 +395,7 @@ class _Campaign:
     panel: np.ndarray  # panel number, -1 when missing
     hole: np.ndarray  # hole number in its panel, 1-based, -1 when missing
     excluded: np.ndarray  # verdict fault or aborted
+    usable: np.ndarray  # not excluded, and both cuts' signals valid (the paper's 304 of 308)
     third_cut: np.ndarray
     final_mm: np.ndarray  # cut 3's depth after a third cut, else cut 2's (truth, else evaluation)
     final_source: np.ndarray
@@ -417,10 +421,13 @@ def _campaign(rows: Iterable[Mapping[str, Any]], parameters: ReportParameters) -
     def number(column: str) -> np.ndarray:
         return np.array([-1 if row[column] is None else row[column] for row in typed], dtype=int).reshape(len(typed))
 
+    excluded = np.array([row['verdict'] in EXCLUDED_VERDICTS for row in typed], dtype=bool).reshape(len(typed))
+    # A row that does not say counts as usable; one whose signals were judged bad does not.
+    signals_valid = np.array([row['features_valid1'] is not False and row['features_valid2'] is not False
+                              for row in typed], dtype=bool).reshape(len(typed))
     return _Campaign(
         rows=typed, parameters=parameters, cuts=cuts, index=np.arange(1, len(typed) + 1),
-        panel=number('panel'), hole=number('hole'),
-        excluded=np.array([row['verdict'] in EXCLUDED_VERDICTS for row in typed], dtype=bool).reshape(len(typed)),
+        panel=number('panel'), hole=number('hole'), excluded=excluded, usable=~excluded & signals_valid,
         third_cut=third_cut, final_mm=final_mm, final_source=final_source)
 
 
@@ -477,15 +484,39 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
     reference_source, _ = _source_label(cut.reference_source[judged])
     grid, unplaced = _heatmap(campaign, cut.inspected)
     inspections = int(cut.inspected.sum())
+    # As the paper counts: over the holes whose signals were usable (its 304 of 308).
+    usable, inspections_usable = int(campaign.usable.sum()), int((cut.inspected & campaign.usable).sum())
     delta = campaign.parameters.delta_mm
     m = f'_model{model}'
+    # After the initial phase, per panel: how often the model asked (the paper's Fig. 8).
+    later = {int(p): (int((cut.predicted & cut.inspected & (campaign.panel == p)).sum()),
+                      int((cut.predicted & (campaign.panel == p)).sum()))
+             for p in sorted(set(campaign.panel[cut.predicted].tolist()))}
+    drifted = later.get(campaign.parameters.drifted_panel)
+    others = [later[p] for p in later if p != campaign.parameters.drifted_panel and 2 <= p <= 4]
+    others_rate = sum(a for a, _ in others) / max(sum(b for _, b in others), 1)
+    drift_ratio = drifted[0] / drifted[1] / others_rate if drifted and drifted[1] and others_rate else None
+    # Is the predicted std informative: the mean |error| of the non-inspected half with the larger std
+    # against that of the other half (the paper's Fig. 10: large errors only at high std).
+    halves = None
+    with_std_non = noninspected & np.isfinite(cut.std_y_mm)
+    if with_std_non.sum() >= 2:
+        order = np.argsort(cut.std_y_mm[with_std_non], kind='stable')
+        errors_by_std = np.abs(error[with_std_non])[order]
+        half = errors_by_std.size // 2
+        halves = [_number(errors_by_std[:half].mean()), _number(errors_by_std[half:].mean())]
     return {
+        f'inspections_after_initial_per_panel{m}': {str(p): a for p, (a, _) in later.items()},
+        f'drifted_panel_inspection_ratio{m}': _number(drift_ratio, 3),
+        f'mean_abs_error_noninspected_by_std_half_mm{m}': halves,
         f'predictions{m}': int(cut.predicted.sum()),
         f'inspections{m}': inspections,
+        f'inspections_usable{m}': inspections_usable,
         f'inspections_initial{m}': int(cut.initial.sum()),
         f'inspections_predicted{m}': int((cut.inspected & cut.predicted).sum()),
         f'final_dataset{m}': int(cut.added.sum()),
-        f'reduction_pct{m}': _pct(holes - inspections, holes),
+        f'reduction_pct{m}': _pct(usable - inspections_usable, usable),
+        f'reduction_pct_all_holes{m}': _pct(holes - inspections, holes),
         f'predictions_judged{m}': int(judged.sum()),
         f'reference_source{m}': reference_source,
         f'noninspected_judged{m}': int(noninspected.sum()),
@@ -524,8 +555,11 @@ def _summary(campaign: _Campaign) -> dict[str, Any]:
     summary: dict[str, Any] = {
         'report_version': 1,
         'campaign_id': parameters.campaign_id,
+        'protocol': parameters.protocol or None,
         'holes': holes,
         'holes_evaluated': int(kept.sum()),
+        'holes_usable': int(campaign.usable.sum()),
+        'holes_bad_signals': int((kept & ~campaign.usable).sum()),
         'panels': panels,
         'wall_time_s': _number(parameters.wall_time_s, 3),
         'wall_time_per_hole_s': _number(parameters.wall_time_s / holes, 3)
@@ -578,19 +612,28 @@ def _comparison(summary: Mapping[str, Any]) -> list[tuple[str, str, str]]:
     s = summary
     wall = s['wall_time_s']
     wall_text = 'n/a' if wall is None else f'{wall:.0f} s ({_fmt(s["wall_time_per_hole_s"], ".1f")} s/hole)'
-    lines = [('holes (panels)', f'{s["holes"]} ({s["panels"]})',
+    lines = [('protocol', s['protocol'] or 'not recorded', 'paper (every cut measured, section 5)'),
+             ('holes usable of machined (panels)', f'{s["holes_usable"]} of {s["holes"]} ({s["panels"]})',
               f'{s["paper_holes"]} of {s["paper_holes_machined"]} ({s["paper_panels"]})')]
     for m in MODELS:
         lines += [
             (f'inspections, Model {m}', f'{s[f"inspections_model{m}"]} (dataset {s[f"final_dataset_model{m}"]})',
              str(s[f'paper_final_dataset_model{m}'])),
-            (f'reduction of inspections, Model {m}', _fmt(s[f'reduction_pct_model{m}'], '.1f', ' %'),
+            (f'reduction of inspections (usable holes), Model {m}', _fmt(s[f'reduction_pct_model{m}'], '.1f', ' %'),
              _fmt(s[f'paper_reduction_pct_model{m}'], '.1f', ' %')),
             (f'error range of non-inspected predictions, Model {m}',
              _fmt(s[f'error_range_noninspected_mm_model{m}'], '.3f', ' mm'),
              _fmt(s[f'paper_error_range_noninspected_mm_model{m}'], '.2f', ' mm (most)')),
             (f'max |error| non-inspected, Model {m}', _fmt(s[f'max_abs_error_noninspected_mm_model{m}'], '.3f', ' mm'),
              'n/a'),
+            (f'inspections after the initial phase per panel, Model {m}',
+             ' '.join(f'{p}:{n}' for p, n in s[f'inspections_after_initial_per_panel_model{m}'].items()) or 'n/a',
+             'some on every panel (Fig. 8)'),
+            (f'drifted panel\'s inspection rate / panels 2-4\'s, Model {m}',
+             _fmt(s[f'drifted_panel_inspection_ratio_model{m}'], '.2f'), 'higher (panel 5, Fig. 8)'),
+            (f'mean |error| non-inspected, low / high std half, Model {m}',
+             _fmt(s[f'mean_abs_error_noninspected_by_std_half_mm_model{m}'], '.3f', ' mm'),
+             'large errors at high std (Fig. 10)'),
             (f'coverage of +-1 / +-2 std_y, Model {m}',
              f'{_fmt(s[f"coverage_1std_y_pct_model{m}"], ".1f")} / {_fmt(s[f"coverage_2std_y_pct_model{m}"], ".1f")} %',
              '(68.3 / 95.4 % if calibrated)'),
@@ -762,23 +805,31 @@ def _initial_span(cut: _Cut) -> float | None:
     return float(ends[0]) if ends.size else float(cut.initial.size)
 
 
+def _decision_std(campaign: _Campaign, cut: _Cut) -> tuple[np.ndarray, str]:
+    """The predicted std the procedure compared with theta, and its name."""
+    if campaign.parameters.decision_std == 'f':
+        return cut.std_f_mm, 'std_f'
+    return cut.std_y_mm, 'std_y'
+
+
 def _fig7_std(campaign: _Campaign, path: pathlib.Path) -> None:
     figure, axes_list = _new_figure(2, 1, (11, 6))
     for axes, model in zip(axes_list, MODELS, strict=True):
         cut, theta = campaign.cuts[model], campaign.parameters.theta_mm(model)
-        shown = cut.predicted & np.isfinite(cut.std_f_mm)
+        std, name = _decision_std(campaign, cut)
+        shown = cut.predicted & np.isfinite(std)
         last_initial = _initial_span(cut)
         if last_initial is not None:
             axes.axvspan(0.5, last_initial + 0.5, color=_INITIAL_COLOUR, alpha=0.2,
                          label='initial phase (no prediction)')
         if shown.any():
-            axes.vlines(campaign.index[shown], 0, cut.std_f_mm[shown], color='tab:blue', linewidth=1.2,
-                        label=f'predicted std_f ({int(shown.sum())})')
+            axes.vlines(campaign.index[shown], 0, std[shown], color='tab:blue', linewidth=1.2,
+                        label=f'predicted {name} ({int(shown.sum())})')
         else:
             _no_data(axes, 'no predictions')
         axes.axhline(theta, color='red', linewidth=1.2, label=f'theta{model} = {theta:g} mm')
         _panel_lines(axes, campaign, '--')
-        axes.set(ylabel='std_f, mm', title=f'Fig. 7{"ab"[model - 1]}: Model {model}')
+        axes.set(ylabel=f'{name}, mm', title=f'Fig. 7{"ab"[model - 1]}: Model {model}')
         axes.set_ylim(bottom=0)
         _legend(axes, loc='upper right')
     axes_list[-1].set_xlabel('hole index')
@@ -790,8 +841,9 @@ def _fig8_inspections(campaign: _Campaign, path: pathlib.Path) -> None:
     for axes, model in zip(axes_list, MODELS, strict=True):
         cut = campaign.cuts[model]
         requested = cut.inspected & cut.predicted
+        _, name = _decision_std(campaign, cut)
         for mask, colour, label in ((cut.initial, _INITIAL_COLOUR, 'initial phase / no prediction'),
-                                    (requested, 'tab:blue', 'requested: std_f > theta')):
+                                    (requested, 'tab:blue', f'requested: {name} > theta')):
             if mask.any():
                 axes.vlines(campaign.index[mask], 0, 1, color=colour, linewidth=1.0,
                             label=f'{label} ({int(mask.sum())})')
@@ -839,18 +891,19 @@ def _fig10_error_vs_std(campaign: _Campaign, path: pathlib.Path) -> None:
     for axes, model in zip(axes_list, MODELS, strict=True):
         cut, theta = campaign.cuts[model], campaign.parameters.theta_mm(model)
         error = np.where(campaign.excluded, np.nan, cut.error_mm)
-        judged = np.isfinite(error) & np.isfinite(cut.std_f_mm)
+        std, name = _decision_std(campaign, cut)
+        judged = np.isfinite(error) & np.isfinite(std)
         for mask, colour, label in ((judged & cut.inspected, _INSPECTED_COLOUR, 'inspected'),
                                     (judged & ~cut.inspected, _NONINSPECTED_COLOUR, 'not inspected')):
             if mask.any():
-                axes.scatter(cut.std_f_mm[mask], error[mask], s=12, color=colour, label=f'{label} ({int(mask.sum())})')
+                axes.scatter(std[mask], error[mask], s=12, color=colour, label=f'{label} ({int(mask.sum())})')
         if not judged.any():
             _no_data(axes, 'no predictions with a reference depth')
         axes.axvline(theta, color='red', linestyle='--', linewidth=1.2, label=f'theta = {theta:g} mm')
         for sign in (-1, 1):
             axes.axhline(sign * delta, color='0.3', linestyle=':', linewidth=1)
         axes.axhline(0, color='0.7', linewidth=0.6)
-        axes.set(xlabel='predicted std_f, mm', ylabel='prediction error (reference - predicted), mm',
+        axes.set(xlabel=f'predicted {name}, mm', ylabel='prediction error (reference - predicted), mm',
                  title=f'Fig. 10{"ab"[model - 1]}: Model {model} (dotted: ±{delta:g} mm)')
         _legend(axes, loc='upper right')
     _save(figure, path)

@@ -37,4 +37,4 @@
     delta_mm: 0.2
     initial_dataset_size: 43
     seed: 0
-    evaluation_mode: true
+    protocol: paper

@@ -7,6 +7,7 @@ synthetic campaigns: decisions use only the models' std and the requested inspec
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pathlib
@@ -184,6 +185,17 @@ def same_value(a: Any, b: Any) -> bool:
 
 # --- figures of merit --------------------------------------------------------------------------
 
+def test_holes_with_bad_signals_are_left_out_of_the_reduction_as_the_paper_did() -> None:
+    rows, parameters = hand_made_campaign()
+    rows[3] = {**rows[3], 'features_valid2': False}
+    s = summarize(rows, dataclasses.replace(parameters, protocol='paper'))
+    assert (s['holes'], s['holes_usable'], s['holes_bad_signals'], s['protocol']) == (4, 3, 1, 'paper')
+    usable_inspections = s['inspections_usable_model1']
+    assert s['reduction_pct_model1'] == pytest.approx(100.0 * (3 - usable_inspections) / 3)
+    assert s['reduction_pct_all_holes_model1'] == 25.0
+    assert 'protocol' in summary_text(s) and 'paper' in summary_text(s)
+
+
 def test_hand_made_campaign_gives_the_figures_worked_out_by_hand() -> None:
     rows, parameters = hand_made_campaign()
     s = summarize(rows, parameters)
@@ -227,7 +239,9 @@ def test_fault_rows_are_counted_and_listed_but_left_out_of_depth_statistics() ->
     s = summarize(rows, parameters)
     assert (s['holes'], s['holes_evaluated'], s['faults'], s['aborted']) == (6, 4, 1, 1)
     assert s['inspections_model1'] == 4  # the aborted hole's inspection was paid for
-    assert s['reduction_pct_model1'] == pytest.approx(100 * (1 - 4 / 6), abs=1e-3)
+    assert s['reduction_pct_all_holes_model1'] == pytest.approx(100 * (1 - 4 / 6), abs=1e-3)
+    # Over the usable holes (as the paper counts): the faulted and aborted ones are not.
+    assert s['holes_usable'] == 4 and s['reduction_pct_model1'] == pytest.approx(100 * (1 - 3 / 4), abs=1e-3)
     assert s['max_abs_error_noninspected_mm_model1'] == pytest.approx(0.10, abs=1e-6)  # not the fault's 1.0
     assert (s['final_in_tol'], s['final_depths']) == (3, 4)
     assert s['excluded_holes'] == [
@@ -389,7 +403,7 @@ def test_report_main_reads_the_run_directory_and_prints_the_table(
     report.write_run_json(tmp_path / 'run.json', parameters)
     assert report.report_main([str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert 'reduction of inspections, Model 1' in out and '49.3 %' in out and '55.9 %' in out
+    assert 'reduction of inspections (usable holes), Model 1' in out and '49.3 %' in out and '55.9 %' in out
     summary = strict_json((tmp_path / 'summary.json').read_text())
     assert summary['parameters'] == json.loads((tmp_path / 'run.json').read_text())
     assert summary['wall_time_s'] == parameters.wall_time_s
@@ -437,7 +451,7 @@ def test_report_parameters_from_run_json() -> None:
 def test_summary_text_sets_ours_beside_the_papers() -> None:
     rows, parameters = hand_made_campaign()
     text = summary_text(summarize(rows, parameters))
-    line = next(t for t in text.splitlines() if t.startswith('reduction of inspections, Model 2'))
+    line = next(t for t in text.splitlines() if t.startswith('reduction of inspections (usable holes), Model 2'))
     assert '50.0 %' in line and '55.9 %' in line
     line = next(t for t in text.splitlines() if t.startswith('final depths within'))
     assert '75.0 %' in line and '3/4' in line

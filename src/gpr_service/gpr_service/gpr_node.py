@@ -58,7 +58,10 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
     ('max_feature_subset', 'Most features the working model uses (the subset grows up to it).', (1, 10000)),
     ('relevance_mass', 'Share of the total ARD relevance (1/l^2) the newly selected features hold.', (0.01, 1.0)),
     ('min_fit_samples', 'Fewest labelled rows a fit needs; fewer are refused unless defer_fit.', (2, 100000)),
-    ('noise_floor_mm', 'Lowest noise std of a model, mm (the inspection\'s repeatability).', (1e-6, 1.0)),
+    ('noise_floor_mm', 'Lowest noise std of a model, mm (the gauge\'s stated accuracy as a std).', (1e-6, 1.0)),
+    ('noise_prior_mm', 'Median of the prior on the noise std, mm.', (1e-6, 1.0)),
+    ('calibration_folds', 'Folds of the cross-validation calibrating the predictive variance at each cold fit '
+     '(0: none).', (0, 100)),
     ('warm_maxiter', 'L-BFGS-B iterations of a warm refit of the all-feature ARD model.', (1, 100000)),
     ('working_warm_maxiter', 'L-BFGS-B iterations of a warm refit of the working model.', (1, 100000)),
     ('cold_maxiter', 'L-BFGS-B iterations of a cold fit (each stage, each start).', (1, 100000)),
@@ -110,6 +113,8 @@ class Gpr(Node):
             default = getattr(DEFAULTS, name)
             self.declare_parameter(name, default, _descriptor(description, bounds, isinstance(default, int),
                                                               read_only=True))
+        self.declare_parameter('working_kernel', DEFAULTS.working_kernel, ParameterDescriptor(
+            description="Kernel of the working model: 'se' (one lengthscale, the paper's) or 'ard'.", read_only=True))
         self.declare_parameter('predict_wait_s', 5.0, _descriptor(
             'How long a Predict waits for a model\'s first fit in progress, s.', (0.0, 600.0), False))
         self.declare_parameter('train_wait_s', 60.0, _descriptor(

@@ -68,6 +68,7 @@ from scipy.optimize import minimize
 DTYPE = torch.float64
 LOG_LENGTHSCALE_BOUNDS = (math.log(1e-2), math.log(1e4))
 LOG_OUTPUTSCALE_BOUNDS = (math.log(1e-3), math.log(1e2))
+LENGTHSCALE_PRIOR_SCALE = math.sqrt(3.0)
 LOG_NOISE_BOUNDS = (math.log(1e-12), math.log(4.0))  # above the floor, standardised units
 
 
@@ -80,10 +81,17 @@ class GprConfig:
     """Fitting parameters of one model (the node's parameters of the same names)."""
 
     min_feature_subset: int = 20
-    max_feature_subset: int = 40
+    max_feature_subset: int = 20
     relevance_mass: float = 0.95
     min_fit_samples: int = 10
-    noise_floor_mm: float = 0.005
+    # The labels are no better than the gauge: its stated accuracy (the paper's +-0.05 mm, 2 std).
+    noise_floor_mm: float = 0.025
+    # Median of the prior on the noise std, mm: the gauge's error with the process's own of the same size.
+    noise_prior_mm: float = 0.04
+    # The working model's kernel: 'se' (one lengthscale, the paper's table 2 line 13) or 'ard'.
+    working_kernel: str = 'se'
+    # Folds of the cross-validation that calibrates the predictive variance at every cold fit (0: none).
+    calibration_folds: int = 5
     warm_maxiter: int = 12
     working_warm_maxiter: int = 30
     cold_maxiter: int = 300
@@ -101,6 +109,9 @@ class GprConfig:
             (min(self.warm_maxiter, self.working_warm_maxiter, self.cold_maxiter) >= 1, 'maxiter must be >= 1'),
             (self.restarts >= 1, 'restarts must be >= 1'),
             (self.cold_refit_growth > 0.0, 'cold_refit_growth must be > 0'),
+            (self.noise_prior_mm > 0.0, 'noise_prior_mm must be > 0'),
+            (self.working_kernel in ('se', 'ard'), "working_kernel must be 'se' or 'ard'"),
+            (self.calibration_folds == 0 or self.calibration_folds >= 2, 'calibration_folds must be 0 or >= 2'),
         ]
         for ok, message in checks:
             if not ok:
@@ -125,14 +136,32 @@ class Hyper:
                    float(state[f'{prefix}_noise']))
 
 
-def make_modules(d: int, noise_floor: float) -> tuple[ScaleKernel, GaussianLikelihood]:
-    """The GPyTorch kernel and likelihood of an ARD-SE GP on ``d`` standardised features."""
+def lengthscale_prior_loc(d: int) -> float:
+    """Location of the log-normal lengthscale prior for ``d`` z-scored features.
+
+    Fitted in log space, the lengthscales settle at the prior's mode, e^(loc - scale^2), where the
+    data say little. Two z-scored points lie sqrt(2 d) apart on average; the mode is put there, so
+    that with no evidence a typical pair of cuts correlates at e^(-1/2). (BoTorch's location,
+    sqrt(2) + ln(d) / 2, is meant for inputs in the unit cube: on z-scored features its mode made
+    every pair of cuts nearly independent, a kernel of white noise that fits noise as signal.)
+    """
+    return math.log(math.sqrt(2.0 * d)) + LENGTHSCALE_PRIOR_SCALE**2
+
+
+def make_modules(d: int, noise_floor: float, noise_prior_loc: float = -4.0, *,
+                 ard: bool = True) -> tuple[ScaleKernel, GaussianLikelihood]:
+    """The GPyTorch kernel and likelihood of an SE GP on ``d`` standardised features, ARD (one
+    lengthscale per feature) or isotropic (one for all).
+
+    ``noise_prior_loc``: location of the log-normal prior on the standardised noise variance.
+    """
     exp = {'transform': torch.exp, 'inv_transform': torch.log}
     kernel = ScaleKernel(
-        RBFKernel(ard_num_dims=d, lengthscale_prior=LogNormalPrior(math.sqrt(2.0) + math.log(d) / 2, math.sqrt(3.0)),
+        RBFKernel(ard_num_dims=d if ard else None,
+                  lengthscale_prior=LogNormalPrior(lengthscale_prior_loc(d), LENGTHSCALE_PRIOR_SCALE),
                   lengthscale_constraint=Positive(**exp)),
         outputscale_prior=LogNormalPrior(0.0, 1.0), outputscale_constraint=Positive(**exp))
-    likelihood = GaussianLikelihood(noise_prior=LogNormalPrior(-4.0, 1.0),
+    likelihood = GaussianLikelihood(noise_prior=LogNormalPrior(noise_prior_loc, 1.0),
                                     noise_constraint=GreaterThan(noise_floor, **exp))
     return kernel.to(DTYPE), likelihood.to(DTYPE)
 
@@ -183,12 +212,17 @@ def negative_objective(kernel: ScaleKernel, likelihood: GaussianLikelihood, x: t
 
 
 def fit_hyper(x: torch.Tensor, y: torch.Tensor, starts: list[Hyper], noise_floor: float,
-              maxiter: int) -> tuple[Hyper, float]:
-    """Maximise the objective from each start; return the best hyperparameters and objective."""
+              maxiter: int, *, noise_prior_loc: float = -4.0) -> tuple[Hyper, float]:
+    """Maximise the objective from each start; return the best hyperparameters and objective.
+
+    Starts with a single lengthscale fit an isotropic kernel.
+    """
     d = x.shape[1]
-    kernel, likelihood = make_modules(d, noise_floor)
+    ard = starts[0].lengthscale.size > 1 or d == 1
+    kernel, likelihood = make_modules(d, noise_floor, noise_prior_loc, ard=ard)
     raws = [kernel.base_kernel.raw_lengthscale, kernel.raw_outputscale, likelihood.noise_covar.raw_noise]
-    bounds = [LOG_LENGTHSCALE_BOUNDS] * d + [LOG_OUTPUTSCALE_BOUNDS, LOG_NOISE_BOUNDS]
+    bounds = [LOG_LENGTHSCALE_BOUNDS] * kernel.base_kernel.raw_lengthscale.numel() + [LOG_OUTPUTSCALE_BOUNDS,
+                                                                                      LOG_NOISE_BOUNDS]
 
     def evaluate(vector: np.ndarray) -> tuple[float, np.ndarray]:
         with torch.no_grad():
@@ -227,14 +261,15 @@ class FittedGp:
 
     def __init__(self, *, features: np.ndarray, x_mean: np.ndarray, x_std: np.ndarray, y_mean: float,
                  y_std: float, hyper: Hyper, x_train: np.ndarray, y_train: np.ndarray, noise_floor: float,
-                 version: int) -> None:
+                 version: int, variance_scale: float = 1.0) -> None:
         self.features = np.asarray(features, np.int64)
         self.x_mean, self.x_std = x_mean[self.features], x_std[self.features]
         self.y_mean, self.y_std = y_mean, y_std
         self.hyper, self.noise_floor = hyper, noise_floor
         self.version = version
         self.dataset_size = int(x_train.shape[0])
-        self.kernel, self.likelihood = make_modules(len(self.features), noise_floor)
+        self.kernel, self.likelihood = make_modules(len(self.features), noise_floor,
+                                                    ard=hyper.lengthscale.size == len(self.features))
         set_hyper(self.kernel, self.likelihood, hyper)
         self.kernel.eval()
         with torch.no_grad():
@@ -253,6 +288,7 @@ class FittedGp:
                 - 0.5 * n * math.log(2 * math.pi) - n * math.log(y_std))
             self._outputscale = self.kernel.outputscale.item()
             self._noise = self.likelihood.noise.item()
+            self.variance_scale = variance_scale
 
     def _standardise(self, x: np.ndarray) -> np.ndarray:
         return (x[:, self.features] - self.x_mean) / self.x_std
@@ -266,15 +302,16 @@ class FittedGp:
             v = torch.linalg.solve_triangular(self._chol, cross.T, upper=False)
             var_f = (self._outputscale - (v * v).sum(0)).clamp_min(0.0)
         mean_mm = mean.numpy() * self.y_std + self.y_mean
-        std_f = np.sqrt(var_f.numpy()) * self.y_std
-        std_y = np.sqrt(var_f.numpy() + self._noise) * self.y_std
+        scale = math.sqrt(self.variance_scale) * self.y_std
+        std_f = np.sqrt(var_f.numpy()) * scale
+        std_y = np.sqrt(var_f.numpy() + self._noise) * scale
         if not (np.all(np.isfinite(mean_mm)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))):
             raise GprError('the prediction is not finite (features far outside the training data?)')
         return mean_mm, std_f, std_y
 
     @property
     def noise_std_mm(self) -> float:
-        return math.sqrt(self._noise) * self.y_std
+        return math.sqrt(self._noise * self.variance_scale) * self.y_std
 
 
 @dataclass
@@ -290,6 +327,7 @@ class FitReport:
     selection_overlap: float  # Jaccard index of this and the previous FS
     log_marginal_likelihood: float  # of the working model, in mm units
     noise_std_mm: float
+    variance_scale: float = 1.0  # the cross-validated calibration of the predictive variance
 
 
 @dataclass
@@ -300,6 +338,7 @@ class _FitState:
     hyper_working: Hyper | None = None
     selected: list[int] = field(default_factory=list)
     cold_size: int = 0
+    variance_scale: float = 1.0
 
 
 class GprModel:
@@ -455,52 +494,48 @@ class GprModel:
             state.x_std = np.where(spread > 1e-12 * np.maximum(1.0, np.abs(state.x_mean)), spread, 1.0)
         y_mean, y_std = float(self.y.mean()), float(self.y.std())
         y_std = y_std if y_std > config.noise_floor_mm else config.noise_floor_mm
-        floor = (config.noise_floor_mm / y_std) ** 2
-        x = torch.as_tensor((self.x - state.x_mean) / state.x_std)
-        y = torch.as_tensor((self.y - y_mean) / y_std)
+        scaling = _Scaling(state.x_mean, state.x_std, y_mean, y_std, config)
+        x, y = scaling.tensors(self.x, self.y)
         rng = np.random.default_rng([config.seed, self.size])
-        d = x.shape[1]
-
-        if d <= config.min_feature_subset:
-            selected, newly, hyper_all = list(range(d)), list(range(d)), None
-        else:
-            default = Hyper(np.full(d, math.sqrt(d)), 1.0, max(0.1, 2 * floor))
-            if cold:
-                starts = [default] + [Hyper(default.lengthscale * np.exp(rng.normal(0, 0.5, d)), 1.0, 0.1)
-                                      for _ in range(config.restarts - 1)]
-                if state.hyper_all is not None:
-                    starts.append(state.hyper_all)
-                hyper_all, _ = fit_hyper(x, y, starts, floor, config.cold_maxiter)
-            else:
-                assert state.hyper_all is not None
-                hyper_all, _ = fit_hyper(x, y, [state.hyper_all], floor, config.warm_maxiter)
-            newly = select_features(hyper_all.lengthscale, config)
-            selected = grow_subset(state.selected, newly, hyper_all.lengthscale, config.max_feature_subset)
-
-        xs = x[:, selected]
-        previous = dict(zip(state.selected, state.hyper_working.lengthscale, strict=True)) \
-            if state.hyper_working is not None else {}
-        source = hyper_all.lengthscale if hyper_all is not None else np.full(d, math.sqrt(d))
-        start = Hyper(np.array([previous.get(i, source[i]) for i in selected]),
-                      state.hyper_working.outputscale if state.hyper_working else 1.0,
-                      state.hyper_working.noise if state.hyper_working else max(0.1, 2 * floor))
-        starts = [start]
-        if cold:
-            starts.append(Hyper(np.full(len(selected), math.sqrt(len(selected))), 1.0, max(0.1, 2 * floor)))
-        hyper_working, _ = fit_hyper(xs, y, starts, floor,
-                                     config.cold_maxiter if cold else config.working_warm_maxiter)
+        hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling, rng=rng,
+                                                              restarts=config.restarts)
+        variance_scale = self._calibrate(scaling) if cold else state.variance_scale
         fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,
-                          y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=floor,
-                          version=self.version + 1)
+                          y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=scaling.floor,
+                          version=self.version + 1, variance_scale=variance_scale)
         overlap = _jaccard(state.selected, selected)
         state.hyper_all, state.hyper_working, state.selected = hyper_all, hyper_working, selected
+        state.variance_scale = variance_scale
         if cold:
             state.cold_size = self.size
         self.version += 1
         self.fitted = fitted
         self.last_report = FitReport(self.version, cold, time.perf_counter() - began, self.size, selected, newly,
-                                     overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm)
+                                     overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm, variance_scale)
         return self.last_report
+
+    def _calibrate(self, scaling: _Scaling) -> float:
+        """The variance scale that makes cross-validated z-scores unit (1 when there are too few rows).
+
+        Each fold is predicted by the whole fit, selection included, made again without it: the rows
+        a selection was made on cannot judge it (features chosen for the noise of those rows fit
+        them and no others), and the marginal likelihood alone over-trusts such a fit.
+        """
+        folds = self.config.calibration_folds
+        if not folds or self.size < 4 * folds:
+            return 1.0
+        squares = []
+        for fold in range(folds):
+            held = np.arange(self.size) % folds == fold
+            x, y = scaling.tensors(self.x[~held], self.y[~held])
+            rng = np.random.default_rng([self.config.seed, self.size, fold])
+            _, _, selected, hyper = _stages(x, y, _FitState(), cold=True, scaling=scaling, rng=rng, restarts=1)
+            model = FittedGp(features=np.array(selected), x_mean=scaling.x_mean, x_std=scaling.x_std,
+                             y_mean=scaling.y_mean, y_std=scaling.y_std, hyper=hyper, x_train=self.x[~held],
+                             y_train=self.y[~held], noise_floor=scaling.floor, version=0)
+            mean, _, std_y = model.predict(self.x[held])
+            squares.append(((self.y[held] - mean) / std_y) ** 2)
+        return float(np.mean(np.concatenate(squares)))
 
     # ----- persistence (see store.py for the file)
 
@@ -508,7 +543,7 @@ class GprModel:
         """(JSON-able metadata, arrays) holding everything needed to answer exactly as now."""
         meta: dict[str, Any] = {'name': self.name, 'config': asdict(self.config), 'version': self.version,
                                 'feature_names': self.feature_names, 'selected': self.state.selected,
-                                'cold_size': self.state.cold_size}
+                                'cold_size': self.state.cold_size, 'variance_scale': self.state.variance_scale}
         arrays = {'ids': np.array(self.ids, dtype=str), 'x': self.x, 'y': self.y}
         state = self.state
         if state.x_mean is not None and state.x_std is not None:
@@ -521,7 +556,7 @@ class GprModel:
         if fitted is not None:
             meta['fitted'] = {'version': fitted.version, 'dataset_size': fitted.dataset_size,
                               'y_mean': fitted.y_mean, 'y_std': fitted.y_std, 'noise_floor': fitted.noise_floor,
-                              'features': fitted.features.tolist()}
+                              'features': fitted.features.tolist(), 'variance_scale': fitted.variance_scale}
             arrays.update(fitted.hyper.to_state('fitted'))
         if self.last_report is not None:
             meta['last_report'] = asdict(self.last_report)
@@ -538,6 +573,7 @@ class GprModel:
         model.version = int(meta['version'])
         state = model.state
         state.selected, state.cold_size = [int(i) for i in meta['selected']], int(meta['cold_size'])
+        state.variance_scale = float(meta.get('variance_scale', 1.0))
         if 'x_mean' in arrays:
             state.x_mean, state.x_std = np.asarray(arrays['x_mean'], float), np.asarray(arrays['x_std'], float)
         if 'all_lengthscale' in arrays:
@@ -552,10 +588,76 @@ class GprModel:
                 features=np.array(fitted['features']), x_mean=state.x_mean, x_std=state.x_std,
                 y_mean=float(fitted['y_mean']), y_std=float(fitted['y_std']), hyper=Hyper.from_state(arrays, 'fitted'),
                 x_train=model.x[:size], y_train=model.y[:size], noise_floor=float(fitted['noise_floor']),
-                version=int(fitted['version']))
+                version=int(fitted['version']), variance_scale=float(fitted.get('variance_scale', 1.0)))
         if 'last_report' in meta:
             model.last_report = FitReport(**meta['last_report'])
         return model
+
+
+@dataclass(frozen=True)
+class _Scaling:
+    """The standardisation of a dataset and the noise's floor and prior in its units."""
+
+    x_mean: np.ndarray
+    x_std: np.ndarray
+    y_mean: float
+    y_std: float
+    config: GprConfig
+
+    @property
+    def floor(self) -> float:
+        return (self.config.noise_floor_mm / self.y_std) ** 2
+
+    @property
+    def noise_loc(self) -> float:
+        return 2.0 * math.log(self.config.noise_prior_mm / self.y_std)
+
+    def tensors(self, x: np.ndarray, y: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        return torch.as_tensor((x - self.x_mean) / self.x_std), torch.as_tensor((y - self.y_mean) / self.y_std)
+
+
+def _stages(x: torch.Tensor, y: torch.Tensor, state: _FitState, *, cold: bool, scaling: _Scaling,
+            rng: np.random.Generator, restarts: int) -> tuple[Hyper | None, list[int], list[int], Hyper]:
+    """Stage A (ARD on every feature, selection grown from ``state.selected``) and stage B (the
+    working model on the selection), from ``state``'s hyperparameters unless ``cold``."""
+    config, floor, noise_loc = scaling.config, scaling.floor, scaling.noise_loc
+    d = x.shape[1]
+    if d <= config.min_feature_subset:
+        selected, newly, hyper_all = list(range(d)), list(range(d)), None
+    else:
+        default = Hyper(np.full(d, math.sqrt(d)), 1.0, max(0.1, 2 * floor))
+        if cold:
+            starts = [default] + [Hyper(default.lengthscale * np.exp(rng.normal(0, 0.5, d)), 1.0, 0.1)
+                                  for _ in range(restarts - 1)]
+            if state.hyper_all is not None:
+                starts.append(state.hyper_all)
+            hyper_all, _ = fit_hyper(x, y, starts, floor, config.cold_maxiter, noise_prior_loc=noise_loc)
+        else:
+            assert state.hyper_all is not None
+            hyper_all, _ = fit_hyper(x, y, [state.hyper_all], floor, config.warm_maxiter, noise_prior_loc=noise_loc)
+        newly = select_features(hyper_all.lengthscale, config)
+        selected = grow_subset(state.selected, newly, hyper_all.lengthscale, config.max_feature_subset)
+
+    working = state.hyper_working
+    noise = working.noise if working else max(0.1, 2 * floor)
+    if config.working_kernel == 'se':
+        isotropic = np.array([math.sqrt(len(selected))])
+        starts = [Hyper(working.lengthscale[:1] if working is not None and working.lengthscale.size == 1
+                        else isotropic, working.outputscale if working else 1.0, noise)]
+        if cold:
+            starts.append(Hyper(isotropic, 1.0, max(0.1, 2 * floor)))
+    else:
+        previous = dict(zip(state.selected, working.lengthscale, strict=True)) \
+            if working is not None and working.lengthscale.size == len(state.selected) else {}
+        source = hyper_all.lengthscale if hyper_all is not None else np.full(d, math.sqrt(d))
+        starts = [Hyper(np.array([previous.get(i, source[i]) for i in selected]),
+                        working.outputscale if working else 1.0, noise)]
+        if cold:
+            starts.append(Hyper(np.full(len(selected), math.sqrt(len(selected))), 1.0, max(0.1, 2 * floor)))
+    hyper_working, _ = fit_hyper(x[:, selected], y, starts, floor,
+                                 config.cold_maxiter if cold else config.working_warm_maxiter,
+                                 noise_prior_loc=noise_loc)
+    return hyper_all, newly, selected, hyper_working
 
 
 def select_features(lengthscale: np.ndarray, config: GprConfig) -> list[int]:

@@ -128,9 +128,23 @@ def test_predictions_equal_eq13_in_numpy_and_scikit_learn_and_gpytorch() -> None
 
 def fitted_model(n: int = 60, d: int = 30, relevant: tuple[int, ...] = (3, 11, 17), **config: object) -> GprModel:
     x, y = sparse_problem(n, d, relevant)
-    model = GprModel('m', GprConfig(**{'min_feature_subset': 5, 'max_feature_subset': 10, **config}))  # type: ignore[arg-type]
+    # The synthetic gauge is 0.005 mm good: its floor, not the cell's. Three relevant features among
+    # ten selected: a sparse problem, where the working model needs a lengthscale per feature.
+    model = GprModel('m', GprConfig(**{'min_feature_subset': 5, 'max_feature_subset': 10, 'noise_floor_mm': 0.001,
+                                        'working_kernel': 'ard', **config}))  # type: ignore[arg-type]
     model.train([f's{i}' for i in range(n)], x.ravel(), d, y, names(d))
     return model
+
+
+def test_the_isotropic_working_model_has_one_lengthscale_and_still_predicts() -> None:
+    model = fitted_model(working_kernel='se')
+    assert model.fitted is not None and model.fitted.hyper.lengthscale.size == 1
+    x, y = sparse_problem(200, 30, (3, 11, 17), seed=9)
+    _, (mean, _, std_y) = model.predict(x.ravel(), 30, [])
+    assert float(np.sqrt(np.mean((mean - y) ** 2))) < 0.5 * y.std()
+    # Cross-validated calibration: held-out z-scores roughly unit.
+    assert 0.3 < float(np.mean(((mean - y) / std_y) ** 2)) < 3.0
+    assert model.last_report is not None and model.last_report.variance_scale > 0
 
 
 def test_the_relevant_features_are_recovered_and_the_model_predicts_held_out_rows() -> None:

@@ -43,6 +43,9 @@ from cell_bringup.node_main import run_node
 from orchestrator.errors import AbortRequestedError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
+    DECISION_STDS,
+    MODEL_TARGETS,
+    PROTOCOLS,
     Control,
     Features,
     HoleResult,
@@ -284,8 +287,17 @@ class Orchestrator(Node):
         for name, default, description, low, high in integers:
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=description, integer_range=[IntegerRange(from_value=low, to_value=high)]))
-        self.declare_parameter('evaluation_mode', True, ParameterDescriptor(
-            description='Also measure every cut the algorithm does not inspect, for evaluation only.'))
+        strings = (
+            ('protocol', 'paper', f'What becomes of the cuts the procedure does not inspect ({", ".join(PROTOCOLS)}): '
+             'paper = measured all the same, the measured E1 corrects cut 2, only scoring otherwise; '
+             'closed-loop = the predicted error corrects, measured for scoring; production = not measured.'),
+            ('model_target', 'offset', f'What the models learn ({", ".join(MODEL_TARGETS)}): the depth of the cut, '
+             'mm, or its offset from the commanded target.'),
+            ('decision_std', 'y', f'The predictive std compared with theta ({", ".join(DECISION_STDS)}): '
+             'y = of a new measurement, f = of the latent function.'),
+        )
+        for name, text, description in strings:
+            self.declare_parameter(name, text, ParameterDescriptor(description=description))
         self.declare_parameter('third_cut', True, ParameterDescriptor(
             description='Offer a third cut to a hole shallow by more than delta.'))
         self.declare_parameter('journal_path', '', ParameterDescriptor(
@@ -391,7 +403,8 @@ class Orchestrator(Node):
             perturbation_limit_sigma=value('perturbation_limit_sigma').value,
             theta1_mm=value('theta1_mm').value, theta2_mm=value('theta2_mm').value,
             delta_mm=value('delta_mm').value, initial_dataset_size=value('initial_dataset_size').value,
-            third_cut=value('third_cut').value, evaluation_mode=value('evaluation_mode').value,
+            third_cut=value('third_cut').value, protocol=value('protocol').value,
+            model_target=value('model_target').value, decision_std=value('decision_std').value,
             seed=value('seed').value, min_target_mm=value('min_target_mm').value,
             max_target_mm=value('max_target_mm').value, retries=value('retries').value)
 

@@ -16,16 +16,26 @@ Otherwise the error is estimated from the prediction (line 20). A cut whose sign
 valid cannot be predicted: it is inspected and never added. A third cut (T3 = T2 - E2) is
 offered when the hole is shallow by more than delta; it has no model and is always inspected.
 
-What the models learn is the depth reached relative to the commanded target, Y_n - T_n (the
-systematic error B_i plus the random and load terms of eq. 6), and a prediction is T_n plus it. The
-target is known before the cut, and learning the depth itself breaks down for Model 2: in its
-initial phase every E1 is measured, so every second cut ends near D2 whatever its target, and a
-model of Y2 learns a constant; once E1 comes from Model 1's predictions, Y2 moves with T2 and that
-constant is confidently wrong (seen on the cell: errors to 0.2 mm at a predicted std of 0.02 mm).
+What a model predicts is the depth its cut reaches, in mm, with the commanded target as its
+prior mean (``model_target='offset'``): it learns Y_n - T_n (the systematic error B_i plus the
+load, random and spring-back terms) and a prediction is T_n plus it. ``model_target='depth'``
+learns the depth with a constant mean, as the paper's section 5 words it; on the simulated cell it
+predicts worse from the initial 43 rows (an SE kernel must learn the one-for-one dependence on the
+target from them: held-out rmse 0.07-0.09 mm against 0.05 mm) and overspends Model 1's inspections,
+so the offset parametrisation is the default. Either way the predictive std is that of the depth.
+The decision compares theta with the std of a new measurement (``decision_std='y'``: what the
+prediction is likely to be off by, the quantity whose +-2 std coverage the report checks, and
+what MATLAB's fitrgp returns as the prediction's std); ``decision_std='f'`` uses the latent
+function's, which a threshold near the noise level never reaches.
 
-In evaluation mode (the paper's section 5) every cut that the algorithm did not inspect is also
-measured, and that value is only recorded (``evaluation_depth_mm``): it never enters a decision
-or a dataset.
+The protocol (``PROTOCOLS``) says what happens to the cuts the procedure did not inspect:
+
+- ``paper`` (section 5, 5.2): every cut is measured all the same and cut 2 is corrected with
+  the measured E1, as the paper's experiment did; the procedure's decisions run beside it and
+  the models learn only the labels they requested; the other measurements only score them;
+- ``closed-loop``: the error of such a cut is estimated from the prediction (line 20) and
+  corrects the next target; every cut is still measured, for scoring only;
+- ``production``: no measurement beyond those requested.
 
 The procedure talks to the cell through a ``CellPort`` (the node's adapter, or fakes in the
 tests). Every port call is bounded by the port; a failure the port calls retryable is retried
@@ -76,6 +86,11 @@ class State(enum.IntEnum):
     ABORTED = 16
 
 
+PROTOCOLS = ('paper', 'closed-loop', 'production')
+MODEL_TARGETS = ('depth', 'offset')
+DECISION_STDS = ('y', 'f')
+
+
 class Verdict(enum.IntEnum):
     """A hole's verdict (the values of cell_msgs/HoleRecord)."""
 
@@ -101,7 +116,9 @@ class ProcedureConfig:
     delta_mm: float = 0.2
     initial_dataset_size: int = 43
     third_cut: bool = True
-    evaluation_mode: bool = True
+    protocol: str = 'paper'
+    model_target: str = 'offset'
+    decision_std: str = 'y'
     seed: int = 0
     # Targets outside these limits are never sent: the hole goes to manual inspection.
     min_target_mm: float = 0.5
@@ -114,6 +131,11 @@ class ProcedureConfig:
 
     def theta_mm(self, model: int) -> float:
         return self.theta1_mm if model == 1 else self.theta2_mm
+
+    @property
+    def scored(self) -> bool:
+        """Whether the cuts the procedure did not inspect are measured too."""
+        return self.protocol != 'production'
 
     def check(self) -> None:
         """ValueError naming the first parameter that makes no sense."""
@@ -130,6 +152,10 @@ class ProcedureConfig:
             raise ValueError('min_target_mm must be below max_target_mm')
         if self.retries < 0 or self.inspection_retries < 0:
             raise ValueError('retries and inspection_retries must be >= 0')
+        for name, allowed in (('protocol', PROTOCOLS), ('model_target', MODEL_TARGETS),
+                              ('decision_std', DECISION_STDS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f'{name} must be one of {", ".join(allowed)}, got {getattr(self, name)!r}')
 
 
 def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float, limit_sigma: float = 2.0) -> float:
@@ -145,6 +171,11 @@ def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float, limit_s
         value = float(rng.normal(0.0, sigma_p_mm))
         if limit_sigma <= 0 or abs(value) <= limit_sigma * sigma_p_mm:
             return value
+
+
+def decision_std_mm(config: ProcedureConfig, record: CutRecord) -> float:
+    """The predictive std that the threshold rule compares with theta (NaN: no prediction)."""
+    return record.predicted_std_y_mm if config.decision_std == 'y' else record.predicted_std_f_mm
 
 
 def record_id(campaign_id: str, panel: int, hole: int, cut: int) -> str:
@@ -369,7 +400,7 @@ class Procedure:
         self._perturbation = perturbation or (lambda panel, hole: perturbation_mm(
             config.seed, panel, hole, config.sigma_p_mm, config.perturbation_limit_sigma))
         self._skip_inspection = skip_inspection or (
-            lambda panel, hole, record: record.predicted_std_f_mm <= record.threshold_mm)  # NaN: not confident
+            lambda panel, hole, record: decision_std_mm(config, record) <= record.threshold_mm)  # NaN: not confident
         self.campaign_id = ''
         self.holes: list[tuple[int, int]] = []
         self.results: list[HoleResult] = []
@@ -596,11 +627,13 @@ class Procedure:
             self._log(f'{rid}: signals not valid ({"; ".join(features.issues)}): inspected, not learnt')
         if self._confident(record, features, model):
             record.error_mm, record.error_estimated = record.predicted_depth_mm - nominal_mm, True
-            if self.config.evaluation_mode:
+            if self.config.scored:
                 self._enter(State.INSPECT)
                 evaluation = self._inspect(f'{rid}_eval', attempts=1)
                 record.evaluated = evaluation.valid
                 record.evaluation_depth_mm = evaluation.depth_mm if evaluation.valid else math.nan
+                if evaluation.valid and self.config.protocol == 'paper':  # the measured error corrects
+                    record.error_mm, record.error_estimated = evaluation.depth_mm - nominal_mm, False
         else:
             self._measure_and_learn(record, features, model)
         self.journal.append({'event': 'cut_decided', 'panel': result.panel, 'hole': result.hole, 'cut': n,
@@ -636,7 +669,8 @@ class Procedure:
         self._enter(State.PREDICT)
         prediction = self._call(f'predict with model {model}', self.port.predict, model, features)
         record.predicted = True
-        record.predicted_depth_mm = record.target_mm + prediction.mean_mm  # the model learns Y - T
+        record.predicted_depth_mm = prediction.mean_mm + (record.target_mm if self.config.model_target == 'offset'
+                                                          else 0.0)
         record.predicted_std_f_mm = prediction.std_f_mm
         record.predicted_std_y_mm = prediction.std_y_mm
         record.dataset_size = prediction.dataset_size
@@ -657,9 +691,9 @@ class Procedure:
         if model and features.valid:
             self._enter(State.LEARN)
             fit = self.dataset_size[model] + 1 >= self.config.initial_dataset_size
+            label = measurement.depth_mm - (record.target_mm if self.config.model_target == 'offset' else 0.0)
             self.dataset_size[model] = self._call(f'train model {model}', self.port.train, model,
-                                                  record.record_id, features,
-                                                  measurement.depth_mm - record.target_mm, fit)
+                                                  record.record_id, features, label, fit)
             record.added_to_dataset = True
 
     def _inspect(self, capture_id: str, *, attempts: int) -> Measurement:

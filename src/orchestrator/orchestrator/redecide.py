@@ -53,15 +53,24 @@ from cell_bringup.bag import BagError, BagReader
 from cell_bringup.campaign import latest_per_hole
 from cell_bringup.errors import CellError
 from orchestrator.errors import StepError
-from orchestrator.procedure import CutRecord, Features, HoleResult, Measurement, Prediction, Procedure, ProcedureConfig
+from orchestrator.procedure import (
+    MODEL_TARGETS,
+    CutRecord,
+    Features,
+    HoleResult,
+    Measurement,
+    Prediction,
+    Procedure,
+    ProcedureConfig,
+)
 
 POLICIES = ('active', 'random')
 # The paper's operating point (section 4.2).
 PAPER_THETA_MM, PAPER_INITIAL = 0.06, 43
 # The sweep: thetas for both models together, then initial sizes and feature subsets at the paper's theta.
-SWEEP_THETAS_MM = (0.0075, 0.01, 0.015, 0.02, 0.03, 0.06)
+SWEEP_THETAS_MM = (0.045, 0.05, 0.055, 0.06, 0.07, 0.08)  # around the models' noise (std_y never falls below it)
 SWEEP_INITIAL_SIZES = (20, 80)
-SWEEP_FEATURE_SUBSETS = (10, 60)  # at 10 or 20 the relevance mass already fills the cap of 40
+SWEEP_FEATURE_SUBSETS = (10, 40)
 _RECORD_ID = re.compile(r'^(?P<base>.*_p(?P<panel>\d+)_h(?P<hole>\d+)_c(?P<cut>\d+))(?:_eval|_r\d+)*$')
 
 
@@ -154,7 +163,7 @@ def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCam
     evaluated = sum(c.record.evaluated and not c.record.inspected for h in recorded for c in h.cuts.values())
     if unmeasured and not evaluated:
         raise RedecideError(f'{bag}: no cut was measured for evaluation: redecide needs an evaluation-mode '
-                            'campaign (cell run without --no-evaluation)')
+                            'campaign (cell run with --protocol paper or closed-loop)')
     # The few whose evaluation measurement failed stay unmeasured: inspecting them fails again.
     return RecordedCampaign(records[0].campaign_id, recorded, recorded_config(recorded), bool(truth))
 
@@ -167,8 +176,16 @@ def recorded_config(holes: Sequence[RecordedHole]) -> ProcedureConfig:
     defaults = ProcedureConfig()
     cut = {n: [h.cuts[n].record for h in holes if n in h.cuts] for n in (1, 2)}
     initial = [min((c.dataset_size for c in cut[n] if c.predicted), default=0) for n in (1, 2)]
+    # The protocol shows in the cuts a model did not inspect: measured all the same and the error
+    # measured (paper), or the error estimated from the prediction (closed-loop).
+    skipped = [c for n in (1, 2) for c in cut[n] if c.predicted and not c.inspected]
+    protocol = defaults.protocol
+    if any(c.evaluated and not c.error_estimated for c in skipped):
+        protocol = 'paper'
+    elif skipped:
+        protocol = 'closed-loop' if any(c.evaluated for c in skipped) else 'production'
     return dataclasses.replace(
-        defaults,
+        defaults, protocol=protocol,
         d1_mm=first((c.nominal_mm for c in cut[1]), defaults.d1_mm),
         d2_mm=first((c.nominal_mm for c in cut[2]), defaults.d2_mm),
         delta_mm=first((h.record.tolerance_mm for h in holes), defaults.delta_mm),
@@ -268,6 +285,7 @@ class Setting:
     theta2_mm: float | None = None
     initial_dataset_size: int | None = None
     min_feature_subset: int = 20
+    model_target: str | None = None
     policy: str = 'active'
     # The random policy's inspections per model after the initial phase (from the active run).
     budget: tuple[int, int] = (0, 0)
@@ -276,13 +294,15 @@ class Setting:
     def _merged(self, recorded: ProcedureConfig) -> ProcedureConfig:
         changes: dict[str, Any] = {name: value for name, value in (
             ('theta1_mm', self.theta1_mm), ('theta2_mm', self.theta2_mm),
-            ('initial_dataset_size', self.initial_dataset_size)) if value is not None}
+            ('initial_dataset_size', self.initial_dataset_size), ('model_target', self.model_target))
+            if value is not None}
         return dataclasses.replace(recorded, **changes)
 
     def label(self, recorded: ProcedureConfig) -> str:
         config = self._merged(recorded)
+        target = '' if self.model_target is None else f' target {self.model_target}'
         return (f'{self.policy} theta {config.theta1_mm:g}/{config.theta2_mm:g} initial '
-                f'{config.initial_dataset_size} fs {self.min_feature_subset}')
+                f'{config.initial_dataset_size} fs {self.min_feature_subset}{target}')
 
     def config(self, recorded: ProcedureConfig) -> ProcedureConfig:
         """The procedure's parameters of this setting, checked."""
@@ -457,6 +477,10 @@ def sweep_settings(recorded: ProcedureConfig) -> list[Setting]:
                  for n in SWEEP_INITIAL_SIZES]
     settings += [Setting(theta1_mm=PAPER_THETA_MM, theta2_mm=PAPER_THETA_MM, initial_dataset_size=PAPER_INITIAL,
                          min_feature_subset=k) for k in SWEEP_FEATURE_SUBSETS]
+    # The other parametrisation of the models, side by side with the default at the paper's point.
+    other = next(t for t in MODEL_TARGETS if t != recorded.model_target)
+    settings.append(Setting(theta1_mm=PAPER_THETA_MM, theta2_mm=PAPER_THETA_MM, initial_dataset_size=PAPER_INITIAL,
+                            model_target=other))
     return settings
 
 
@@ -606,7 +630,8 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='cell redecide', description='Run the two-step active-learning procedure offline on an evaluation-mode '
         'campaign bag with other parameters, and report what they would have done.')
-    parser.add_argument('bag', help='a campaign bag recorded in evaluation mode (cell run, the default)')
+    parser.add_argument('bag', help='a campaign bag whose every cut was measured (cell run --protocol paper or '
+                        'closed-loop)')
     parser.add_argument('--theta', type=float, help='theta of both models, mm')
     parser.add_argument('--theta1', type=float, help='theta of Model 1, mm (default: as recorded)')
     parser.add_argument('--theta2', type=float, help='theta of Model 2, mm (default: as recorded)')
@@ -614,8 +639,11 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
                         'recorded)')
     parser.add_argument('--min-feature-subset', type=int, default=20, help='the GPR\'s minimum feature subset '
                         '(default 20, the cell\'s)')
+    parser.add_argument('--model-target', choices=MODEL_TARGETS,
+                        help='what the models learn: offset (Y - T, the default) or depth (default: as recorded)')
     parser.add_argument('--policy', choices=POLICIES, default='active',
-                        help='active (std_f > theta, the paper\'s) or random: the same budget at random holes')
+                        help='active (inspect when the predictive std > theta, the paper\'s) or random: the same '
+                        'budget at random holes')
     parser.add_argument('--seed', type=int, default=1, help='seed of the random policy (default 1)')
     parser.add_argument('--holes', type=int, default=0, help='only the first N holes (default all)')
     parser.add_argument('--sweep', action='store_true',
@@ -642,7 +670,7 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
         theta1 = args.theta1 if args.theta1 is not None else args.theta
         theta2 = args.theta2 if args.theta2 is not None else args.theta
         setting = Setting(theta1_mm=theta1, theta2_mm=theta2, initial_dataset_size=args.initial_dataset_size,
-                          min_feature_subset=args.min_feature_subset)
+                          min_feature_subset=args.min_feature_subset, model_target=args.model_target)
         recorded_outcome = replay(campaign, Setting())
         active = recorded_outcome if setting == Setting() else replay(campaign, setting)
         outcome = active

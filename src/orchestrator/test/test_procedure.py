@@ -113,7 +113,8 @@ class FakeCell:
         self._enter('predict', model)
         index = self.predictions[model]
         self.predictions[model] += 1
-        return Prediction(features.values[0] + self.prediction_error_mm, self.std(model, index), 0.03,
+        std_f = self.std(model, index)  # and a measurement noise of 0.03 mm
+        return Prediction(features.values[0] + self.prediction_error_mm, std_f, math.hypot(std_f, 0.03),
                           len(self.datasets[model]))
 
     def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
@@ -176,7 +177,7 @@ def test_the_threshold_decides_both_ways_and_an_inspected_cut_refits_before_the_
     # Model 1 is unsure on its 1st and 3rd prediction; model 2 only on its 2nd.
     unsure = {(1, 0), (1, 2), (2, 1)}
     cell = FakeCell(std=lambda model, index: 0.08 if (model, index) in unsure else 0.05)
-    procedure, _, records = run(cell, count=7, evaluation_mode=False)
+    procedure, _, records = run(cell, count=7, protocol='production')
     predicted = records[3:]
     assert [r.cuts[0].inspected for r in predicted] == [True, False, True, False]
     assert [r.cuts[1].inspected for r in predicted] == [False, True, False, False]
@@ -332,18 +333,18 @@ def test_a_target_out_of_range_is_never_sent() -> None:
     assert len([c for c in cell.calls if c[0] == 'cut']) == 1
 
 
-def test_evaluation_measurements_never_enter_decisions_or_datasets() -> None:
+def test_closed_loop_scoring_measurements_never_enter_decisions_or_datasets() -> None:
     unsure = {(1, 1), (2, 2)}
 
-    def campaign(evaluation: bool) -> tuple[FakeCell, list[HoleResult]]:
+    def campaign(protocol: str) -> tuple[FakeCell, list[HoleResult]]:
         cell = FakeCell(std=lambda model, index: 0.08 if (model, index) in unsure else 0.02)
         # An evaluation capture that returned nonsense would show up in any decision that used it.
         cell.measure = lambda capture, depth: Measurement(True, 99.0 if capture.endswith('_eval') else depth)
-        _, _, records = run(cell, count=7, evaluation_mode=evaluation)
+        _, _, records = run(cell, count=7, protocol=protocol)
         return cell, records
 
-    with_evaluation, records = campaign(True)
-    without, plain = campaign(False)
+    with_evaluation, records = campaign('closed-loop')
+    without, plain = campaign('production')
     assert [c for c in with_evaluation.calls if c[0] in ('cut', 'train')] == \
         [c for c in without.calls if c[0] in ('cut', 'train')]
     predicted = [cut for record in records[3:] for cut in record.cuts]
@@ -351,6 +352,32 @@ def test_evaluation_measurements_never_enter_decisions_or_datasets() -> None:
     assert all(cut.evaluation_depth_mm == 99.0 for cut in predicted if not cut.inspected)
     assert all(math.isnan(cut.measured_depth_mm) for cut in predicted if not cut.inspected)
     assert not any(cut.evaluated for record in plain[3:] for cut in record.cuts if not cut.inspected)
+
+
+def test_the_paper_protocol_corrects_with_the_measured_error_and_learns_only_what_it_asked_for() -> None:
+    unsure = {(1, 1), (2, 2)}
+
+    def campaign(protocol: str) -> tuple[FakeCell, list[HoleResult]]:
+        cell = FakeCell(std=lambda model, index: 0.08 if (model, index) in unsure else 0.02)
+        cell.measure = lambda capture, depth: Measurement(True, depth + (0.03 if capture.endswith('_eval') else 0.0))
+        _, _, records = run(cell, count=7, protocol=protocol)
+        return cell, records
+
+    paper_cell, paper = campaign('paper')
+    production_cell, _ = campaign('production')
+    # The same labels asked for and learnt: the scoring measurements enter no dataset.
+    assert [c[2] for c in paper_cell.calls if c[0] == 'train'] == \
+        [c[2] for c in production_cell.calls if c[0] == 'train']
+    for record in paper[3:]:
+        first, second = record.cuts[0], record.cuts[1]
+        assert first.evaluated and not first.error_estimated
+        measured = first.measured_depth_mm if first.inspected else first.evaluation_depth_mm
+        assert first.error_mm == pytest.approx(measured - D1)
+        # T2 = D2 - E1 + P with the measured E1, whatever the model decided.
+        assert second.target_mm == pytest.approx(D2 - (measured - D1) + record.perturbation_mm)
+        if not first.inspected:
+            assert first.predicted and not first.added_to_dataset
+            assert first.evaluation_depth_mm != pytest.approx(first.predicted_depth_mm)
 
 
 def test_pause_holds_at_the_next_state_boundary_and_resume_goes_on() -> None:

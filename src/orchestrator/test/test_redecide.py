@@ -26,7 +26,7 @@ from orchestrator.redecide import (
     write_table,
 )
 
-CAMPAIGN_BAG = Path(__file__).resolve().parents[3] / 'bags' / 'campaign_seed0_eval'
+CAMPAIGN_BAG = Path(__file__).resolve().parents[3] / 'bags' / 'campaign_seed0_paper'
 HOLES = 80  # 43 of initial phase, then 37 decided by each model: enough to see decisions differ
 
 
@@ -35,11 +35,12 @@ def campaign() -> RecordedCampaign:
     return load_campaign(CAMPAIGN_BAG, holes=HOLES)
 
 
-def test_the_bag_is_a_whole_evaluation_mode_campaign() -> None:
+def test_the_bag_is_a_whole_paper_protocol_campaign() -> None:
     whole = load_campaign(CAMPAIGN_BAG)
     assert len(whole.holes) == 308 and whole.has_truth
     assert (whole.config.theta1_mm, whole.config.theta2_mm, whole.config.initial_dataset_size) == (0.06, 0.06, 43)
     assert (whole.config.d1_mm, whole.config.d2_mm, whole.config.delta_mm) == (2.0, 2.74, 0.2)
+    assert whole.config.protocol == 'paper'  # as its records show it
     measured = sum(math.isfinite(c.measured_mm) for h in whole.holes for c in h.cuts.values())
     assert measured >= 0.99 * 616  # every cut measured, but for an evaluation capture that failed
 
@@ -60,7 +61,7 @@ def test_at_the_recorded_parameters_the_replay_makes_the_runs_decisions(campaign
 
 def test_a_higher_theta_never_requests_more_inspections(campaign: RecordedCampaign) -> None:
     counts = []
-    for theta in (0.008, 0.012, 0.02, 0.06):
+    for theta in (0.04, 0.05, 0.06, 0.08):
         outcome = replay(campaign, Setting(theta1_mm=theta, theta2_mm=theta))
         counts.append((outcome.inspections[1], outcome.inspections[2]))
     for lower, higher in itertools.pairwise(counts):
@@ -69,7 +70,7 @@ def test_a_higher_theta_never_requests_more_inspections(campaign: RecordedCampai
 
 
 def test_the_random_policy_spends_the_active_policys_budget(campaign: RecordedCampaign) -> None:
-    active = replay(campaign, Setting(theta1_mm=0.012, theta2_mm=0.012))
+    active = replay(campaign, Setting(theta1_mm=0.05, theta2_mm=0.05))
     budget = (active.later_inspections[1], active.later_inspections[2])
     assert budget[0] > 0
     random = replay(campaign, dataclasses.replace(active.setting, policy='random', budget=budget, seed=3))
@@ -101,11 +102,11 @@ def test_cut_two_moves_with_its_target(campaign: RecordedCampaign) -> None:
 
 
 def test_the_command_and_its_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert redecide_main([str(CAMPAIGN_BAG), '--holes', '50', '--theta', '0.015']) == 0
+    assert redecide_main([str(CAMPAIGN_BAG), '--holes', '50', '--theta', '0.05']) == 0
     out = capsys.readouterr().out
     assert 'the same decisions as the run' in out
     row = json.loads(out.strip().splitlines()[-1])
-    assert row['holes'] == 50 and row['theta1_mm'] == 0.015 and row['inspections_model1'] >= 43
+    assert row['holes'] == 50 and row['theta1_mm'] == 0.05 and row['inspections_model1'] >= 43
     write_table(tmp_path / 'table.csv', [row])
     assert (tmp_path / 'table.csv').read_text().splitlines()[0].startswith('label,policy,theta1_mm')
     assert write_plots(tmp_path, [row, {**row, 'policy': 'random'}])[0].stat().st_size > 10_000

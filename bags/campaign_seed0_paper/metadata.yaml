@@ -2,11 +2,33 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 27886435760200
+    nanoseconds: 13561196125280
   starting_time:
-    nanoseconds_since_epoch: 138523269920
-  message_count: 8096
+    nanoseconds_since_epoch: 0
+  message_count: 8505
   topics_with_message_count:
+  - topic_metadata:
+      name: /cell/inspector/measurement
+      type: cell_msgs/msg/CountersinkMeasurement
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_2469972d561ea0ac056942afded661bb272562da617ca4112856e783bcda8d17
+    message_count: 616
   - topic_metadata:
       name: /cell/orchestrator/hole_records
       type: cell_msgs/msg/HoleRecord
@@ -50,10 +72,10 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0306a8e33129a6a5df0881ef93337b44cb8f7d9503c86e01e1f587b859d48328
-    message_count: 5233
+    message_count: 5369
   - topic_metadata:
-      name: /cell/inspector/measurement
-      type: cell_msgs/msg/CountersinkMeasurement
+      name: /cell/feature_extractor/features
+      type: cell_msgs/msg/CutFeatures
       serialization_format: cdr
       offered_qos_profiles:
       - history: unknown
@@ -71,8 +93,8 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_2469972d561ea0ac056942afded661bb272562da617ca4112856e783bcda8d17
-    message_count: 615
+      type_description_hash: RIHS01_d7f4f36257b0be6ca644c9e5b329b934e7dbe2eca8b5482a51d834311eafbfe7
+    message_count: 616
   - topic_metadata:
       name: /cell/sim/cut_physics
       type: cell_msgs/msg/SimCutPhysics
@@ -93,7 +115,7 @@ rosbag2_bagfile_information:
           sec: 9223372036
           nsec: 854775807
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_faea412734bfd29d46c4aef8be07b1ac5ddc4b436f9b81732c34468c5f4b8698
+      type_description_hash: RIHS01_6972e5e29ee8889dec3e3b072042a7b2ed7e29f30cf4fbf47191b45619d1d859
     message_count: 616
   - topic_metadata:
       name: /cell/sim/hole_truth
@@ -118,28 +140,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_820ff820e84fcf05f71bf467f60f2c78800bf313c1360ad96666aea92aeac9cf
     message_count: 616
   - topic_metadata:
-      name: /cell/feature_extractor/features
-      type: cell_msgs/msg/CutFeatures
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_d7f4f36257b0be6ca644c9e5b329b934e7dbe2eca8b5482a51d834311eafbfe7
-    message_count: 616
-  - topic_metadata:
       name: /cell/gpr/model1/status
       type: cell_msgs/msg/GprStatus
       serialization_format: cdr
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b3001d5952483cbcaf8e3511a21fc128eaff4696977df3b5b949daebeb61664d
-    message_count: 46
+    message_count: 144
   - topic_metadata:
       name: /cell/gpr/model2/status
       type: cell_msgs/msg/GprStatus
@@ -182,17 +182,17 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_b3001d5952483cbcaf8e3511a21fc128eaff4696977df3b5b949daebeb61664d
-    message_count: 46
+    message_count: 220
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
-  - campaign_seed0_eval_0.mcap
+  - campaign_seed0_paper_0.mcap
   files:
-  - path: campaign_seed0_eval_0.mcap
+  - path: campaign_seed0_paper_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 138523269920
+      nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 27886435760200
-    message_count: 8096
+      nanoseconds: 13561196125280
+    message_count: 8505
   custom_data: {}
   ros_distro: jazzy
