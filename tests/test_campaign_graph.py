@@ -49,7 +49,7 @@ def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path
                              env=child_environment(), capture_output=True, text=True, timeout=600, check=False)
     assert studies.returncode == 0, studies.stdout[-3000:] + studies.stderr[-3000:]
     table = (run_dir / 'studies' / 'redecide.csv').read_text().splitlines()
-    assert len(table) == 1 + 16 and table[0].startswith('label,policy')
+    assert len(table) == 1 + 17 and table[0].startswith('label,policy')  # 11 active settings, 6 random
     html = (run_dir / 'report.html').read_text()
     assert 'Studies: the same campaign redecided offline' in html and 'studies/redecide_tradeoff.png' in html
     assert (run_dir / 'studies' / 'redecide_tradeoff.png').stat().st_size > 10_000

@@ -20,10 +20,12 @@ from rosgraph_msgs.msg import Clock
 
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
+from cell_bringup.process_study import gauge_depth_mm
 from cell_bringup.testing import GraphHarness
 from cell_sim.daq_node import SENSOR_QOS
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
+from cell_sim.process_model import ProcessModel
 from cell_sim.scenario import load_scenario
 from cell_sim.signals import timeline
 
@@ -176,9 +178,12 @@ def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
         any(b.record_id == 'p01_h05_c2' and b.end_of_record for b in recorder.blocks[c]) for c in RATES),
         20.0, 'the truth and the last blocks of cut 2')
     check_truth(recorder.truth)
+    model = ProcessModel(load_scenario())
+    first = model.cut(model.site(1, 5), 1, recorder.truth[0].target_mm, engage_depth_mm=0.0)
     for measurement in (published, inspected.measurement):
         assert measurement.valid, measurement.reason
-        assert measurement.depth_mm == pytest.approx(recorder.truth[0].depth_mm, abs=0.01)
+        # What the camera reads is the rim it sees (the gauge's error), to 0.01 mm.
+        assert measurement.depth_mm == pytest.approx(gauge_depth_mm(model, first), abs=0.01)
     for record in ('p01_h05_c1', 'p01_h05_c2'):
         for channel, rate in RATES.items():
             check_stream([b for b in recorder.blocks[channel] if b.record_id == record], rate)
@@ -188,9 +193,17 @@ def check_truth(truths: list[HoleTruth]) -> None:
     first, second = truths[0], truths[1]
     assert (first.cut, second.cut) == (1, 2)
     assert second.engage_depth_mm == first.depth_mm
+    model = ProcessModel(load_scenario())
     for truth in (first, second):
-        assert truth.depth_mm == pytest.approx(
-            truth.target_mm + truth.systematic_mm + truth.load_mm + truth.random_mm + truth.reclamp_mm)
+        # The node's world is the pure process model's, hole by hole (its draws are seeded by the hole).
+        expected = model.cut(model.site(truth.panel, truth.hole), truth.cut, truth.target_mm,
+                             engage_depth_mm=truth.engage_depth_mm)
+        assert truth.depth_mm == pytest.approx(expected.depth_mm, abs=1e-12)
+        assert (truth.systematic_mm, truth.load_mm, truth.random_mm, truth.reclamp_mm) == pytest.approx(
+            (expected.systematic_mm, expected.load_mm, expected.random_mm, expected.reclamp_mm), abs=1e-12)
+        # The cone springs back from the deepest point of the tip (which no truth field carries).
+        assert truth.depth_mm <= truth.target_mm + truth.systematic_mm + truth.load_mm + truth.random_mm \
+            + truth.reclamp_mm + 1e-12
         assert truth.top_diameter_mm == pytest.approx(
             top_diameter_mm(truth.depth_mm, pilot_diameter_mm=4.8, included_angle_deg=100.0))
     assert first.systematic_mm == second.systematic_mm and first.reclamp_mm == 0.0

@@ -19,6 +19,7 @@ from cell_msgs.msg import CutFeatures, HoleTruth
 from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import GraphHarness
 from cell_sim.devices import TRUTH_QOS
+from cell_sim.process_model import ProcessModel
 from cell_sim.scenario import load_scenario
 from orchestrator.feature_extractor_node import FEATURES_QOS
 from orchestrator.features import feature_names
@@ -101,6 +102,7 @@ def test_one_valid_feature_vector_per_cut(extractor: Extractor) -> None:
         received, truth = list(extractor.features), {t.record_id: t for t in extractor.truths}
     assert [f.record_id for f in received] == [c[0] for c in CUTS]  # one each, in order
     feed = load_scenario().process.feed_mm_per_s
+    model = ProcessModel(load_scenario())
     names = list(feature_names())
     for message, (record_id, hole, cut, _) in zip(received, CUTS, strict=True):
         assert (message.panel, message.hole, message.cut) == (1, hole, cut)
@@ -111,8 +113,12 @@ def test_one_valid_feature_vector_per_cut(extractor: Extractor) -> None:
         values = dict(zip(message.names, message.values, strict=True))
         assert (values['hole_number'], values['cut_number']) == (hole, cut)
         assert values['time_in_cut_s'] == message.time_in_cut_s
-        # The time in cut is the depth increment the simulator made over the feed, to 6 ms.
-        expected = (truth[record_id].depth_mm - truth[record_id].engage_depth_mm) / feed
+        # The time in cut is the stroke from the tool's first contact to the target over the feed,
+        # to 6 ms (the contact from the simulator's own model: the same draws, seeded by the hole).
+        cut_truth = truth[record_id]
+        contact = model.cut(model.site(1, hole), cut, cut_truth.target_mm,
+                            engage_depth_mm=cut_truth.engage_depth_mm).contact_mm
+        expected = (cut_truth.target_mm - contact) / feed
         assert message.time_in_cut_s == pytest.approx(expected, abs=0.006)
     first, second, other = received
     assert 0.40 <= first.time_in_cut_s <= 0.47 and 0.12 <= second.time_in_cut_s <= 0.17

@@ -42,7 +42,8 @@ class Gpr:
     def start(self) -> NodeProcess:
         return self.graph.start_node('gpr_service', 'gpr', namespace=self.namespace, parameters=[{
             'data_dir': str(self.data_dir), 'min_feature_subset': 5, 'max_feature_subset': 10,
-            'predict_wait_s': 2.0}])
+            # The synthetic problem's gauge is 3 um good and its depth hangs on two features of ten.
+            'noise_floor_mm': 0.001, 'working_kernel': 'ard', 'predict_wait_s': 2.0}])
 
     @property
     def probe(self) -> GraphProbe:
@@ -97,7 +98,7 @@ def test_train_predict_info_and_status(gpr: Gpr) -> None:
     assert status.ready and status.model_version == 1 and status.dataset_size == 43 and not status.fitting
     assert list(status.selected_features) == list(trained.selected_features)
     assert 'cold fit of 43 rows' in status.message
-    assert status.last_fit_stamp.sec > 0 and status.noise_std >= 0.005 * (1 - 1e-9)
+    assert status.last_fit_stamp.sec > 0 and status.noise_std >= 0.001 * (1 - 1e-9)
     assert (gpr.data_dir / 'model1.gpr.npz').exists()
 
     deferred = gpr.train('model1', ['p2_h0_c1'], *problem(1, seed=3), defer_fit=True)

@@ -512,7 +512,8 @@ def sweep(bag: str | os.PathLike[str], *, holes: int = 0, jobs: int = 0, setting
     say = progress or (lambda text: None)
     rows: list[dict[str, Any]] = []
     # The random policy beside each theta of the paper's initial size and feature subset.
-    with_random = [s for s in active if s.min_feature_subset == 20 and s.initial_dataset_size == PAPER_INITIAL]
+    with_random = [s for s in active if s.min_feature_subset == 20 and s.initial_dataset_size == PAPER_INITIAL
+                   and s.model_target is None]
     total = len(active) + len(with_random)
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs) as pool:
         def run(batch: list[Setting]) -> list[dict[str, Any]]:
