@@ -481,6 +481,7 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
     abs_noninspected = np.abs(error[noninspected])
     with_std = judged & np.isfinite(cut.std_y_mm) & (cut.std_y_mm > 0)
     ratio = np.abs(error[with_std]) / cut.std_y_mm[with_std]
+    ratio_non = np.abs(error[with_std & noninspected]) / cut.std_y_mm[with_std & noninspected]
     reference_source, _ = _source_label(cut.reference_source[judged])
     grid, unplaced = _heatmap(campaign, cut.inspected)
     inspections = int(cut.inspected.sum())
@@ -528,6 +529,7 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
         else None,
         f'coverage_1std_y_pct{m}': _pct(int((ratio <= 1.0).sum()), ratio.size),
         f'coverage_2std_y_pct{m}': _pct(int((ratio <= 2.0).sum()), ratio.size),
+        f'coverage_2std_y_noninspected_pct{m}': _pct(int((ratio_non <= 2.0).sum()), ratio_non.size),
         f'coverage_count{m}': int(ratio.size),
         f'heatmap{m}': grid.tolist(),
         f'heatmap_range{m}': [int(grid.min()), int(grid.max())],
@@ -637,6 +639,8 @@ def _comparison(summary: Mapping[str, Any]) -> list[tuple[str, str, str]]:
             (f'coverage of +-1 / +-2 std_y, Model {m}',
              f'{_fmt(s[f"coverage_1std_y_pct_model{m}"], ".1f")} / {_fmt(s[f"coverage_2std_y_pct_model{m}"], ".1f")} %',
              '(68.3 / 95.4 % if calibrated)'),
+            (f'coverage of +-2 std_y, non-inspected, Model {m}',
+             _fmt(s[f'coverage_2std_y_noninspected_pct_model{m}'], '.1f', ' %'), 'n/a'),
         ]
     lines += [
         ('inspections per position, top / bottom half', f'{s["inspections_top_half"]} / {s["inspections_bottom_half"]}',

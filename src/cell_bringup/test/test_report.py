@@ -196,6 +196,29 @@ def test_holes_with_bad_signals_are_left_out_of_the_reduction_as_the_paper_did()
     assert 'protocol' in summary_text(s) and 'paper' in summary_text(s)
 
 
+def test_inspections_per_panel_the_drifted_panel_and_the_error_by_std_half() -> None:
+    parameters = ReportParameters(initial_dataset_size=1, holes_per_panel=2, rows=2, columns=1, panels=4)
+    second = {'predicted2': False, 'inspected2': True, 'inspection_valid2': True, 'true_depth2_mm': 2.74,
+              'third_cut': False, 'verdict': 'in_tolerance'}
+
+    def hole(panel: int, number: int, std_y: float, error: float, inspected: bool) -> dict[str, Any]:
+        return {'panel': panel, 'hole': number, 'predicted1': True, 'pred1_mm': 2.0, 'std_f1_mm': std_y / 2,
+                'std_y1_mm': std_y, 'inspected1': inspected, 'inspection_valid1': True if inspected else None,
+                'true_depth1_mm': 2.0 + error, **second}
+
+    rows = [hole(2, 1, 0.09, 0.0, True), hole(2, 2, 0.04, 0.02, False),
+            hole(3, 1, 0.05, -0.03, False), hole(3, 2, 0.07, 0.20, False),
+            hole(4, 1, 0.06, 0.05, False), hole(5, 1, 0.08, 0.0, True), hole(5, 2, 0.08, 0.0, True)]
+    s = summarize(rows, parameters)
+    assert s['inspections_after_initial_per_panel_model1'] == {'2': 1, '3': 0, '4': 0, '5': 2}
+    # Panel 5 asked for 2 of 2, panels 2-4 for 1 of 5.
+    assert s['drifted_panel_inspection_ratio_model1'] == pytest.approx(5.0)
+    # Not inspected, by std_y: 0.04 (0.02), 0.05 (0.03) | 0.06 (0.05), 0.07 (0.20).
+    assert s['mean_abs_error_noninspected_by_std_half_mm_model1'] == pytest.approx([0.025, 0.125])
+    assert s['coverage_2std_y_noninspected_pct_model1'] == pytest.approx(75.0)
+    assert s['coverage_2std_y_pct_model1'] == pytest.approx(100.0 * 6 / 7, abs=1e-3)  # rounded to 1e-3 %
+
+
 def test_hand_made_campaign_gives_the_figures_worked_out_by_hand() -> None:
     rows, parameters = hand_made_campaign()
     s = summarize(rows, parameters)
