@@ -1,17 +1,17 @@
 """Benchmark of the GPR models (issue #5). Prints its figures; the last line is one JSON object.
 
-Data: a synthetic stand-in for the cell's cut features (until recorded campaigns exist, issue #8):
-500 cuts, 230 features. The depth reached is the target plus a systematic, pose-dependent error
-and a random one; 24 features carry it (noisy, nonlinear: time in cut, energy, stroke, ...), 6
-carry the hole's position, 80 are mixtures of those with nuisance factors, 120 only nuisance
-factors (spectral shapes, AE bursts). 300 rows are the training stream, 200 are held out.
+Data: the simulated cell's first cuts (cell_bringup.process_study: the process model, the DAQ's
+signal synthesis and the feature extractor, no ROS): the 369 features of each cut and its label as
+Model 1 learns it, the camera's depth (the gauge's reading) less the commanded target. The training
+stream is 300 usable holes of the campaign of seed 0, in order; the 200 held out are the first
+usable holes of seed 1's campaign (another scenario seed: other panel offsets and random draws).
 
 - ours (gpr_service.model, one thread as the node runs): the dataset grown one labelled row at a
   time from 43 to 300, a refit after each (table 2, lines 12-13) -> refit time per row; held-out
   RMSE and NLPD (with std_y) at 300 rows; in-process predict time of one row;
 - the ROS service: a ``gpr`` node in its own ROS domain, trained with the same 300 rows, then
   200 Predict calls of one row each -> round trip time;
-- scikit-learn's GaussianProcessRegressor (ConstantKernel x RBF with 230 lengthscales + WhiteKernel,
+- scikit-learn's GaussianProcessRegressor (ConstantKernel x RBF with one lengthscale per feature + WhiteKernel,
   normalize_y, L-BFGS-B, no restarts, one thread) on the same z-scored rows, fitted at a few sizes
   (``--sklearn-sizes``, default 43, 100, 200: on one thread a fit at 100 rows takes 40 s, at 300
   rows some 20 minutes) in a second process while ours
@@ -48,36 +48,27 @@ from tqdm import tqdm
 from cell_bringup.config import make_node_spec
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import NodeProcess
+from cell_bringup.process_study import simulate_campaign
 from cell_bringup.testing import reserve_domain_id
+from cell_sim.scenario import load_scenario
 from gpr_service.model import GprConfig, GprModel, limit_threads
+from orchestrator.features import feature_names
 
-ROWS, HELD_OUT, FEATURES, INITIAL = 300, 200, 230, 43
+ROWS, HELD_OUT, INITIAL = 300, 200, 43
+FEATURES = len(feature_names())
 
 
-def make_data(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(features, depth) of ROWS + HELD_OUT synthetic cuts; see the module docstring."""
-    rng = np.random.default_rng(seed)
-    n = ROWS + HELD_OUT
-    target = 2.0 + rng.normal(0.0, 0.25, n)
-    u, v = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
-    panel = rng.integers(0, 7, n)
-    systematic = 0.12 + 0.04 * np.sin(2.0 * u) + 0.03 * v**2 + 0.015 * (panel - 3) / 3
-    depth = target + systematic + rng.normal(0.0, 0.008, n)
-    nuisance = rng.normal(size=(n, 12))
-    columns = []
-    for k in range(24):  # carry the depth reached, each its own nonlinearity and noise
-        scale = 0.5 + k / 24
-        columns.append(np.tanh(scale * (depth - 2.1) * 2) + 0.4 * nuisance[:, k % 12] * (k % 3 == 0)
-                       + rng.normal(0, 0.08 + 0.01 * k, n))
-    for k in range(6):  # the hole's position
-        columns.append((u if k % 2 else v) * (1 + 0.1 * k) + rng.normal(0, 0.02, n))
-    informative = np.column_stack(columns)
-    mixing = rng.normal(size=(30, 80)) * (rng.random((30, 80)) < 0.2)
-    mixed = informative @ mixing + nuisance @ rng.normal(size=(12, 80)) + rng.normal(0, 0.5, (n, 80))
-    pure = np.tanh(nuisance @ rng.normal(size=(12, 120)) / 2) + rng.normal(0, 0.2, (n, 120))
-    x = np.column_stack([informative, mixed, pure])
-    order = rng.permutation(FEATURES)  # relevant features are not the first columns
-    return x[:, order], depth
+def make_data() -> tuple[np.ndarray, np.ndarray]:
+    """(features, label) of ROWS + HELD_OUT first cuts of the simulated cell, see the module docstring."""
+    rows = []
+    for seed in (0, 1):
+        scenario = load_scenario(overrides={'seed': seed})
+        holes = [h for h in simulate_campaign(scenario, seed=seed) if h.usable]
+        rows.append(([h.cuts[0].features for h in holes],
+                     [h.cuts[0].gauge_depth_mm - h.cuts[0].outcome.target_mm for h in holes]))
+    x = np.array(rows[0][0][:ROWS] + rows[1][0][:HELD_OUT])
+    y = np.array(rows[0][1][:ROWS] + rows[1][1][:HELD_OUT])
+    return x, y
 
 
 def nlpd(y: np.ndarray, mean: np.ndarray, std: np.ndarray) -> float:

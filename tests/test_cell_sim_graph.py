@@ -20,8 +20,8 @@ from rosgraph_msgs.msg import Clock
 
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
-from cell_bringup.process_study import gauge_depth_mm
 from cell_bringup.testing import GraphHarness
+from cell_sim.camera_view import gauge_depth_mm
 from cell_sim.daq_node import SENSOR_QOS
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
@@ -183,7 +183,7 @@ def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
     for measurement in (published, inspected.measurement):
         assert measurement.valid, measurement.reason
         # What the camera reads is the rim it sees (the gauge's error), to 0.01 mm.
-        assert measurement.depth_mm == pytest.approx(gauge_depth_mm(model, first), abs=0.01)
+        assert measurement.depth_mm == pytest.approx(gauge_depth_mm(model, 1, 5, 1, first.depth_mm), abs=0.01)
     for record in ('p01_h05_c1', 'p01_h05_c2'):
         for channel, rate in RATES.items():
             check_stream([b for b in recorder.blocks[channel] if b.record_id == record], rate)

@@ -26,9 +26,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from cell_sim.geometry import depth_from_diameters_mm
+from cell_sim import camera_view
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
-from cell_sim.renderer import render_countersink
 from cell_sim.scenario import Scenario
 from cell_sim.signals import channel_range, synthesize
 from inspection.measure import measure_countersink
@@ -70,10 +69,8 @@ def feature_config(scenario: Scenario) -> FeatureConfig:
 
 
 def gauge_depth_mm(model: ProcessModel, outcome: CutOutcome) -> float:
-    """The depth that the rim a camera sees implies (the camera node renders that rim)."""
-    tool = model.scenario.tool
-    visible = model.top_diameter_mm(outcome.depth_mm) + 2.0 * model.rim_offset_mm(outcome.site, outcome.cut)
-    return depth_from_diameters_mm(visible, tool.pilot_diameter_mm, included_angle_deg=tool.included_angle_deg)
+    """The depth that the rim a camera sees implies after ``outcome`` (the camera node renders that rim)."""
+    return camera_view.gauge_depth_mm(model, outcome.site.panel, outcome.site.hole, outcome.cut, outcome.depth_mm)
 
 
 def _features(scenario: Scenario, config: FeatureConfig, outcome: CutOutcome) -> tuple[np.ndarray, bool]:
@@ -110,18 +107,14 @@ def simulate_campaign(scenario: Scenario, *, seed: int = 0, panels: int | None =
 def camera_errors(scenario: Scenario, holes: Sequence[SimulatedHole], count: int) -> np.ndarray:
     """Measured minus true depth, mm, of ``count`` rendered images (first cuts, then second, in order)."""
     model = ProcessModel(scenario)
-    camera, tool = scenario.camera, scenario.tool
     errors: list[float] = []
     for cut in [h.cuts[0] for h in holes] + [h.cuts[1] for h in holes]:
         if len(errors) == count:
             break
         outcome = cut.outcome
-        rng = np.random.default_rng([scenario.seed, outcome.site.panel, outcome.site.hole, outcome.cut, 0, 3])
-        offset = rng.normal(0.0, camera.centring_std_mm, 2)
-        top = model.top_diameter_mm(outcome.depth_mm) + 2.0 * model.rim_offset_mm(outcome.site, outcome.cut)
-        rendered = render_countersink(camera, top_diameter_mm=top, hole_diameter_mm=tool.pilot_diameter_mm,
-                                      offset_mm=(float(offset[0]), float(offset[1])), rng=rng)
-        measured = measure_countersink(rendered.image, camera.mm_per_pixel)
+        rendered = camera_view.render_view(model, outcome.site.panel, outcome.site.hole, outcome.cut,
+                                           outcome.depth_mm)
+        measured = measure_countersink(rendered.image, scenario.camera.mm_per_pixel)
         errors.append(measured.depth_mm - outcome.depth_mm if measured.valid else math.nan)
     return np.array(errors)
 

@@ -32,7 +32,6 @@ import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
-import numpy as np
 from cell_msgs.action import Capture
 from cell_msgs.msg import HoleTruth, RobotStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
@@ -44,9 +43,9 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
 from cell_bringup.node_main import run_node, threaded_executor
+from cell_sim.camera_view import render_view
 from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, timed, wait_sim
 from cell_sim.process_model import ProcessModel
-from cell_sim.renderer import render_countersink
 
 FRAME_ID = 'camera_optical'
 # How long a Capture result (holding its 2.56 MB image) is kept for a client to fetch, s. rclpy's
@@ -168,15 +167,9 @@ class Camera(Node):
         return image, info
 
     def _draw(self, panel: int, hole: int, truth: HoleTruth | None, attempt: int) -> tuple[Image, CameraInfo]:
-        camera, tool = self.scenario.camera, self.scenario.tool
-        cut = truth.cut if truth is not None else 0
-        top = tool.pilot_diameter_mm
-        if truth is not None:  # the rim as it looks, not the cone's geometric edge (the gauge's error)
-            top = truth.top_diameter_mm + 2.0 * self.model.rim_offset_mm(self.model.site(panel, hole), cut)
-        rng = np.random.default_rng([self.scenario.seed, panel, hole, cut, attempt, 3])
-        offset = rng.normal(0.0, camera.centring_std_mm, 2)
-        rendered = render_countersink(camera, top_diameter_mm=top, hole_diameter_mm=tool.pilot_diameter_mm,
-                                      offset_mm=(float(offset[0]), float(offset[1])), rng=rng)
+        camera = self.scenario.camera
+        rendered = render_view(self.model, panel, hole, truth.cut if truth is not None else 0,
+                               truth.depth_mm if truth is not None else None, attempt=attempt)
         image = Image(height=camera.height_px, width=camera.width_px, encoding='mono8', is_bigendian=0,
                       step=camera.width_px)
         image.data = rendered.image.tobytes()
