@@ -344,7 +344,8 @@ class Outcome:
         row: dict[str, Any] = {
             'label': self.label, 'policy': self.setting.policy, 'theta1_mm': self.theta1_mm,
             'theta2_mm': self.theta2_mm, 'initial_dataset_size': self.initial_dataset_size,
-            'min_feature_subset': self.setting.min_feature_subset, 'holes': holes}
+            'min_feature_subset': self.setting.min_feature_subset, 'model_target': self.setting.model_target or '',
+            'holes': holes}
         for n in (1, 2):
             errors = np.asarray(self.errors_noninspected[n])
             row[f'inspections_model{n}'] = self.inspections[n]
@@ -550,7 +551,8 @@ def write_plots(directory: Path, rows: Sequence[dict[str, Any]]) -> list[Path]:
 
     def theta_rows(policy: str) -> list[dict[str, Any]]:
         chosen = [r for r in rows if r['policy'] == policy and r['min_feature_subset'] == 20
-                  and r['initial_dataset_size'] == PAPER_INITIAL and r['theta1_mm'] == r['theta2_mm']]
+                  and r['initial_dataset_size'] == PAPER_INITIAL and r['theta1_mm'] == r['theta2_mm']
+                  and not r.get('model_target')]
         return sorted(chosen, key=lambda r: r['theta1_mm'])
 
     def number(value: Any) -> float:
