@@ -11,13 +11,19 @@ A. **Selection.** An ARD squared-exponential GP (eq. 12) on all ``d`` features i
    (FS) *grows*: it is the previous FS plus the newly selected ones ("the current FS is updated to
    include the newly selected features"); only above ``max_feature_subset`` are the least
    relevant dropped.
-B. **Working model.** An ARD-SE GP on the FS only, fitted the same way; its posterior answers
-   the predictions (faster and better conditioned than the 230-feature model).
+B. **Working model.** An SE GP on the FS only (``working_kernel='se'``: one lengthscale, the
+   paper's "GPR-SE" of line 13; ``'ard'``: one per feature), fitted the same way; its posterior
+   answers the predictions.
+C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-validation of stages A
+   and B together scales the predictive variance so that held-out z-scores are unit. Features
+   selected on the noise of a few rows fit those rows and no others (on the simulated cell:
+   training rmse 0.016 mm, held out 0.053 mm), which neither the marginal likelihood nor an
+   in-sample leave-one-out sees.
 
 Predictions carry two standard deviations: ``std_f`` of the latent function (eq. 13, the part
-that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. **The
-inspection decision uses std_f** (the natural reading of eq. 13; a threshold on std_y could never
-fall below the noise). std_y is the one to use for tolerance risk and calibration.
+that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. The
+procedure compares std_y with theta by default (what a measurement is likely to differ from the
+prediction by); both are scaled by the calibration.
 
 Numerics and conventions:
 
@@ -31,11 +37,11 @@ Numerics and conventions:
   (d = 230) and 4 ms (d = 40) per evaluation against 10 and 7 ms through GPyTorch's lazy
   tensors, and exact predictive variances take 0.4 ms against 4 ms for ``ExactGP.__call__``
   (whose fast path, LOVE, is approximate).
-- Priors (where data are few): log-normal on lengthscales with the dimension-scaled location of
-  BoTorch (sqrt(2) + ln(d)/2, scale sqrt(3)), LogNormal(0, 1) on the outputscale and
-  LogNormal(-4, 1) on the standardised noise variance. The noise never falls below
-  ``noise_floor_mm`` (the inspection's repeatability): with hundreds of hyperparameters the fitted
-  noise otherwise comes out too small and the intervals too narrow.
+- Priors (where data are few): log-normal on lengthscales (scale sqrt(3)) whose mode puts two
+  typical z-scored cuts at correlation e^(-1/2) (:func:`lengthscale_prior_loc`), LogNormal(0, 1)
+  on the outputscale and a log-normal on the noise variance whose median is ``noise_prior_mm``.
+  The noise never falls below ``noise_floor_mm``: the labels are no better than the gauge's stated
+  accuracy (the paper's +-0.05 mm).
 - Optimiser: L-BFGS-B (scipy) on the log-hyperparameters within bounds. A refit starts from the
   previous hyperparameters (a warm start, ``warm_maxiter`` iterations); a cold fit from the
   default and a jittered start (best of ``restarts``) runs at the first fit, after ``replace``,
