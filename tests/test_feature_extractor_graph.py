@@ -117,7 +117,7 @@ def test_one_valid_feature_vector_per_cut(extractor: Extractor) -> None:
         # to 6 ms (the contact from the simulator's own model: the same draws, seeded by the hole).
         cut_truth = truth[record_id]
         contact = model.cut(model.site(1, hole), cut, cut_truth.target_mm,
-                            engage_depth_mm=cut_truth.engage_depth_mm).contact_mm
+                            engage_depth_mm=cut_truth.engage_depth_mm).contact_stroke_mm
         expected = (cut_truth.target_mm - contact) / feed
         assert message.time_in_cut_s == pytest.approx(expected, abs=0.006)
     first, second, other = received

@@ -19,7 +19,7 @@ first touches material (AE and power rise) when the tip reaches the surface
 it meets (the pilot hole's edge on a first cut, the cone of the previous cut
 after), so the drive's stroke at that moment reveals the surface-position
 terms B_i + N_r, blurred by the edge's condition (chamfer, burr, resin:
-``contact_mm``); L_n builds with the thrust and Q_n and S_n act at the bottom
+``contact_stroke_mm``); L_n builds with the thrust and Q_n and S_n act at the bottom
 of the cut, after contact: no signal sees Q_n or S_n. The camera sees the
 rim, whose definition in CFRP (rounding, resin, fraying) moves its edge from
 the cone's geometric one (``rim_offset_mm``): the gauge's own error.
@@ -92,10 +92,10 @@ class CutOutcome:
     bad_signal_kind: str
     bad_signal_channel: str
     signal_seed: int
-    # Where the cutting edges first touch material, on the drive's stroke, mm (nan: at the engage
-    # depth less the whole offset, as for a cut whose physics has no contact model).
-    contact_stroke_mm: float = math.nan
-    springback_mm: float = 0.0
+    # Where the cutting edges first touch material, on the drive's stroke, mm, and how far the cone
+    # springs back after the cut, mm.
+    contact_stroke_mm: float
+    springback_mm: float
 
     @property
     def offset_mm(self) -> float:
@@ -110,14 +110,7 @@ class CutOutcome:
     @property
     def engaged_depth_mm(self) -> float:
         """The depth the signals see the tool cut to: its advance past the contact, from the engage depth."""
-        return self.engage_depth_mm + self.target_mm - self.contact_mm
-
-    @property
-    def contact_mm(self) -> float:
-        """The drive's stroke at which the tool touches material, mm."""
-        if math.isfinite(self.contact_stroke_mm):
-            return self.contact_stroke_mm
-        return self.engage_depth_mm - self.tip_offset_mm
+        return self.engage_depth_mm + self.target_mm - self.contact_stroke_mm
 
 
 class ProcessModel:

@@ -92,8 +92,8 @@ def cutting_state(scenario: Scenario, cut: CutOutcome, times_s: Array) -> tuple[
     stroke = stroke_mm(scenario, cut.target_mm, times_s)
     phases = timeline(scenario, cut.target_mm)
     feeding = (times_s >= phases.feed_start_s) & (times_s < phases.feed_end_s)
-    in_material = feeding & (stroke > cut.contact_mm)
-    depth = cut.engage_depth_mm + np.maximum(stroke - cut.contact_mm, 0.0)
+    in_material = feeding & (stroke > cut.contact_stroke_mm)
+    depth = cut.engage_depth_mm + np.maximum(stroke - cut.contact_stroke_mm, 0.0)
     area = np.where(in_material, removal_area_mm2(
         depth, pilot_diameter_mm=tool.pilot_diameter_mm, included_angle_deg=tool.included_angle_deg), 0.0)
     return area * process.feed_mm_per_s, area * process.thrust_n_per_mm2

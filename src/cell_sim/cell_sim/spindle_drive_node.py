@@ -164,7 +164,7 @@ class SpindleDrive(Node):
             mode_damping_ratio=outcome.pose.mode_damping_ratio, energy_factor=outcome.energy_factor,
             ae_factor=outcome.ae_factor, bad_signal_kind=outcome.bad_signal_kind,
             bad_signal_channel=outcome.bad_signal_channel, signal_seed=outcome.signal_seed,
-            contact_stroke_mm=outcome.contact_mm, springback_mm=outcome.springback_mm)
+            contact_stroke_mm=outcome.contact_stroke_mm, springback_mm=outcome.springback_mm)
         message.header.stamp = record_start.to_msg()
         message.header.frame_id = 'spindle'
         return message

@@ -196,7 +196,7 @@ def test_the_cutting_region_lasts_depth_increment_over_feed(scenario: Scenario, 
         assert features.time_in_cut_s == pytest.approx(expected_time_in_cut(scenario, cut), abs=tolerance)
         assert features.values[features.names.index('time_in_cut_s')] == features.time_in_cut_s
         # The stroke where the tool touched material (the cut's contact stroke).
-        assert segmentation.cut_start_stroke_mm == pytest.approx(cut.contact_mm, abs=0.03)
+        assert segmentation.cut_start_stroke_mm == pytest.approx(cut.contact_stroke_mm, abs=0.03)
 
 
 def test_a_2_mm_first_cut_and_its_0_74_mm_second_step(scenario: Scenario) -> None:
