@@ -120,8 +120,10 @@ class FeatureExtractor(Node):
     def _int(self, name: str) -> int:
         return int(self.get_parameter(name).value)
 
-    def _now_s(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+    def _now_s(self) -> float | None:
+        """The node's time, s; None while a sim-time clock has not received /clock (ROS time zero)."""
+        nanoseconds = self.get_clock().now().nanoseconds
+        return nanoseconds * 1e-9 if nanoseconds > 0 else None
 
     def _on_block(self, message: SensorBlock) -> None:
         record = self._assembler.add(block_from_message(message), now_s=self._now_s())
@@ -131,7 +133,9 @@ class FeatureExtractor(Node):
             self._records.put(record)
 
     def _close_stale(self) -> None:
-        for record in self._assembler.close_stale(self._now_s(), self._float('record_timeout_s')):
+        if (now_s := self._now_s()) is None:
+            return
+        for record in self._assembler.close_stale(now_s, self._float('record_timeout_s')):
             self._records.put(record)
 
     def _work(self) -> None:

@@ -190,7 +190,7 @@ class Record:
 @dataclasses.dataclass
 class _OpenRecord:
     first: Block
-    last_activity_s: float
+    last_activity_s: float | None  # None: received before the clock ran
     blocks: dict[str, dict[int, Block]] = dataclasses.field(
         default_factory=lambda: {channel: {} for channel in CHANNELS})
     ended: set[str] = dataclasses.field(default_factory=set)
@@ -251,10 +251,12 @@ class RecordAssembler:
     def open_records(self) -> tuple[str, ...]:
         return tuple(self._open)
 
-    def add(self, block: Block, *, now_s: float = 0.0) -> Record | None:
+    def add(self, block: Block, *, now_s: float | None = 0.0) -> Record | None:
         """Take one block (received at ``now_s``); the record once every channel has ended, else None.
 
-        Blocks without a record id (free-running) and late blocks of closed records are ignored.
+        ``now_s`` None means the clock has not started (a ``use_sim_time`` node before its first /clock):
+        the record's wait is then counted from the first :meth:`close_stale` that knows the time. Blocks
+        without a record id (free-running) and late blocks of closed records are ignored.
         """
         if not block.record_id or block.record_id in self._closed or block.channel not in CHANNELS:
             return None
@@ -279,7 +281,13 @@ class RecordAssembler:
 
     def close_stale(self, now_s: float, timeout_s: float) -> list[Record]:
         """Close, as incomplete, every record without a block for more than ``timeout_s`` before ``now_s``."""
-        stale = [rid for rid, r in self._open.items() if now_s - r.last_activity_s > timeout_s]
+        stale = []
+        for record_id, record in self._open.items():
+            # Not yet timed, or timed before the clock went back (a bag played again): timed from now.
+            if record.last_activity_s is None or record.last_activity_s > now_s:
+                record.last_activity_s = now_s
+            elif now_s - record.last_activity_s > timeout_s:
+                stale.append(record_id)
         return [self._close(rid, f'no block for {timeout_s:g} s') for rid in stale]
 
     def take_evicted(self) -> list[Record]:

@@ -423,3 +423,20 @@ def test_the_config_changes_values_not_names(scenario: Scenario) -> None:
     other = extract_features(record, dataclasses.replace(DEFAULT_CONFIG, columns=4))
     assert other.names == feature_names()
     assert other.values[other.names.index('hole_row')] == 4 and other.values[other.names.index('hole_column')] == 4
+
+
+def test_blocks_received_before_the_clock_started_are_timed_from_its_first_reading(scenario: Scenario) -> None:
+    # A use_sim_time node reads time zero until its first /clock: its first record must not look 880 s old
+    # when the bag's clock arrives (this closed the first record of a replay, without its encoder).
+    cut = CellWorld(ProcessModel(scenario)).cut(3, 6, 2.0)
+    blocks = blocks_of(scenario, simulated(scenario, cut), cut, record_id='p03_h06_c1')
+    assembler = RecordAssembler()
+    assert assembler.add(blocks[0], now_s=None) is None
+    assert assembler.close_stale(now_s=880.0, timeout_s=5.0) == []
+    assert assembler.close_stale(now_s=884.9, timeout_s=5.0) == []
+    records = [r for r in (assembler.add(b, now_s=885.0) for b in blocks[1:]) if r is not None]
+    assert len(records) == 1 and records[0].complete
+    # A clock that goes back (the bag played again) restarts the wait instead of closing at once.
+    assembler.add(blocks_of(scenario, simulated(scenario, cut), cut, record_id='again')[0], now_s=900.0)
+    assert assembler.close_stale(now_s=10.0, timeout_s=5.0) == []
+    assert len(assembler.close_stale(now_s=15.1, timeout_s=5.0)) == 1
