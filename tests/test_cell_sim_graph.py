@@ -260,6 +260,13 @@ def test_a_canceled_cut_stops_short_and_closes_its_record(cell: Cell) -> None:
 
 def test_a_canceled_move_leaves_the_robot_between_holes(cell: Cell) -> None:
     probe = cell.probe
+    # A whole move first: the probe's feedback subscription then matches the server's before the move
+    # to cancel starts (on a loaded machine discovery took longer than that move's middle part).
+    warm_up: list[MoveToHole.Feedback] = []
+    first = probe.send_goal(MoveToHole, f'{cell.namespace}/master_robot/move_to_hole',
+                            MoveToHole.Goal(panel=1, hole=1), feedback=warm_up)
+    assert probe.action_result(first, 60.0).success
+    probe.wait_until(lambda: bool(warm_up), 10.0, 'no feedback')
     feedback: list[MoveToHole.Feedback] = []
     handle = probe.send_goal(MoveToHole, f'{cell.namespace}/master_robot/move_to_hole',
                              MoveToHole.Goal(panel=3, hole=44), feedback=feedback)
