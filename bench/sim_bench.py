@@ -27,7 +27,7 @@ from cell_msgs.msg import SensorBlock
 
 from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import GraphHarness, reserve_domain_id
-from cell_sim.daq_node import SENSOR_QOS
+from cell_common.qos import SENSOR_QOS
 from cell_sim.process_model import CellWorld, ProcessModel
 from cell_sim.renderer import render_countersink
 from cell_sim.scenario import load_scenario

@@ -21,8 +21,8 @@ from rosgraph_msgs.msg import Clock
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.testing import GraphHarness
+from cell_common.qos import SENSOR_QOS
 from cell_sim.camera_view import gauge_depth_mm
-from cell_sim.daq_node import SENSOR_QOS
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
 from cell_sim.process_model import ProcessModel

@@ -18,10 +18,10 @@ from cell_msgs.msg import CutFeatures, HoleTruth
 
 from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import GraphHarness
+from cell_common.qos import RECORD_QOS
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.process_model import ProcessModel
 from cell_sim.scenario import load_scenario
-from orchestrator.feature_extractor_node import FEATURES_QOS
 from orchestrator.features import feature_names
 
 NAMESPACES = itertools.count(1)
@@ -72,7 +72,7 @@ def extractor(graph: GraphHarness, tmp_path: pathlib.Path) -> Iterator[Extractor
     cell = Extractor(probe, namespace)
     subscriptions = [
         probe.node.create_subscription(CutFeatures, f'{namespace}/feature_extractor/features', cell.on_features,
-                                       FEATURES_QOS),
+                                       RECORD_QOS),
         probe.node.create_subscription(HoleTruth, f'{namespace}/sim/hole_truth', cell.on_truth, TRUTH_QOS)]
     try:
         graph.launch(config)

@@ -67,13 +67,15 @@ class Collector:
 
 def play(namespace: str, topics: list[str]) -> CellCommand:
     """Play ``topics`` into ``namespace``, from a second before the first of them (the bag starts with the
-    graph's bring-up), with /clock."""
+    graph's bring-up), with /clock, once every topic's subscription has matched (the blocks are best
+    effort: one published before it matched is lost, and with it its cut)."""
     reader = BagReader(SMALL_BAG)
     first_ns = min(m.log_time_ns for m in reader.messages(set(topics)))
     offset_s = max((first_ns - bag_time_range_ns()[0]) / 1e9 - 1.0, 0.0)
     remaps = [f'{topic}:={namespace}{topic[len("/cell"):]}' for topic in topics]
     return CellCommand('bag', 'play', str(SMALL_BAG), '--rate', str(RATE), '--clock', '100', '--topics', *topics,
                        '--remap', *remaps, '--start-offset', f'{offset_s:.3f}', '--start-paused',
+                       '--wait-for-subscribers', '30',
                        '--node-name', f'player{namespace.replace("/", "_")}')
 
 

@@ -13,10 +13,19 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosbag2_interfaces</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
+  <exec_depend>cell_common</exec_depend>
+  <exec_depend>cell_sim</exec_depend>
+  <exec_depend>inspection</exec_depend>
+  <exec_depend>gpr_service</exec_depend>
+  <exec_depend>orchestrator</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- mcap (bags) has no rosdep key: it comes from pip (requirements.txt). -->
+  <!-- mcap (bags) has no rosdep key: it comes from pip (requirements.in). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>std_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

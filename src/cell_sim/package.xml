@@ -14,7 +14,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
-  <exec_depend>cell_bringup</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>cell_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

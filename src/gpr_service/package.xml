@@ -10,7 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
-  <exec_depend>cell_bringup</exec_depend>
+  <exec_depend>cell_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

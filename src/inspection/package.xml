@@ -11,7 +11,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
-  <exec_depend>cell_bringup</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>cell_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
 

@@ -12,12 +12,15 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
+  <exec_depend>cell_common</exec_depend>
+  <!-- redecide reads bags with cell_bringup's reader: the one import left against the layering (issue 14). -->
   <exec_depend>cell_bringup</exec_depend>
   <exec_depend>gpr_service</exec_depend>  <!-- redecide replays with gpr_service.model -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>cell_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -259,10 +259,9 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
     from cell_msgs.msg import CellState, HoleRecord  # noqa: PLC0415
     from cell_msgs.srv import StartCampaign  # noqa: PLC0415
-    from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: PLC0415
     from std_srvs.srv import Trigger  # noqa: PLC0415
 
-    from cell_bringup.graph import LATCHED_QOS  # noqa: PLC0415
+    from cell_common.qos import LATCHED_QOS, RECORD_QOS  # noqa: PLC0415
 
     began = time.monotonic()
     time.sleep(2.0)  # discovery: let a graph already running in this domain show itself
@@ -279,7 +278,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     probe.node.create_subscription(
         HoleRecord, f'{namespace}/orchestrator/hole_records',
         lambda record: holes_recorded.add((record.panel, record.hole)) if record.campaign_id == campaign_id else None,
-        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        RECORD_QOS)
     for attempt in range(3):
         # A fresh client's first request can go unanswered while discovery settles: ask again
         # unless the orchestrator's state shows that the first request got through.

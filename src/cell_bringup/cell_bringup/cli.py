@@ -255,7 +255,7 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
 
 
 def cmd_bag_play(args: argparse.Namespace) -> int:
-    from cell_bringup.player import Player, PlayOptions  # noqa: PLC0415
+    from cell_bringup.player import PlaybackError, Player, PlayOptions  # noqa: PLC0415
 
     remap = {}
     for rule in args.remap:
@@ -265,7 +265,8 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
         remap[old] = new
     options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics), exclude=args.exclude_topics,
                           regex=args.regex, remap=remap, clock_hz=args.clock, start_offset_s=args.start_offset,
-                          playback_duration_s=args.playback_duration, start_paused=args.start_paused)
+                          playback_duration_s=args.playback_duration, start_paused=args.start_paused,
+                          wait_for_subscribers_s=args.wait_for_subscribers)
     options.check()
     reader = bag.BagReader(args.bag)
     ros = _RosNode(args.node_name, args.ros_args)
@@ -280,6 +281,9 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
         print(f'[cell bag play] playing {len(player.topics)} topics of {args.bag} at rate {args.rate}'
               + (' (paused: call ~/resume)' if args.start_paused else ''), flush=True)
         player.play()
+    except PlaybackError as error:
+        _error(str(error))
+        return EXIT_NOT_READY
     finally:
         ros.close()
     late = sorted(player.errors_ns)
@@ -386,6 +390,9 @@ def _add_bag(verbs: Any) -> None:
     play.add_argument('--start-offset', type=float, default=0.0, metavar='S', help='start this far into the bag')
     play.add_argument('--playback-duration', type=float, default=0.0, metavar='S', help='play only this long')
     play.add_argument('--start-paused', action='store_true', help='wait for ~/resume before playing')
+    play.add_argument('--wait-for-subscribers', type=float, nargs='?', const=60.0, default=0.0, metavar='S',
+                      help='start once every played topic (and /clock) has a matched subscriber, waiting at '
+                           'most S seconds (default 60 when given without a value)')
     play.add_argument('--node-name', default='cell_bag_player', help="the player node's name")
     play.set_defaults(func=cmd_bag_play)
 

@@ -1,8 +1,9 @@
-"""The errors of cell_bringup; each message names what is wrong."""
+"""The errors of cell_bringup; each message names what is wrong (the root is the runtime's)."""
 
+from cell_common.errors import CellError, GraphTimeoutError
 
-class CellError(Exception):
-    """Base of every error the ``cell`` tool reports without a traceback."""
+__all__ = ['CellError', 'ConfigError', 'ExecutableNotFoundError', 'GraphTimeoutError', 'NodeNotReadyError',
+           'PackageNotFoundError', 'RequiredNodeExitedError']
 
 
 class ConfigError(CellError):
@@ -24,6 +25,3 @@ class NodeNotReadyError(CellError):
 class RequiredNodeExitedError(CellError):
     """A node marked ``required`` exited."""
 
-
-class GraphTimeoutError(CellError):
-    """A bounded wait on the ROS graph (node, topic, service, action, message) ran out."""

@@ -19,14 +19,13 @@ import rclpy
 from rclpy.action import get_action_server_names_and_types_by_node
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
-from cell_bringup.calls import BlockingCalls
 from cell_bringup.errors import GraphTimeoutError
+from cell_common.calls import BlockingCalls
+from cell_common.qos import LATCHED_QOS
 
-LATCHED_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 POLL_PERIOD_S = 0.05
 T = TypeVar('T')
 
@@ -154,7 +153,7 @@ class GraphProbe:
         self.wait_until(lambda: f'{name}/_action/send_goal' in self.services(), timeout_s,
                         f'action {name} did not appear')
 
-    # --- calls (see cell_bringup.calls) ------------------------------------------------------
+    # --- calls (see cell_common.calls) ------------------------------------------------------
     def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0) -> Any:
         """Call a service and return its response, waiting at most ``timeout_s`` in all."""
         return self.calls.call(service_type, name, request, timeout_s)

@@ -11,6 +11,12 @@ Control, as rosbag2's player: the services ``~/pause``, ``~/resume``, ``~/toggle
 call /cell_bag_player/set_rate rosbag2_interfaces/srv/SetRate "{rate: 2.0}"``; a rate change keeps
 the current position, a rate that is not > 0 is refused). With ``clock_hz`` > 0 it publishes
 ``/clock`` from the bag's time at that rate while playing, so ``use_sim_time`` nodes follow the bag.
+
+With ``wait_for_subscribers_s`` > 0 (ROS 1 rosbag's ``--wait-for-subscribers``; rosbag2 has no
+such option) playback starts only once every publisher, /clock included, has matched a
+subscription, waiting at most that long (then PlaybackError names the topics without one): a
+best-effort message published before its subscription matched is lost, which lost the first cut
+of a replayed bag on a loaded machine.
 """
 
 from __future__ import annotations
@@ -29,10 +35,14 @@ from rosbag2_interfaces.srv import GetRate, IsPaused, Pause, Resume, SetRate, To
 from rosgraph_msgs.msg import Clock
 
 from cell_bringup.bag import BagMessage, BagReader
-from cell_bringup.errors import ConfigError
+from cell_bringup.errors import CellError, ConfigError
 from cell_bringup.recorder import check_patterns, get_message
 
 SPIN_S = 0.001  # the last millisecond before a message is due is spun, not slept
+
+
+class PlaybackError(CellError):
+    """Playback cannot go on (no subscriber came in time)."""
 
 
 @dataclass
@@ -47,12 +57,13 @@ class PlayOptions:
     start_offset_s: float = 0.0
     playback_duration_s: float = 0.0
     start_paused: bool = False
+    wait_for_subscribers_s: float = 0.0
 
     def check(self) -> None:
         if not self.rate > 0:
             raise ConfigError(f'--rate must be > 0, got {self.rate}')
-        if self.clock_hz < 0 or self.start_offset_s < 0 or self.playback_duration_s < 0:
-            raise ConfigError('--clock, --start-offset and --playback-duration must be >= 0')
+        if min(self.clock_hz, self.start_offset_s, self.playback_duration_s, self.wait_for_subscribers_s) < 0:
+            raise ConfigError('--clock, --start-offset, --playback-duration and --wait-for-subscribers must be >= 0')
         check_patterns(self.exclude, self.regex)
 
     def selects(self, topic: str) -> bool:
@@ -226,8 +237,24 @@ class Player:
         message.clock.sec, message.clock.nanosec = divmod(now, 1_000_000_000)
         self.clock_publisher.publish(message)
 
+    def unmatched(self) -> list[str]:
+        """The published topics (as remapped, and /clock) that no subscription has matched yet."""
+        publishers = list(self.publishers.values()) + ([self.clock_publisher] if self.clock_publisher else [])
+        return sorted(p.topic_name for p in publishers if p.get_subscription_count() == 0)
+
+    def wait_for_subscribers(self) -> None:
+        """Wait (at most ``wait_for_subscribers_s``) until every publisher has matched a subscription."""
+        deadline = time.monotonic() + self.options.wait_for_subscribers_s
+        while (missing := self.unmatched()) and not self._stop.is_set():
+            if time.monotonic() >= deadline:
+                raise PlaybackError(f'no subscriber within {self.options.wait_for_subscribers_s:g} s on '
+                                    f'{", ".join(missing)}')
+            self._stop.wait(0.02)
+
     def play(self) -> int:
         """Play (in loops if asked) until the end or ``stop``; return the messages published."""
+        if self.options.wait_for_subscribers_s > 0:
+            self.wait_for_subscribers()
         while True:
             for message in self._messages():
                 if not self._wait_until(message.log_time_ns):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ from std_msgs.msg import String
 
 from cell_bringup.bag import BagReader, BagWriter, TopicInfo
 from cell_bringup.errors import ConfigError
-from cell_bringup.player import PlaybackClock, Player, PlayOptions, qos_from_dict
+from cell_bringup.player import PlaybackClock, PlaybackError, Player, PlayOptions, qos_from_dict
 
 T0 = 1_700_000_000_000_000_000
 
@@ -54,6 +55,11 @@ def test_the_playback_clock_runs_at_its_rate_and_stops_while_paused() -> None:
 class FakePublisher:
     def __init__(self, name: str, node: FakeNode) -> None:
         self.name, self.node = name, node
+        self.topic_name = name
+        self.subscriptions = 1
+
+    def get_subscription_count(self) -> int:
+        return self.subscriptions
 
     def publish(self, data: bytes) -> None:
         self.node.sent.append((self.name, data))
@@ -67,9 +73,11 @@ class FakeNode:
         self.sent: list[tuple[str, bytes]] = []
         self.on_publish: Any = lambda: None
         self.services: list[str] = []
+        self.publishers: dict[str, FakePublisher] = {}
 
     def create_publisher(self, _type: Any, name: str, _qos: Any) -> FakePublisher:
-        return FakePublisher(name, self)
+        self.publishers[name] = FakePublisher(name, self)
+        return self.publishers[name]
 
     def create_service(self, _type: Any, name: str, _callback: Any) -> str:
         self.services.append(name)
@@ -128,3 +136,21 @@ def test_a_type_that_is_not_installed_is_named(tmp_path: Path) -> None:
         bag.write('/thing', b'\x00\x01\x00\x00\x05\x00\x00\x00', T0)
     with pytest.raises(ConfigError, match=r"/thing: unknown message type 'no_pkg/msg/Thing'"):
         Player(FakeNode(), BagReader(tmp_path / 'bag'), PlayOptions())  # type: ignore[arg-type]
+
+
+def test_playback_waits_for_a_subscriber_on_every_topic_and_names_the_ones_without(tmp_path: Path) -> None:
+    written = two_topic_bag(tmp_path / 'bag')
+    node = FakeNode()
+    options = PlayOptions(rate=1000.0, clock_hz=100.0, wait_for_subscribers_s=0.3, remap={'/a': '/renamed'})
+    player = Player(node, BagReader(tmp_path / 'bag'), options)  # type: ignore[arg-type]
+    node.publishers['/b/c'].subscriptions = 0
+    node.publishers['/clock'].subscriptions = 0
+    began = time.monotonic()
+    with pytest.raises(PlaybackError, match=r'no subscriber within 0.3 s on /b/c, /clock'):
+        player.play()
+    assert time.monotonic() - began >= 0.3 and node.sent == []
+    # Matched meanwhile: playback starts then, from the first message.
+    timer = threading.Timer(0.1, lambda: [setattr(p, 'subscriptions', 1) for p in node.publishers.values()])
+    timer.start()
+    assert player.play() == len(written)
+    assert [m for m in node.sent if m[0] != '/clock'][0] == ('/renamed', written[0][1])

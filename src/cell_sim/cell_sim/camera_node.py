@@ -34,7 +34,6 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 from cell_msgs.action import Capture
 from cell_msgs.msg import HoleTruth, RobotStatus
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -42,9 +41,11 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
-from cell_bringup.node_main import run_node, threaded_executor
+from cell_common.node_main import run_node, threaded_executor
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS
 from cell_sim.camera_view import render_view
-from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, timed, wait_sim
+from cell_sim.devices import TRUTH_QOS, declare_scenario, timed, wait_sim
 from cell_sim.process_model import ProcessModel
 
 FRAME_ID = 'camera_optical'
@@ -79,8 +80,7 @@ class Camera(Node):
         self.model = ProcessModel(self.scenario)
         self.declare_parameter(
             'exposure_time_s', 0.6,
-            ParameterDescriptor(description='Time to expose and transfer an image, s (simulated).',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
+            descriptor('Time to expose and transfer an image, s (simulated).', (0.0, 10.0)))
         self._lock = threading.Lock()
         self._truth: dict[tuple[int, int], HoleTruth] = {}
         self._captures: dict[tuple[int, int, int], int] = {}  # (panel, hole, cut) -> images taken

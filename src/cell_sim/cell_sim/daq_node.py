@@ -30,19 +30,18 @@ import threading
 import numpy as np
 import numpy.typing as npt
 from cell_msgs.msg import SensorBlock, SimCutPhysics
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
-from cell_bringup.node_main import run_node
+from cell_common.node_main import run_node
+from cell_common.parameters import descriptor
+from cell_common.qos import SENSOR_QOS
 from cell_sim.devices import declare_scenario
 from cell_sim.process_model import CutOutcome, PoseEffects, ProcessModel
 from cell_sim.signals import CHANNELS, UNITS, channel_range, synthesize
 
-SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
 RATE_PARAMETERS = {'accel_z': 'accel_rate_hz', 'accel_x': 'accel_rate_hz', 'ae_rms': 'ae_rate_hz',
                    'spindle_power': 'power_rate_hz', 'encoder': 'encoder_rate_hz'}
 FRAMES = {'accel_z': 'spindle_holder', 'accel_x': 'pressure_foot', 'ae_rms': 'pressure_foot',
@@ -94,20 +93,15 @@ class Daq(Node):
         for name, (default, description) in rates.items():
             self.declare_parameter(
                 name, default,
-                ParameterDescriptor(
-                    description=description, read_only=True,
-                    floating_point_range=[FloatingPointRange(from_value=100.0, to_value=51200.0)]))
+                descriptor(description, (100.0, 51200.0), read_only=True))
         self.declare_parameter(
             'block_size', 1024,
-            ParameterDescriptor(
-                description='Samples per published block.', read_only=True,
-                integer_range=[IntegerRange(from_value=16, to_value=65536)]))
+            descriptor('Samples per published block.', (16, 65536), read_only=True))
         self.declare_parameter(
             'latency_s', 0.25,
-            ParameterDescriptor(
-                description='A block is published this long after its last sample, s (simulated): the '
-                            'acquisition buffer, which lets a cut stopped short truncate its record in time.',
-                read_only=True, floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
+            descriptor('A block is published this long after its last sample, s (simulated): the acquisition '
+                       'buffer, which lets a cut stopped short truncate its record in time.', (0.0, 5.0),
+                       read_only=True))
         self._latency = Duration(seconds=float(self.get_parameter('latency_s').value))
         self._block_size = int(self.get_parameter('block_size').value)
         self._rates = {channel: float(self.get_parameter(name).value) for channel, name in RATE_PARAMETERS.items()}

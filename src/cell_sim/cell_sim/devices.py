@@ -6,20 +6,16 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.action.server import ServerGoalHandle
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from cell_common.parameters import descriptor
 from cell_sim.scenario import Scenario, load_scenario
 
 JOINT_NAMES = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6')
 
-# State topics are latched: a late subscriber gets the last value.
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # The truth of the holes: latched, and deep enough that a late camera or
 # evaluator gets a whole panel's worth.
 TRUTH_QOS = QoSProfile(
@@ -33,12 +29,10 @@ def declare_scenario(node: Node) -> Scenario:
     """Declare ``scenario_file`` and ``seed`` and load the scenario they name."""
     node.declare_parameter(
         'scenario_file', '',
-        ParameterDescriptor(description='Scenario YAML merged over the shipped default (empty: the default).',
-                            read_only=True))
+        descriptor('Scenario YAML merged over the shipped default (empty: the default).', read_only=True))
     node.declare_parameter(
         'seed', -1,
-        ParameterDescriptor(description="Seed of the campaign's random draws (-1: the scenario's).",
-                            read_only=True, integer_range=[IntegerRange(from_value=-1, to_value=2**31 - 1)]))
+        descriptor("Seed of the campaign's random draws (-1: the scenario's).", (-1, 2**31 - 1), read_only=True))
     seed = int(node.get_parameter('seed').value)
     overrides = {'seed': seed} if seed >= 0 else None
     return load_scenario(str(node.get_parameter('scenario_file').value) or None, overrides=overrides)

@@ -23,12 +23,13 @@ from __future__ import annotations
 
 from cell_msgs.action import Clamp, MoveToHole, SetPivot
 from cell_msgs.msg import RobotStatus
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
 
-from cell_bringup.node_main import run_node, threaded_executor
-from cell_sim.devices import LATCHED_QOS, timed, wait_sim
+from cell_common.node_main import run_node, threaded_executor
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS
+from cell_sim.devices import timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
@@ -39,16 +40,13 @@ class MasterRobot(RobotBase):
         super().__init__('master_robot', slave=False)
         self.declare_parameter(
             'pivot_time_s', 3.2,
-            ParameterDescriptor(description='Time to swing the pivot between TOOL and CAMERA, s.',
-                                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=20.0)]))
+            descriptor('Time to swing the pivot between TOOL and CAMERA, s.', (0.1, 20.0)))
         self.declare_parameter(
             'align_time_s', 0.6,
-            ParameterDescriptor(description='Vision alignment on the hole after a move, s.',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
+            descriptor('Vision alignment on the hole after a move, s.', (0.0, 10.0)))
         self.declare_parameter(
             'release_time_s', 0.3,
-            ParameterDescriptor(description='Time to retract the pressure foot, s.',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
+            descriptor('Time to retract the pressure foot, s.', (0.0, 10.0)))
         self._slave_status: RobotStatus | None = None
         self._spindle_status: RobotStatus | None = None
         self.create_subscription(RobotStatus, 'slave_robot/status', self._on_slave, LATCHED_QOS)

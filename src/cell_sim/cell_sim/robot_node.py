@@ -8,14 +8,15 @@ from typing import Any
 from cell_msgs.action import Clamp, MoveToHole, SetPivot
 from cell_msgs.msg import RobotStatus
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from cell_sim.devices import JOINT_NAMES, LATCHED_QOS, declare_scenario, timed, wait_sim
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS
+from cell_sim.devices import JOINT_NAMES, declare_scenario, timed, wait_sim
 from cell_sim.kinematics import distance_mm, interpolate, joint_angles_rad, tcp_position_mm
 from cell_sim.process_model import ProcessModel
 
@@ -34,17 +35,14 @@ class RobotBase(Node):
         self._slave = slave
         self.declare_parameter(
             'state_rate_hz', 50.0,
-            ParameterDescriptor(
-                description='Rate of the joint-state and TCP-pose streams, Hz (simulated time).',
-                read_only=True, floating_point_range=[FloatingPointRange(from_value=0.1, to_value=500.0)]))
+            descriptor('Rate of the joint-state and TCP-pose streams, Hz (simulated time).', (0.1, 500.0),
+                       read_only=True))
         self.declare_parameter(
             'speed_mm_per_s', 250.0,
-            ParameterDescriptor(description='TCP speed of a move between holes, mm/s.',
-                                floating_point_range=[FloatingPointRange(from_value=10.0, to_value=2000.0)]))
+            descriptor('TCP speed of a move between holes, mm/s.', (10.0, 2000.0)))
         self.declare_parameter(
             'settle_time_s', 0.8,
-            ParameterDescriptor(description='Settling time added to every move, s.',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]))
+            descriptor('Settling time added to every move, s.', (0.0, 10.0)))
         self.lock = threading.Lock()
         self.status = RobotStatus(robot=name, pivot=RobotStatus.PIVOT_TOOL)
         self.position_mm = tcp_position_mm(self.scenario.layout, None, slave=slave)

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import time
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from cell_bringup.node_main import run_node
+from cell_common.node_main import run_node
+from cell_common.parameters import descriptor
 
 MAX_REAL_TIME_FACTOR = 10_000.0
 
@@ -28,22 +29,13 @@ class SimClock(Node):
         super().__init__('sim_clock')
         self.declare_parameter(
             'real_time_factor', 1.0,
-            ParameterDescriptor(
-                description='Simulated seconds per wall second (1 = real time).',
-                floating_point_range=[FloatingPointRange(
-                    from_value=0.01, to_value=MAX_REAL_TIME_FACTOR)]))
+            descriptor('Simulated seconds per wall second (1 = real time).', (0.01, MAX_REAL_TIME_FACTOR)))
         self.declare_parameter(
             'publish_rate_hz', 100.0,
-            ParameterDescriptor(
-                description='How often /clock is published, per wall second.',
-                read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=1.0, to_value=2000.0)]))
+            descriptor('How often /clock is published, per wall second.', (1.0, 2000.0), read_only=True))
         self.declare_parameter(
             'start_time_s', 0.0,
-            ParameterDescriptor(
-                description='Simulated time at start, s.',
-                read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0e9)]))
+            descriptor('Simulated time at start, s.', (0.0, 1.0e9), read_only=True))
         if self.get_parameter('use_sim_time').value:
             raise ValueError('sim_clock is the time source: it cannot run with use_sim_time')
         self.add_on_set_parameters_callback(self._validate_parameters)

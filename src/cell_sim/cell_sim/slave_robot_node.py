@@ -14,11 +14,12 @@ from __future__ import annotations
 
 from cell_msgs.action import MoveToHole
 from cell_msgs.msg import RobotStatus
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action.server import ServerGoalHandle
 
-from cell_bringup.node_main import run_node, threaded_executor
-from cell_sim.devices import LATCHED_QOS, wait_sim
+from cell_common.node_main import run_node, threaded_executor
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS
+from cell_sim.devices import wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
@@ -29,8 +30,7 @@ class SlaveRobot(RobotBase):
         super().__init__('slave_robot', slave=True)
         self.declare_parameter(
             'contact_time_s', 0.7,
-            ParameterDescriptor(description='Time of the slow advance until the anvil touches the panel, s.',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=20.0)]))
+            descriptor('Time of the slow advance until the anvil touches the panel, s.', (0.0, 20.0)))
         self._master_status: RobotStatus | None = None
         self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
 

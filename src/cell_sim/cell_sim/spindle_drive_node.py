@@ -27,15 +27,16 @@ import threading
 import numpy as np
 from cell_msgs.action import Countersink
 from cell_msgs.msg import HoleTruth, RobotStatus, SimCutPhysics
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.time import Time
 
-from cell_bringup.node_main import run_node, threaded_executor
-from cell_sim.devices import LATCHED_QOS, TRUTH_QOS, declare_scenario, wait_sim
+from cell_common.node_main import run_node, threaded_executor
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS
+from cell_sim.devices import TRUTH_QOS, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.signals import Timeline, cutting_state, stroke_mm, timeline
@@ -50,12 +51,10 @@ class SpindleDrive(Node):
         self.world = CellWorld(ProcessModel(self.scenario))
         self.declare_parameter(
             'min_target_depth_mm', 0.5,
-            ParameterDescriptor(description='Soft limit: shallowest target depth accepted, mm.',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
+            descriptor('Soft limit: shallowest target depth accepted, mm.', (0.0, 5.0)))
         self.declare_parameter(
             'max_target_depth_mm', 4.0,
-            ParameterDescriptor(description='Soft limit: deepest target depth accepted, mm.',
-                                floating_point_range=[FloatingPointRange(from_value=0.5, to_value=8.0)]))
+            descriptor('Soft limit: deepest target depth accepted, mm.', (0.5, 8.0)))
         self._lock = threading.Lock()
         self._cutting = False
         self._master: RobotStatus | None = None

@@ -38,18 +38,15 @@ from typing import Any
 
 from cell_msgs.msg import GprStatus
 from cell_msgs.srv import GprInfo, GprPredict, GprReset, GprTrain
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from cell_bringup.node_main import run_node, threaded_executor
+from cell_common.node_main import run_node, threaded_executor
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS
 
 from . import store
 from .model import GprConfig, GprError, GprModel, limit_threads
-
-LATCHED_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # Model parameters: (name, default, description, range). Defaults are GprConfig's.
 DEFAULTS = GprConfig()
@@ -77,14 +74,6 @@ def default_data_dir() -> Path:
     return Path(os.environ.get('ROS_HOME') or Path.home() / '.ros') / 'cell_gpr'
 
 
-def _descriptor(description: str, bounds: tuple[float, float], integer: bool, **extra: Any) -> ParameterDescriptor:
-    if integer:
-        return ParameterDescriptor(description=description, integer_range=[
-            IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]))], **extra)
-    return ParameterDescriptor(description=description, floating_point_range=[
-        FloatingPointRange(from_value=float(bounds[0]), to_value=float(bounds[1]))], **extra)
-
-
 class Hosted:
     """One model as the node holds it: the model, its lock, its fitting flag and file problem."""
 
@@ -105,23 +94,23 @@ class Gpr(Node):
         super().__init__('gpr')
         self.declare_parameter(
             'model_names', ['model1', 'model2'],
-            ParameterDescriptor(description='Names of the models this node hosts.', read_only=True))
-        self.declare_parameter('data_dir', '', ParameterDescriptor(
-            description='Directory of the models\' files (empty: $ROS_HOME/cell_gpr, ROS_HOME defaulting '
-                        'to ~/.ros).', read_only=True))
+            descriptor('Names of the models this node hosts.', read_only=True))
+        self.declare_parameter('data_dir', '', descriptor(
+            'Directory of the models\' files (empty: $ROS_HOME/cell_gpr, ROS_HOME defaulting to ~/.ros).',
+            read_only=True))
         for name, description, bounds in MODEL_PARAMETERS:
             default = getattr(DEFAULTS, name)
-            self.declare_parameter(name, default, _descriptor(description, bounds, isinstance(default, int),
-                                                              read_only=True))
-        self.declare_parameter('working_kernel', DEFAULTS.working_kernel, ParameterDescriptor(
-            description="Kernel of the working model: 'se' (one lengthscale, the paper's) or 'ard'.", read_only=True))
-        self.declare_parameter('predict_wait_s', 5.0, _descriptor(
-            'How long a Predict waits for a model\'s first fit in progress, s.', (0.0, 600.0), False))
-        self.declare_parameter('train_wait_s', 60.0, _descriptor(
-            'How long a Train waits for another Train of the same model, s.', (0.0, 3600.0), False))
-        self.declare_parameter('threads', 1, _descriptor(
+            self.declare_parameter(name, default, descriptor(description, bounds, integer=isinstance(default, int),
+                                                             read_only=True))
+        self.declare_parameter('working_kernel', DEFAULTS.working_kernel, descriptor(
+            "Kernel of the working model: 'se' (one lengthscale, the paper's) or 'ard'.", read_only=True))
+        self.declare_parameter('predict_wait_s', 5.0, descriptor(
+            'How long a Predict waits for a model\'s first fit in progress, s.', (0.0, 600.0)))
+        self.declare_parameter('train_wait_s', 60.0, descriptor(
+            'How long a Train waits for another Train of the same model, s.', (0.0, 3600.0)))
+        self.declare_parameter('threads', 1, descriptor(
             'Threads of torch and the BLAS libraries (1: two models fit side by side on two cores).', (1, 64),
-            True, read_only=True))
+            read_only=True))
         limit_threads(int(self.get_parameter('threads').value))
 
         config_values = {field.name: self.get_parameter(field.name).value for field in fields(GprConfig)

@@ -25,7 +25,7 @@ from typing import Any
 
 from cell_msgs.action import Capture, Inspect
 from cell_msgs.msg import CountersinkMeasurement
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionClient, ActionServer
 from rclpy.action.server import ServerGoalHandle
 from rclpy.clock import Clock, ClockType
@@ -35,7 +35,8 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.task import Future
 from sensor_msgs.msg import CameraInfo, Image
 
-from cell_bringup.node_main import run_node
+from cell_common.node_main import run_node
+from cell_common.parameters import descriptor
 from inspection.measure import MeasureConfig, Measurement, Reason, decode_mono8, measure_countersink
 from inspection.measure import scale_from_camera_info as scale_of
 
@@ -70,35 +71,29 @@ class Inspector(Node):
         defaults = MeasureConfig()
         self.declare_parameter(
             'tool_angle_deg', defaults.tool_angle_deg,
-            ParameterDescriptor(description='Included angle of the countersink tool, deg.',
-                                floating_point_range=[FloatingPointRange(from_value=60.0, to_value=140.0)]))
+            descriptor('Included angle of the countersink tool, deg.', (60.0, 140.0)))
         self.declare_parameter(
             'hole_diameter_range_mm', list(defaults.hole_diameter_range_mm),
-            ParameterDescriptor(description='Accepted bore diameters [min, max], mm.'))
+            descriptor('Accepted bore diameters [min, max], mm.'))
         self.declare_parameter(
             'top_diameter_range_mm', list(defaults.top_diameter_range_mm),
-            ParameterDescriptor(description='Accepted top-rim diameters [min, max], mm.'))
+            descriptor('Accepted top-rim diameters [min, max], mm.'))
         self.declare_parameter(
             'max_ellipticity', defaults.max_ellipticity,
-            ParameterDescriptor(description='Largest 1 - minor/major of the rim before the tool is judged '
-                                            'not normal to the panel.',
-                                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.5)]))
+            descriptor('Largest 1 - minor/major of the rim before the tool is judged not normal to the panel.',
+                       (0.0, 0.5)))
         self.declare_parameter(
             'max_edge_sigma_px', defaults.max_edge_sigma_px,
-            ParameterDescriptor(description='Largest blur of the rim (sigma of its edge), px.',
-                                floating_point_range=[FloatingPointRange(from_value=0.5, to_value=50.0)]))
+            descriptor('Largest blur of the rim (sigma of its edge), px.', (0.5, 50.0)))
         self.declare_parameter(
             'max_fit_residual_px', defaults.max_fit_residual_px,
-            ParameterDescriptor(description='Largest rms residual of the rim points from their circle, px.',
-                                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=20.0)]))
+            descriptor('Largest rms residual of the rim points from their circle, px.', (0.1, 20.0)))
         self.declare_parameter(
             'inspect_timeout_s', 10.0,
-            ParameterDescriptor(description='Default time limit of an Inspect goal, s (wall time).',
-                                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=120.0)]))
+            descriptor('Default time limit of an Inspect goal, s (wall time).', (0.1, 120.0)))
         self.declare_parameter(
             'camera_info_timeout_s', 1.0,
-            ParameterDescriptor(description='How long an image waits for its CameraInfo, s (wall time).',
-                                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)]))
+            descriptor('How long an image waits for its CameraInfo, s (wall time).', (0.01, 10.0)))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(lambda _: self._configure())
         self._configure()

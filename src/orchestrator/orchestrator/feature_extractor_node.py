@@ -26,18 +26,14 @@ import threading
 import numpy as np
 import rclpy
 from cell_msgs.msg import CutFeatures, SensorBlock
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from cell_bringup.node_main import run_node
+from cell_common.node_main import run_node
+from cell_common.parameters import descriptor
+from cell_common.qos import RECORD_QOS, SENSOR_QOS
 from orchestrator.features import CHANNELS, Block, FeatureConfig, Record, RecordAssembler, extract_features
 
-# The DAQ's streams: best-effort with a deep queue (a record's pre-trigger part comes out at once).
-SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
-# The orchestrator waits for every record's features.
-FEATURES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE)
 # How often stale records are looked for, s (wall time).
 STALE_CHECK_PERIOD_S = 0.25
 
@@ -75,20 +71,11 @@ class FeatureExtractor(Node):
 
     def __init__(self) -> None:
         super().__init__('feature_extractor')
-        self.declare_parameter(
-            'record_timeout_s', 5.0,
-            ParameterDescriptor(
-                description='A record whose last block has not arrived this long after its '
-                            'previous block is closed as incomplete, s (simulated time).',
-                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=600.0)]))
-        for name, (default, description, (low, high)) in CONFIG_PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=description, read_only=True,
-                floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]))
-        for name, (integer, description, (first, last)) in INTEGER_PARAMETERS.items():
-            self.declare_parameter(name, integer, ParameterDescriptor(
-                description=description, read_only=True,
-                integer_range=[IntegerRange(from_value=first, to_value=last, step=1)]))
+        self.declare_parameter('record_timeout_s', 5.0, descriptor(
+            'A record whose last block has not arrived this long after its previous block is closed as '
+            'incomplete, s (simulated time).', (0.1, 600.0)))
+        for name, (default, description, bounds) in {**CONFIG_PARAMETERS, **INTEGER_PARAMETERS}.items():
+            self.declare_parameter(name, default, descriptor(description, bounds, read_only=True))
         self.config = FeatureConfig(
             feed_mm_per_s=self._float('feed_rate_mm_per_min') / 60.0,
             rapid_speed_mm_per_s=self._float('rapid_speed_mm_per_s'),
@@ -96,7 +83,8 @@ class FeatureExtractor(Node):
             spindle_speed_rpm=self._float('spindle_speed_rpm'), flutes=self._int('flutes'),
             columns=self._int('columns'), power_lag_s=self._float('power_lag_s'))
         self._assembler = RecordAssembler(max_open_records=self._int('max_open_records'))
-        self._features = self.create_publisher(CutFeatures, '~/features', FEATURES_QOS)
+        # The orchestrator waits for every record's features.
+        self._features = self.create_publisher(CutFeatures, '~/features', RECORD_QOS)
         for channel in CHANNELS:
             self.create_subscription(SensorBlock, f'daq/{channel}', self._on_block, SENSOR_QOS)
         # Checked on wall time (staleness itself is judged on the blocks' simulated time): a timer on a

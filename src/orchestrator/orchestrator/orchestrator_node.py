@@ -13,7 +13,7 @@ Interfaces (relative to the node's namespace):
 
 The procedure (orchestrator.procedure) runs in a worker thread and calls the cell through
 ``RosCellPort``, whose calls block with a deadline (wall time) while the node's executor spins;
-goals are sent from the executor's thread (cell_bringup.calls). Start refuses while a campaign
+goals are sent from the executor's thread (cell_common.calls). Start refuses while a campaign
 runs; Pause holds at the next state boundary; Abort cancels what runs and leaves the cell safe.
 """
 
@@ -30,16 +30,15 @@ from cell_msgs.action import Clamp, Countersink, Inspect, MoveToHole, SetPivot
 from cell_msgs.msg import CellState, CutFeatures, CutOutcome, HoleRecord
 from cell_msgs.srv import GprPredict, GprReset, GprTrain, StartCampaign
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from cell_bringup.calls import BlockingCalls, CallInterruptedError
-from cell_bringup.errors import GraphTimeoutError
-from cell_bringup.graph import LATCHED_QOS
-from cell_bringup.node_main import run_node
+from cell_common.calls import BlockingCalls, CallInterruptedError
+from cell_common.errors import GraphTimeoutError
+from cell_common.node_main import run_node
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS, RECORD_QOS
 from orchestrator.errors import AbortRequestedError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
@@ -57,7 +56,6 @@ from orchestrator.procedure import (
     Status,
 )
 
-RECORD_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 MODEL_NAMES = {1: 'model1', 2: 'model2'}
 # Feature vectors kept for cuts whose features arrived before the procedure asked for them.
 FEATURES_KEPT = 64
@@ -270,11 +268,9 @@ class Orchestrator(Node):
     def __init__(self) -> None:
         super().__init__('orchestrator')
         for name, default, description, low, high in PROCEDURE_PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=description, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]))
+            self.declare_parameter(name, default, descriptor(description, (low, high), integer=False))
         for name, default, description in TIMEOUT_PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=description, floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)]))
+            self.declare_parameter(name, default, descriptor(description, (0.1, 3600.0)))
         integers = (
             ('initial_dataset_size', 43, 'Cuts inspected for every model before it starts predicting.', 2, 100000),
             ('seed', 0, 'Seed of the perturbations P (per panel and hole).', 0, 2**31 - 1),
@@ -285,8 +281,7 @@ class Orchestrator(Node):
             ('retries', 2, 'Retries of a call that failed without effect before the campaign faults.', 0, 20),
         )
         for name, default, description, low, high in integers:
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=description, integer_range=[IntegerRange(from_value=low, to_value=high)]))
+            self.declare_parameter(name, default, descriptor(description, (low, high), integer=True))
         strings = (
             ('protocol', 'paper', f'What becomes of the cuts the procedure does not inspect ({", ".join(PROTOCOLS)}): '
              'paper = measured all the same, the measured E1 corrects cut 2, only scoring otherwise; '
@@ -297,12 +292,11 @@ class Orchestrator(Node):
              'y = of a new measurement, f = of the latent function.'),
         )
         for name, text, description in strings:
-            self.declare_parameter(name, text, ParameterDescriptor(description=description))
-        self.declare_parameter('third_cut', True, ParameterDescriptor(
-            description='Offer a third cut to a hole shallow by more than delta.'))
-        self.declare_parameter('journal_path', '', ParameterDescriptor(
-            description='File of the campaign journal, written before each cut (empty: '
-                        '$ROS_HOME/cell_orchestrator/journal.jsonl).', read_only=True))
+            self.declare_parameter(name, text, descriptor(description))
+        self.declare_parameter('third_cut', True, descriptor('Offer a third cut to a hole shallow by more than delta.'))
+        self.declare_parameter('journal_path', '', descriptor(
+            'File of the campaign journal, written before each cut (empty: $ROS_HOME/cell_orchestrator/journal.jsonl).',
+            read_only=True))
 
         self._lock = threading.Lock()
         self._features: OrderedDict[str, CutFeatures] = OrderedDict()

@@ -51,7 +51,7 @@ import numpy as np
 
 from cell_bringup.bag import BagError, BagReader
 from cell_bringup.campaign import latest_per_hole
-from cell_bringup.errors import CellError
+from cell_common.errors import CellError
 from orchestrator.errors import StepError
 from orchestrator.procedure import (
     MODEL_TARGETS,

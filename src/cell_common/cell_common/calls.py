@@ -25,7 +25,7 @@ from rclpy.action import ActionClient
 from rclpy.executors import Executor
 from rclpy.node import Node
 
-from cell_bringup.errors import CellError, GraphTimeoutError
+from cell_common.errors import CellError, GraphTimeoutError
 
 # Time for the far side of a new connection to discover us, s.
 SETTLE_S = 0.5

@@ -13,7 +13,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from cell_bringup.node_main import run_node, threaded_executor
+from cell_common.node_main import run_node, threaded_executor
 
 
 @pytest.fixture(autouse=True)
