@@ -16,8 +16,8 @@ IN_WS := tools/in_workspace.sh
 
 help:
 	@echo "make setup   create .venv, install the pinned dependencies, colcon build"
-	@echo "make run     the main job: bring the default cell graph up, check every node, shut it down"
-	@echo "make test    every test: ruff, mypy, unit tests, graph tests"
+	@echo "make run     the main job: the default campaign (7 panels, paper protocol) into runs/, with its report"
+	@echo "make test    every test: ruff, mypy, the dependency check, unit tests, graph tests"
 	@echo "make bench   the benchmarks of bench/ (each prints its figures, then one JSON line)"
 	@echo "make lock    regenerate requirements.txt from requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
@@ -41,6 +41,7 @@ test: setup lint unit-test graph-test
 lint: setup
 	$(IN_WS) ruff check src tests tools bench
 	$(IN_WS) mypy
+	$(IN_WS) python tools/check_layering.py
 
 unit-test: setup
 	$(IN_WS) python -m pytest --doctest-modules --ignore-glob='*/setup.py' src

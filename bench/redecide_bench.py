@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from orchestrator.redecide import (
+from cell_bringup.redecide import (
     Setting,
     load_campaign,
     replay,

@@ -13,9 +13,6 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>cell_common</exec_depend>
-  <!-- redecide reads bags with cell_bringup's reader: the one import left against the layering (issue 14). -->
-  <exec_depend>cell_bringup</exec_depend>
-  <exec_depend>gpr_service</exec_depend>  <!-- redecide replays with gpr_service.model -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

@@ -149,7 +149,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_redecide(args: argparse.Namespace) -> int:
     # orchestrator depends on cell_bringup, not the other way round: imported only for this verb.
     try:
-        from orchestrator.redecide import redecide_main  # noqa: PLC0415
+        from cell_bringup.redecide import redecide_main  # noqa: PLC0415
     except ImportError as error:
         raise CellError(f'cell redecide needs the orchestrator package ({error})') from error
     return redecide_main(args.arguments)

@@ -977,7 +977,7 @@ def write_report(
 def _run_studies(run_dir: pathlib.Path) -> None:
     # orchestrator depends on cell_bringup, not the other way round: imported only for the studies.
     try:
-        from orchestrator.redecide import redecide_main  # noqa: PLC0415
+        from cell_bringup.redecide import redecide_main  # noqa: PLC0415
     except ImportError as error:
         raise ReportError(f'the studies need the orchestrator package ({error})') from error
     if not (run_dir / 'bag').is_dir():

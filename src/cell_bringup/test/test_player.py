@@ -153,4 +153,4 @@ def test_playback_waits_for_a_subscriber_on_every_topic_and_names_the_ones_witho
     timer = threading.Timer(0.1, lambda: [setattr(p, 'subscriptions', 1) for p in node.publishers.values()])
     timer.start()
     assert player.play() == len(written)
-    assert [m for m in node.sent if m[0] != '/clock'][0] == ('/renamed', written[0][1])
+    assert next(m for m in node.sent if m[0] != '/clock') == ('/renamed', written[0][1])

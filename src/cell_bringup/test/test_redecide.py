@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from cell_bringup.bag import BagWriter
-from orchestrator.redecide import (
+from cell_bringup.redecide import (
     Outcome,
     RecordedCampaign,
     RedecideError,

@@ -1,7 +1,7 @@
-"""Redecide: the two-step procedure run offline on a recorded evaluation-mode campaign (issue #8).
+"""Redecide: the two-step procedure run offline on a recorded campaign whose every cut was measured.
 
-An evaluation-mode bag (``cell run``'s default) holds, for every cut of every hole, the features
-(``feature_extractor/features``), the camera's measurement (``orchestrator/hole_records``: the
+A bag of protocol paper (``cell run``'s default) or closed-loop holds, for every cut of every hole,
+the features (``feature_extractor/features``), the camera's measurement (``orchestrator/hole_records``: the
 inspection the algorithm requested, or the evaluation measurement) and, from the simulator, the
 depth really reached (``sim/hole_truth``, used only to judge). :class:`ReplayPort` serves those
 to the *real* procedure (:class:`orchestrator.procedure.Procedure`) in place of the cell, and an
@@ -9,7 +9,7 @@ in-process :class:`gpr_service.model.GprModel` per model stands in for the gpr s
 same state machine decides again, hole by hole, under other parameters:
 
 - theta per model, the initial dataset size, the GPR's minimum feature subset;
-- the policy: ``active`` (inspect when std_f > theta, the paper's) or ``random``: the same
+- the policy: ``active`` (inspect when the decision's std > theta, the paper's) or ``random``: the same
   number of inspections per model after the initial phase as the active policy at the same
   parameters, at holes drawn uniformly (seeded) from those where that model predicted.
 
