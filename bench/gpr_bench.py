@@ -51,7 +51,7 @@ from cell_bringup.process import NodeProcess
 from cell_bringup.process_study import simulate_campaign
 from cell_bringup.testing import reserve_domain_id
 from cell_sim.scenario import load_scenario
-from gpr_service.model import GprConfig, GprModel, limit_threads
+from gpr_service.model import GprConfig, GprModel, Prediction, limit_threads
 from orchestrator.features import feature_names
 
 ROWS, HELD_OUT, INITIAL = 300, 200, 43
@@ -121,6 +121,10 @@ def ros_round_trip(x: np.ndarray, y: np.ndarray, calls: int = 200) -> list[float
             process.stop()
 
 
+def arrays(prediction: Prediction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return prediction.mean, prediction.std_f, prediction.std_y
+
+
 def grow_beside_sklearn(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, sizes: list[int]) -> tuple[
         GprModel, list[tuple[int, float, bool]], dict[int, tuple[np.ndarray, ...]], list[dict[str, Any]]]:
     """Our model grown row by row (refit per row) while scikit-learn fits in a second process."""
@@ -129,17 +133,17 @@ def grow_beside_sklearn(x_train: np.ndarray, y_train: np.ndarray, x_test: np.nda
         sklearn_job = pool.apply_async(sklearn_fits, (x_train, y_train, x_test, sizes))
         model = GprModel('model1', GprConfig())
         names = [f'f{i:03d}' for i in range(FEATURES)]
-        model.train([f's{i}' for i in range(INITIAL)], x_train[:INITIAL].ravel(), FEATURES, y_train[:INITIAL], names)
+        model.train([f's{i}' for i in range(INITIAL)], x_train[:INITIAL], y_train[:INITIAL], names)
         refits: list[tuple[int, float, bool]] = []
         ours_at: dict[int, tuple[np.ndarray, ...]] = {}
         if INITIAL in sizes:
-            ours_at[INITIAL] = model.predict(x_test.ravel(), FEATURES, [])[1]
+            ours_at[INITIAL] = arrays(model.predict(x_test))
         for i in tqdm(range(INITIAL, ROWS), desc='grow 43 -> 300, refit per row', unit='row'):
-            report = model.train([f's{i}'], x_train[i], FEATURES, y_train[i:i + 1], [])
+            report = model.train([f's{i}'], x_train[i], y_train[i:i + 1])
             assert report is not None
             refits.append((i + 1, report.fit_time_s, report.cold))
             if i + 1 in sizes:
-                ours_at[i + 1] = model.predict(x_test.ravel(), FEATURES, [])[1]
+                ours_at[i + 1] = arrays(model.predict(x_test))
         print('waiting for scikit-learn ...', flush=True)
         return model, refits, ours_at, sklearn_job.get()
 
@@ -162,9 +166,9 @@ def main() -> None:
     predict_times = []
     for row in x_test[:200]:
         began = time.perf_counter()
-        model.predict(row, FEATURES, [])
+        model.predict(row)
         predict_times.append(time.perf_counter() - began)
-    mean, _, std_y = model.predict(x_test.ravel(), FEATURES, [])[1]
+    mean, _, std_y = arrays(model.predict(x_test))
     rtt = [] if args.no_ros else ros_round_trip(x_train, y_train)
 
     refit_ms = np.array([t for _, t, _ in refits]) * 1e3

@@ -258,17 +258,17 @@ class ReplayPort:
     def predict(self, model: int, features: Features) -> Prediction:
         from gpr_service.model import GprError  # noqa: PLC0415
         try:
-            fitted, (mean, std_f, std_y) = self.models[model].predict(features.values, len(features.values),
-                                                                       list(features.names))
+            answer = self.models[model].predict(np.array(features.values), list(features.names))
         except GprError as error:
             raise StepError('predict', str(error), retryable=False) from error
-        return Prediction(float(mean[0]), float(std_f[0]), float(std_y[0]), int(fitted.dataset_size))
+        return Prediction(float(answer.mean[0]), float(answer.std_f[0]), float(answer.std_y[0]),
+                          int(answer.dataset_size))
 
     def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
         from gpr_service.model import GprError  # noqa: PLC0415
         try:
-            self.models[model].train([sample_id], features.values, len(features.values), [depth_mm],
-                                     list(features.names), defer_fit=not fit)
+            self.models[model].train([sample_id], np.array(features.values), [depth_mm], list(features.names),
+                                     defer_fit=not fit)
         except GprError as error:
             raise StepError('train', str(error), retryable=False) from error
         return int(self.models[model].size)

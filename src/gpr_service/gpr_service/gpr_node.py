@@ -36,6 +36,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from cell_msgs.msg import GprStatus
 from cell_msgs.srv import GprInfo, GprPredict, GprReset, GprTrain
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -72,6 +73,18 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
 def default_data_dir() -> Path:
     """``$ROS_HOME/cell_gpr`` (ROS_HOME defaults to ~/.ros, as for ROS logs)."""
     return Path(os.environ.get('ROS_HOME') or Path.home() / '.ros') / 'cell_gpr'
+
+
+def rows_from_wire(flat: Any, num_features: int) -> np.ndarray:
+    """A request's features (row-major, ``num_features`` per row) as an (n, d) array, or GprError."""
+    values = np.asarray(flat, dtype=float).reshape(-1)
+    if num_features <= 0:
+        raise GprError('num_features is 0')
+    if values.size == 0:
+        raise GprError('no feature rows in the request')
+    if values.size % num_features:
+        raise GprError(f'{values.size} feature values are not a whole number of rows of {num_features}')
+    return values.reshape(-1, num_features)
 
 
 class Hosted:
@@ -195,14 +208,15 @@ class Gpr(Node):
                 with hosted.fit_done:
                     hosted.fit_done.wait_for(lambda: hosted.model.fitted is not None or not hosted.fitting,
                                            timeout=float(self.get_parameter('predict_wait_s').value))
-            fitted, (mean, std_f, std_y) = hosted.model.predict(
-                request.features, request.num_features, list(request.feature_names))
+            prediction = hosted.model.predict(rows_from_wire(request.features, request.num_features),
+                                              list(request.feature_names))
         except GprError as error:
             response.success, response.message = False, str(error)
             return response
         response.success = True
-        response.mean, response.std_f, response.std_y = mean.tolist(), std_f.tolist(), std_y.tolist()
-        response.dataset_size, response.model_version = fitted.dataset_size, fitted.version
+        response.mean, response.std_f = prediction.mean.tolist(), prediction.std_f.tolist()
+        response.std_y = prediction.std_y.tolist()
+        response.dataset_size, response.model_version = prediction.dataset_size, prediction.version
         return response
 
     def _on_train(self, request: GprTrain.Request, response: GprTrain.Response) -> GprTrain.Response:
@@ -230,7 +244,7 @@ class Gpr(Node):
         error: GprError | None = None
         report = None
         try:
-            report = model.train(list(request.sample_ids), request.features, request.num_features,
+            report = model.train(list(request.sample_ids), rows_from_wire(request.features, request.num_features),
                                  request.targets, list(request.feature_names), replace=request.replace,
                                  defer_fit=request.defer_fit)
         except GprError as failure:

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -336,6 +337,17 @@ class FitReport:
     variance_scale: float = 1.0  # the cross-validated calibration of the predictive variance
 
 
+@dataclass(frozen=True)
+class Prediction:
+    """What a fit predicts for n rows: mm, and the fit it came from."""
+
+    mean: np.ndarray
+    std_f: np.ndarray  # of the latent function: what more labels can reduce
+    std_y: np.ndarray  # of a new measurement: std_f with the noise
+    dataset_size: int
+    version: int
+
+
 @dataclass
 class _FitState:
     x_mean: np.ndarray | None = None
@@ -379,21 +391,21 @@ class GprModel:
 
     # ----- requests
 
-    def check_rows(self, num_features: int, flat: Any, names: list[str], rows: int | None = None,
+    def check_rows(self, x: Any, names: Sequence[str] = (), rows: int | None = None,
                    expected: list[str] | None = None) -> np.ndarray:
-        """The request's feature rows as an (n, d) array, or GprError saying what is wrong.
+        """``x`` (an (n, d) array, or one row of d) as float rows, or GprError saying what is wrong.
 
-        ``expected`` are the column names the rows must have (default: the model's, if any).
+        ``names`` are the columns' names if the caller gives them; ``expected`` are the names the
+        columns must have (default: the model's, if any).
         """
         expected = self.feature_names if expected is None else expected
-        values = np.asarray(flat, dtype=float).reshape(-1)
-        if num_features == 0:
-            raise GprError('num_features is 0')
-        if values.size == 0:
+        values = np.asarray(x, dtype=float)
+        if values.ndim > 2:
+            raise GprError(f'feature rows must be a 2-D array, got {values.ndim} dimensions')
+        x = np.atleast_2d(values)
+        if x.size == 0:
             raise GprError('no feature rows in the request')
-        if values.size % num_features:
-            raise GprError(f'{values.size} feature values are not a whole number of rows of {num_features}')
-        x = values.reshape(-1, num_features)
+        num_features = x.shape[1]
         if rows is not None and x.shape[0] != rows:
             raise GprError(f'{x.shape[0]} feature rows but {rows} sample ids')
         if expected and num_features != len(expected):
@@ -407,23 +419,22 @@ class GprModel:
         bad = np.argwhere(~np.isfinite(x))
         if bad.size:
             row, column = bad[0]
-            label = (expected or names or [str(i) for i in range(num_features)])[column]
+            label = (expected or list(names) or [str(i) for i in range(num_features)])[column]
             raise GprError(f'{len(bad)} non-finite feature values (first: row {row}, feature {label!r} = '
                            f'{x[row, column]})')
         return x
 
-    def add(self, ids: list[str], flat: Any, num_features: int, targets: Any, names: list[str], *,
-            replace: bool = False) -> None:
+    def add(self, ids: Sequence[str], x: Any, y: Any, names: Sequence[str] = (), *, replace: bool = False) -> None:
         """Append (or with ``replace``, substitute) labelled rows; refuse bad ones, changing nothing."""
-        names = list(names)
+        ids, names = list(ids), list(names)
         if not ids:
             raise GprError('no sample ids in the request')
         if (replace or not self.feature_names) and not names:
             raise GprError('feature_names are required on the first Train of a model and with replace')
         if len(set(names)) != len(names):
             raise GprError('feature names are not unique')
-        x = self.check_rows(num_features, flat, names, rows=len(ids), expected=names if replace else None)
-        y = np.asarray(targets, dtype=float).reshape(-1)
+        x = self.check_rows(x, names, rows=len(ids), expected=names if replace else None)
+        y = np.asarray(y, dtype=float).reshape(-1)
         if y.size != len(ids):
             raise GprError(f'{y.size} targets for {len(ids)} sample ids')
         if not np.all(np.isfinite(y)):
@@ -443,8 +454,8 @@ class GprModel:
         self.x = x.copy() if self.x.size == 0 else np.vstack([self.x, x])
         self.y = np.concatenate([self.y, y])
 
-    def train(self, ids: list[str], flat: Any, num_features: int, targets: Any, names: list[str], *,
-              replace: bool = False, defer_fit: bool = False) -> FitReport | None:
+    def train(self, ids: Sequence[str], x: Any, y: Any, names: Sequence[str] = (), *, replace: bool = False,
+              defer_fit: bool = False) -> FitReport | None:
         """Add labelled rows and refit (table 2, lines 12-13), or only add them with ``defer_fit``.
 
         A refused request (GprError before anything changed) leaves the model as it was. If the
@@ -454,7 +465,7 @@ class GprModel:
         if not defer_fit and after < self.config.min_fit_samples:
             raise GprError(f'too few samples to fit: {after} < min_fit_samples {self.config.min_fit_samples} '
                            f'(send them with defer_fit to collect them first)')
-        self.add(ids, flat, num_features, targets, names, replace=replace)
+        self.add(ids, x, y, names, replace=replace)
         if defer_fit:
             return None
         try:
@@ -470,14 +481,14 @@ class GprModel:
         self.version = version  # versions never repeat within a model's life
         self.feature_names = names
 
-    def predict(self, flat: Any, num_features: int, names: list[str]) -> tuple[FittedGp, tuple[np.ndarray, ...]]:
-        """The current fit and its mean, std_f, std_y for the request's rows."""
+    def predict(self, x: Any, names: Sequence[str] = ()) -> Prediction:
+        """The current fit's prediction of the rows ``x`` ((n, d), or one row of d)."""
         fitted = self.fitted
         if fitted is None:
             raise GprError(f'model {self.name!r} has not been fitted yet (dataset {self.size} rows, '
                            f'a fit needs {self.config.min_fit_samples})')
-        x = self.check_rows(num_features, flat, list(names))
-        return fitted, fitted.predict(x)
+        mean, std_f, std_y = fitted.predict(self.check_rows(x, names))
+        return Prediction(mean, std_f, std_y, fitted.dataset_size, fitted.version)
 
     # ----- fitting
 

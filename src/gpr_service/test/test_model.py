@@ -132,7 +132,7 @@ def fitted_model(n: int = 60, d: int = 30, relevant: tuple[int, ...] = (3, 11, 1
     # ten selected: a sparse problem, where the working model needs a lengthscale per feature.
     model = GprModel('m', GprConfig(**{'min_feature_subset': 5, 'max_feature_subset': 10, 'noise_floor_mm': 0.001,
                                         'working_kernel': 'ard', **config}))  # type: ignore[arg-type]
-    model.train([f's{i}' for i in range(n)], x.ravel(), d, y, names(d))
+    model.train([f's{i}' for i in range(n)], x, y, names(d))
     return model
 
 
@@ -140,7 +140,8 @@ def test_the_isotropic_working_model_has_one_lengthscale_and_still_predicts() ->
     model = fitted_model(working_kernel='se')
     assert model.fitted is not None and model.fitted.hyper.lengthscale.size == 1
     x, y = sparse_problem(200, 30, (3, 11, 17), seed=9)
-    _, (mean, _, std_y) = model.predict(x.ravel(), 30, [])
+    answer = model.predict(x)
+    mean, std_y = answer.mean, answer.std_y
     assert float(np.sqrt(np.mean((mean - y) ** 2))) < 0.5 * y.std()
     # Cross-validated calibration: held-out z-scores roughly unit.
     assert 0.3 < float(np.mean(((mean - y) / std_y) ** 2)) < 3.0
@@ -154,7 +155,8 @@ def test_the_relevant_features_are_recovered_and_the_model_predicts_held_out_row
     assert set(report.newly_selected[:3]) == {3, 11, 17}, report.newly_selected
     assert {3, 11, 17} <= set(report.selected) and 5 <= len(report.selected) <= 10
     x, y = sparse_problem(200, 30, (3, 11, 17), seed=9)
-    _, (mean, std_f, std_y) = model.predict(x.ravel(), 30, [])
+    answer = model.predict(x)
+    mean, std_f, std_y = answer.mean, answer.std_f, answer.std_y
     rmse = float(np.sqrt(np.mean((mean - y) ** 2)))
     assert rmse < 0.25 * y.std(), (rmse, y.std())
     assert np.all(std_y > std_f) and np.all(std_f >= 0)
@@ -168,33 +170,35 @@ def test_a_grown_dataset_refits_warm_and_the_subset_only_grows() -> None:
     first = model.last_report
     assert first is not None
     x, y = sparse_problem(61, 30, (3, 11, 17))
-    report = model.train(['s60'], x[60], 30, y[60:], names(30))
+    report = model.train(['s60'], x[60], y[60:], names(30))
     assert report is not None and not report.cold and report.version == 2
     assert set(first.selected) <= set(report.selected) or len(report.selected) == 10
     assert model.fitted is not None and model.fitted.version == 2 and model.fitted.dataset_size == 61
     # Cold again once the dataset has grown by cold_refit_growth since the last cold fit.
     rows, targets = sparse_problem(80, 30, (3, 11, 17))
-    report = model.train([f's{i}' for i in range(61, 76)], rows[61:76].ravel(), 30, targets[61:76], [])
+    report = model.train([f's{i}' for i in range(61, 76)], rows[61:76], targets[61:76])
     assert report is not None and report.cold
 
 
 def test_defer_fit_collects_rows_and_predictions_stay_with_the_last_fit() -> None:
     model = fitted_model()
-    before = model.predict(np.zeros(30), 30, [])[1]
+    before = model.predict(np.zeros(30))
     x, y = sparse_problem(70, 30, (3, 11, 17), seed=4)
-    assert model.train([f'd{i}' for i in range(10)], x[:10].ravel(), 30, y[:10], [], defer_fit=True) is None
+    assert model.train([f'd{i}' for i in range(10)], x[:10], y[:10], defer_fit=True) is None
     assert model.size == 70
-    fitted, after = model.predict(np.zeros(30), 30, [])
-    assert fitted.version == 1 and fitted.dataset_size == 60
-    np.testing.assert_array_equal(before, after)
+    after = model.predict(np.zeros(30))
+    assert after.version == 1 and after.dataset_size == 60
+    for was, now in ((before.mean, after.mean), (before.std_f, after.std_f), (before.std_y, after.std_y)):
+        np.testing.assert_array_equal(was, now)
 
 
 def test_numerically_hard_data_still_fits_and_never_predicts_nan() -> None:
     model = GprModel('m', GprConfig(min_feature_subset=2, max_feature_subset=4, noise_floor_mm=1e-6))
     x = np.ones((12, 6))  # every row the same: a singular kernel matrix without the noise
     y = np.full(12, 2.0) + 1e-9 * np.arange(12)
-    model.train([f's{i}' for i in range(12)], x.ravel(), 6, y, names(6))
-    _, (mean, std_f, std_y) = model.predict(np.array([[1.0] * 6, [1e300] * 6, [-1e300] * 6]).ravel(), 6, [])
+    model.train([f's{i}' for i in range(12)], x, y, names(6))
+    answer = model.predict(np.array([[1.0] * 6, [1e300] * 6, [-1e300] * 6]))
+    mean, std_f, std_y = answer.mean, answer.std_f, answer.std_y
     assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))
     # Duplicate rows with (almost) no noise: the Cholesky fails and is retried with jitter.
     rows = np.repeat(np.random.default_rng(3).normal(size=(5, 3)), 4, axis=0)
@@ -212,20 +216,20 @@ def test_bad_requests_are_refused_with_a_reason_and_change_nothing() -> None:
     d = 30
     good = np.zeros(d)
     refused = {
-        'wrong feature count': lambda: model.predict(np.zeros(29), 29, []),
-        'non-finite': lambda: model.predict(np.r_[good[:-1], np.nan], d, []),
-        'non-finite ': lambda: model.predict(np.r_[good[:-1], np.inf], d, []),
-        'no feature rows': lambda: model.predict([], d, []),
-        'whole number of rows': lambda: model.predict(np.zeros(45), d, []),
-        'feature names differ': lambda: model.predict(good, d, names(d)[::-1]),
-        'duplicate sample id': lambda: model.train(['s3'], good, d, [2.0], []),
-        'duplicate sample id ': lambda: model.train(['a', 'a'], np.r_[good, good], d, [2.0, 2.1], []),
-        'targets for': lambda: model.train(['a', 'b'], np.r_[good, good], d, [2.0], []),
-        'feature rows but': lambda: model.train(['a'], np.r_[good, good], d, [2.0], []),
-        'non-finite target': lambda: model.train(['a'], good, d, [math.nan], []),
-        'no sample ids': lambda: model.train([], [], d, [], []),
-        'an empty sample id': lambda: model.train([''], good, d, [2.0], []),
-        'feature names for': lambda: model.train(['a'], good, d, [2.0], names(d - 1)),
+        'wrong feature count': lambda: model.predict(np.zeros(29)),
+        'non-finite': lambda: model.predict(np.r_[good[:-1], np.nan]),
+        'non-finite ': lambda: model.predict(np.r_[good[:-1], np.inf]),
+        'no feature rows': lambda: model.predict(np.zeros((0, d))),
+        '2-D array': lambda: model.predict(np.zeros((1, 1, d))),
+        'feature names differ': lambda: model.predict(good, names(d)[::-1]),
+        'duplicate sample id': lambda: model.train(['s3'], good, [2.0]),
+        'duplicate sample id ': lambda: model.train(['a', 'a'], np.vstack([good, good]), [2.0, 2.1]),
+        'targets for': lambda: model.train(['a', 'b'], np.vstack([good, good]), [2.0]),
+        'feature rows but': lambda: model.train(['a'], np.vstack([good, good]), [2.0]),
+        'non-finite target': lambda: model.train(['a'], good, [math.nan]),
+        'no sample ids': lambda: model.train([], np.zeros((0, d)), []),
+        'an empty sample id': lambda: model.train([''], good, [2.0]),
+        'feature names for': lambda: model.train(['a'], good, [2.0], names(d - 1)),
     }
     version, size = model.version, model.size
     for expected, request in refused.items():
@@ -237,18 +241,18 @@ def test_bad_requests_are_refused_with_a_reason_and_change_nothing() -> None:
 def test_a_fresh_model_explains_what_it_needs() -> None:
     model = GprModel('m1')
     with pytest.raises(GprError, match="'m1' has not been fitted yet"):
-        model.predict(np.zeros(3), 3, [])
+        model.predict(np.zeros(3))
     with pytest.raises(GprError, match='feature_names are required'):
-        model.train(['a'], np.zeros(3), 3, [2.0], [], defer_fit=True)
+        model.train(['a'], np.zeros(3), [2.0], defer_fit=True)
     with pytest.raises(GprError, match='too few samples to fit: 3 < min_fit_samples 10'):
-        model.train(['a', 'b', 'c'], np.zeros(9), 3, [2.0, 2.1, 2.2], names(3))
+        model.train(['a', 'b', 'c'], np.zeros((3, 3)), [2.0, 2.1, 2.2], names(3))
     assert model.size == 0
 
 
 def test_replace_starts_a_new_dataset_with_its_own_names() -> None:
     model = fitted_model()
     x, y = sparse_problem(20, 4, (0,))
-    report = model.train([f'r{i}' for i in range(20)], x.ravel(), 4, y, names(4), replace=True)
+    report = model.train([f'r{i}' for i in range(20)], x, y, names(4), replace=True)
     assert report is not None and report.cold and model.size == 20 and model.num_features == 4
     assert report.version == 2  # versions never repeat
     assert report.selected == [0, 1, 2, 3]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gpr_service import store
-from gpr_service.model import GprConfig, GprModel
+from gpr_service.model import GprConfig, GprModel, Prediction
 
 
 def trained(name: str = 'model1') -> GprModel:
@@ -17,8 +17,8 @@ def trained(name: str = 'model1') -> GprModel:
     x = rng.normal(size=(25, 12))
     y = 2.0 + 0.1 * np.sin(x[:, 2]) + 0.003 * rng.normal(size=25)
     model = GprModel(name, GprConfig(min_feature_subset=4, max_feature_subset=6))
-    model.train([f's{i}' for i in range(20)], x[:20].ravel(), 12, y[:20], [f'c{i}' for i in range(12)])
-    model.train([f's{i}' for i in range(20, 25)], x[20:].ravel(), 12, y[20:], [], defer_fit=True)
+    model.train([f's{i}' for i in range(20)], x[:20], y[:20], [f'c{i}' for i in range(12)])
+    model.train([f's{i}' for i in range(20, 25)], x[20:], y[20:], defer_fit=True)
     return model
 
 
@@ -29,25 +29,28 @@ def test_a_reloaded_model_answers_exactly_as_before(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ['model1.gpr.npz']  # no temporary left
     again = store.load(path, 'model1')
     rows = np.random.default_rng(6).normal(size=(9, 12))
-    before, after = model.predict(rows.ravel(), 12, [])[1], again.predict(rows.ravel(), 12, [])[1]
-    for a, b in zip(before, after, strict=True):
-        np.testing.assert_array_equal(a, b)
+    assert_same(model.predict(rows), again.predict(rows))
     assert (again.version, again.size, again.ids, again.feature_names) == \
         (model.version, model.size, model.ids, model.feature_names)
     assert again.fitted is not None and again.fitted.dataset_size == 20  # the deferred rows are not in the fit
     assert again.last_report == model.last_report and again.config == model.config
     # It goes on learning where it stopped: the same next fit as the model that was never stopped.
-    reports = [m.train(['s99'], rows[0], 12, [2.0], []) for m in (model, again)]
+    reports = [m.train(['s99'], rows[0], [2.0]) for m in (model, again)]
     assert reports[0] is not None and reports[1] is not None
     assert reports[0].selected == reports[1].selected and reports[0].cold == reports[1].cold
     assert reports[0].log_marginal_likelihood == reports[1].log_marginal_likelihood
-    for a, b in zip(model.predict(rows.ravel(), 12, [])[1], again.predict(rows.ravel(), 12, [])[1], strict=True):
-        np.testing.assert_array_equal(a, b)
+    assert_same(model.predict(rows), again.predict(rows))
+
+
+def assert_same(a: Prediction, b: Prediction) -> None:
+    for was, now in ((a.mean, b.mean), (a.std_f, b.std_f), (a.std_y, b.std_y)):
+        np.testing.assert_array_equal(was, now)
+    assert (a.dataset_size, a.version) == (b.dataset_size, b.version)
 
 
 def test_an_untrained_model_round_trips(tmp_path: Path) -> None:
     model = GprModel('model2')
-    model.train(['a'], np.zeros(3), 3, [2.0], ['x', 'y', 'z'], defer_fit=True)
+    model.train(['a'], np.zeros(3), [2.0], ['x', 'y', 'z'], defer_fit=True)
     again = store.load(store.save(model, tmp_path))
     assert again.fitted is None and again.ids == ['a'] and again.feature_names == ['x', 'y', 'z']
 
