@@ -76,3 +76,13 @@ def test_a_domain_package_importing_the_bring_up_is_refused_and_the_cycle_named(
 
 def test_the_real_workspace_passes() -> None:
     assert checker.check(ROOT) == []
+
+
+def test_a_cycle_between_modules_is_named_even_through_an_import_inside_a_function(workspace: Path) -> None:
+    package(workspace, 'cell_common', [], 'from . import other\n')
+    base = workspace / 'src' / 'cell_common' / 'cell_common'
+    (base / '__init__.py').write_text('')
+    (base / 'other.py').write_text('def later():\n    from cell_common.module import x\n')
+    problems = checker.check(workspace)
+    assert problems == ['an import cycle between modules: cell_common.module -> cell_common.other -> '
+                        'cell_common.module'], problems

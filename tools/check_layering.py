@@ -12,7 +12,9 @@ For every ament_python package under src/, the top-level modules its code import
 
 Then the layers (DESIGN.md): cell_msgs <- cell_common <- the domain packages <- cell_bringup.
 A package may import only packages of its own layer or below, the packages of one layer may not
-import each other in a cycle, and no domain package imports cell_bringup.
+import each other in a cycle, and no domain package imports cell_bringup. Nor may the modules of
+the workspace import each other in a cycle (imports inside functions count: they hide a cycle,
+they do not break it).
 
 Exit status 0 when everything holds; otherwise 1, one line per problem.
 Usage: tools/check_layering.py [ROOT]   (run in the workspace: the ament index must be set up)
@@ -54,6 +56,39 @@ def imported_modules(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names.add(node.module.split('.')[0])
     return names
+
+
+def module_imports(path: Path, module: str) -> set[str]:
+    """The dotted names ``module`` (the file at ``path``) imports, relative imports resolved; a name
+    may be a module or something inside one (see :func:`module_graph`)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = module if path.name == '__init__.py' else module.rpartition('.')[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ''
+            if node.level:
+                parts = package.split('.')
+                parent = '.'.join(parts[:len(parts) - node.level + 1])
+                base = f'{parent}.{base}' if base else parent
+            found.add(base)
+            found.update(f'{base}.{alias.name}' for alias in node.names)
+    return found
+
+
+def module_graph(root: Path) -> dict[str, set[str]]:
+    """Which workspace module imports which (``from pkg import mod`` counts as importing pkg.mod)."""
+    files = {}
+    for setup in (root / 'src').glob('*/setup.py'):
+        for path in (setup.parent / setup.parent.name).rglob('*.py'):
+            parts = path.relative_to(setup.parent).with_suffix('').parts
+            files['.'.join(parts[:-1] if parts[-1] == '__init__' else parts)] = path
+    graph = {}
+    for module, path in files.items():
+        graph[module] = {name for name in module_imports(path, module) if name in files and name != module}
+    return graph
 
 
 def declared(package_xml: Path) -> tuple[set[str], set[str]]:
@@ -163,6 +198,8 @@ def check(root: Path) -> list[str]:
                                          allowed=run | test if kind else run, kind=kind, known=names | ros, pip=pip)
                     if problem:
                         problems.append(problem)
+    if cycle := find_cycle(module_graph(root)):
+        problems.append('an import cycle between modules: ' + ' -> '.join(cycle))
     return problems + layering(uses)
 
 

@@ -19,6 +19,7 @@ graph build on this module (issue #6).
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -378,6 +379,19 @@ class BagWriter:
 # ----- reading
 
 
+def get_message(type_name: str) -> Any:
+    """The Python class of ``pkg/msg/Type`` (what rosidl_runtime_py.utilities.get_message does;
+    that package is not among the wheels here), or of one of an action's messages such as
+    ``pkg/action/Fibonacci_FeedbackMessage``, which rosidl keeps inside the action's class."""
+    package, kind, name = type_name.split('/')
+    module = importlib.import_module(f'{package}.{kind}')
+    if kind == 'action' and not hasattr(module, name):
+        action, _, part = name.rpartition('_')
+        action_class = getattr(module, action)
+        return getattr(action_class, part, None) or getattr(action_class.Impl, part)
+    return getattr(module, name)
+
+
 def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
     """A bag directory's metadata (without the root key); BagError if it is not a usable bag."""
     bag = Path(path)
@@ -434,7 +448,6 @@ class BagReader:
         topic the bag lacks has none."""
         from rclpy.serialization import deserialize_message  # noqa: PLC0415 (reading needs no ROS)
 
-        from cell_bringup.recorder import get_message  # noqa: PLC0415 (the recorder imports this module)
         found: dict[str, list[Any]] = {name: [] for name in topics}
         types = {name: get_message(self.topics[name].type) for name in found if name in self.topics}
         for message in self.messages(set(types)):

@@ -30,10 +30,10 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from cell_bringup import report
-from cell_bringup.bag import BagReader
 from cell_bringup.config import GraphConfig, NodeSpec, load_config, make_node_spec
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
+from cell_bringup.run_records import read_run_bag
 from orchestrator.procedure import PROTOCOLS
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
@@ -169,18 +169,6 @@ def hole_rows(records: list[Any], truths: list[Any]) -> list[dict[str, Any]]:
                 c.cut == n for c in record.cuts) else math.nan
         rows.append(row)
     return rows
-
-
-def read_run_bag(bag_dir: Path, namespace: str = '/cell') -> tuple[list[Any], list[Any]]:
-    """(HoleRecords, HoleTruths) of a run's bag, in recorded order."""
-    records, truths = f'{namespace}/orchestrator/hole_records', f'{namespace}/sim/hole_truth'
-    found = BagReader(bag_dir).decoded([records, truths])
-    return latest_per_hole(found[records]), found[truths]
-
-
-def latest_per_hole(records: list[Any]) -> list[Any]:
-    """HoleRecords, one per hole: a resumed hole may have been published twice, and the last one wins."""
-    return list({(r.panel, r.hole): r for r in records}.values())
 
 
 # -- running it

@@ -19,7 +19,6 @@ the subscription matched are not counted as lost.
 
 from __future__ import annotations
 
-import importlib
 import re
 import threading
 from collections.abc import Iterable
@@ -30,21 +29,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden  # what rosbag2 asks too
 
-from cell_bringup.bag import BagWriter, TopicInfo, qos_to_dict
+from cell_bringup.bag import BagWriter, TopicInfo, get_message, qos_to_dict
 from cell_bringup.errors import ConfigError
-
-
-def get_message(type_name: str) -> Any:
-    """The Python class of ``pkg/msg/Type`` (what rosidl_runtime_py.utilities.get_message does;
-    that package is not among the wheels here), or of one of an action's messages such as
-    ``pkg/action/Fibonacci_FeedbackMessage``, which rosidl keeps inside the action's class."""
-    package, kind, name = type_name.split('/')
-    module = importlib.import_module(f'{package}.{kind}')
-    if kind == 'action' and not hasattr(module, name):
-        action, _, part = name.rpartition('_')
-        action_class = getattr(module, action)
-        return getattr(action_class, part, None) or getattr(action_class.Impl, part)
-    return getattr(module, name)
 
 
 @dataclass
