@@ -34,11 +34,10 @@ from cell_bringup.config import GraphConfig, NodeSpec, load_config, make_node_sp
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
 from cell_bringup.run_records import read_run_bag
-from orchestrator.procedure import PROTOCOLS
+from orchestrator.procedure import PAPER, PROTOCOLS, Verdict
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
-VERDICTS = {0: 'in_tolerance', 1: 'out_of_tolerance_deep', 2: 'out_of_tolerance_shallow', 3: 'manual_inspection',
-            4: 'fault', 5: 'aborted'}
+VERDICTS = {int(v): v.label for v in Verdict}
 FINAL_STATES = {'DONE', 'FAULT', 'ABORTED'}
 
 
@@ -50,13 +49,13 @@ class CampaignOptions:
     first_panel: int = 1
     # Holes machined per panel (the first ones of the 44; fewer for a quick run).
     holes_per_panel: int = 44
-    seed: int = 0
     scenario_file: str = ''
-    theta1_mm: float = 0.06
-    theta2_mm: float = 0.06
-    initial_dataset_size: int = 43
+    seed: int = PAPER.seed
+    theta1_mm: float = PAPER.theta1_mm
+    theta2_mm: float = PAPER.theta2_mm
+    initial_dataset_size: int = PAPER.initial_dataset_size
     real_time_factor: float = 40.0
-    protocol: str = 'paper'
+    protocol: str = PAPER.protocol
     bag_images: bool = True
     bag_raw_signals: bool = True
     campaign_id: str = ''

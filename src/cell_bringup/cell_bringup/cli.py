@@ -41,7 +41,7 @@ from cell_bringup.errors import CellError, ConfigError, NodeNotReadyError, Requi
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.process import child_environment
-from orchestrator.procedure import PROTOCOLS
+from orchestrator.procedure import PAPER, PROTOCOLS
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
 EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_NOT_READY = 0, 1, 2, 3
@@ -319,13 +319,16 @@ def _add_run(verbs: Any) -> None:
     run.add_argument('--panels', type=int, default=7, help='panels of 44 holes (default 7, as the paper)')
     run.add_argument('--first-panel', type=int, default=1, help='first panel (default 1)')
     run.add_argument('--holes', type=int, default=44, help='holes per panel, the first ones (default all 44)')
-    run.add_argument('--seed', type=int, default=0, help='seed of the perturbations and the simulated process')
+    run.add_argument('--seed', type=int, default=PAPER.seed, help='seed of the perturbations and the simulated process')
     run.add_argument('--scenario', help='scenario YAML merged over the default one (cell_sim)')
-    run.add_argument('--theta1', type=float, default=0.06, help='uncertainty threshold of Model 1, mm')
-    run.add_argument('--theta2', type=float, default=0.06, help='uncertainty threshold of Model 2, mm')
-    run.add_argument('--initial-dataset-size', type=int, default=43, help='cuts per model before predicting')
+    run.add_argument('--theta1', type=float, default=PAPER.theta1_mm,
+                     help='uncertainty threshold of Model 1, mm (default %(default)s, the paper\'s)')
+    run.add_argument('--theta2', type=float, default=PAPER.theta2_mm,
+                     help='uncertainty threshold of Model 2, mm (default %(default)s, the paper\'s)')
+    run.add_argument('--initial-dataset-size', type=int, default=PAPER.initial_dataset_size,
+                     help='cuts per model before predicting (default %(default)s, the paper\'s)')
     run.add_argument('--rtf', type=float, default=40.0, help='real-time factor of the simulated clock (default 40)')
-    run.add_argument('--protocol', choices=PROTOCOLS, default='paper',
+    run.add_argument('--protocol', choices=PROTOCOLS, default=PAPER.protocol,
                      help='paper (default): every cut measured, the measured E1 corrects cut 2, the models learn '
                           'only the labels they request; closed-loop: the predicted E1 corrects cut 2 when the '
                           'model did not ask, every cut still measured for scoring; production: no measurement '

@@ -55,6 +55,7 @@ from cell_common.errors import CellError
 from orchestrator.errors import StepError
 from orchestrator.procedure import (
     MODEL_TARGETS,
+    PAPER,
     CutRecord,
     Features,
     HoleResult,
@@ -66,7 +67,7 @@ from orchestrator.procedure import (
 
 POLICIES = ('active', 'random')
 # The paper's operating point (section 4.2).
-PAPER_THETA_MM, PAPER_INITIAL = 0.06, 43
+PAPER_THETA_MM, PAPER_INITIAL = PAPER.theta1_mm, PAPER.initial_dataset_size
 # The sweep: thetas for both models together, then initial sizes and feature subsets at the paper's theta.
 SWEEP_THETAS_MM = (0.045, 0.05, 0.055, 0.06, 0.07, 0.08)  # around the models' noise (std_y never falls below it)
 SWEEP_INITIAL_SIZES = (20, 80)

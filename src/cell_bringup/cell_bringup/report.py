@@ -44,6 +44,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cell_bringup.errors import CellError
+from orchestrator.procedure import PAPER as PAPER_PARAMETERS
+from orchestrator.procedure import Verdict
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -51,9 +53,8 @@ if TYPE_CHECKING:
 
 CUTS = (1, 2, 3)
 MODELS = (1, 2)  # Model n predicts cut n; cut 3 has no model
-VERDICTS = ('in_tolerance', 'out_of_tolerance_deep', 'out_of_tolerance_shallow',
-            'manual_inspection', 'fault', 'aborted')
-EXCLUDED_VERDICTS = frozenset({'fault', 'aborted'})
+VERDICTS = tuple(v.label for v in Verdict)
+EXCLUDED_VERDICTS = frozenset({Verdict.FAULT.label, Verdict.ABORTED.label})
 
 _CUT_COLUMNS: tuple[tuple[str, type], ...] = (
     ('target{n}_mm', float), ('predicted{n}', bool), ('pred{n}_mm', float), ('std_f{n}_mm', float),
@@ -128,13 +129,13 @@ class ReportParameters:
     Depths and thresholds in mm, times in s; the defaults are the paper's.
     """
 
-    d1_mm: float = 2.0
-    d2_mm: float = 2.74
-    theta1_mm: float = 0.06
-    theta2_mm: float = 0.06
-    delta_mm: float = 0.2
-    sigma_p_mm: float = 0.25
-    initial_dataset_size: int = 43
+    d1_mm: float = PAPER_PARAMETERS.d1_mm
+    d2_mm: float = PAPER_PARAMETERS.d2_mm
+    theta1_mm: float = PAPER_PARAMETERS.theta1_mm
+    theta2_mm: float = PAPER_PARAMETERS.theta2_mm
+    delta_mm: float = PAPER_PARAMETERS.delta_mm
+    sigma_p_mm: float = PAPER_PARAMETERS.sigma_p_mm
+    initial_dataset_size: int = PAPER_PARAMETERS.initial_dataset_size
     holes_per_panel: int = 44
     rows: int = 4
     columns: int = 11

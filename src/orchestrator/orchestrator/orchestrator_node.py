@@ -44,6 +44,7 @@ from orchestrator.journal import Journal
 from orchestrator.procedure import (
     DECISION_STDS,
     MODEL_TARGETS,
+    PAPER,
     PROTOCOLS,
     Control,
     Features,
@@ -60,18 +61,21 @@ MODEL_NAMES = {1: 'model1', 2: 'model2'}
 # Feature vectors kept for cuts whose features arrived before the procedure asked for them.
 FEATURES_KEPT = 64
 
-# (name, default, description, low, high): the procedure's parameters, mm unless stated;
-# defaults are the paper's.
+# (name, description, low, high): the procedure's parameters, mm unless stated; their defaults are
+# ProcedureConfig's, the paper's.
 PROCEDURE_PARAMETERS = (
-    ('d1_mm', 2.0, 'Nominal depth D1 of the first cut, mm.', 0.5, 4.0),
-    ('d2_mm', 2.74, 'Nominal final depth D2, mm.', 0.5, 4.0),
-    ('sigma_p_mm', 0.25, 'Standard deviation of the perturbation P, mm.', 0.0, 1.0),
-    ('perturbation_limit_sigma', 2.0, 'P is redrawn beyond this many sigma_p (0: never).', 0.0, 10.0),
-    ('theta1_mm', 0.06, 'Uncertainty threshold of Model 1 on the predicted std of f, mm.', 0.0, 10.0),
-    ('theta2_mm', 0.06, 'Uncertainty threshold of Model 2 on the predicted std of f, mm.', 0.0, 10.0),
-    ('delta_mm', 0.2, 'Depth tolerance delta of the final depth, mm.', 0.01, 1.0),
-    ('min_target_mm', 0.5, 'Shallowest target the orchestrator sends, mm.', 0.0, 10.0),
-    ('max_target_mm', 4.0, 'Deepest target the orchestrator sends, mm.', 0.1, 10.0),
+    ('d1_mm', 'Nominal depth D1 of the first cut, mm.', 0.5, 4.0),
+    ('d2_mm', 'Nominal final depth D2, mm.', 0.5, 4.0),
+    ('sigma_p_mm', 'Standard deviation of the perturbation P, mm.', 0.0, 1.0),
+    ('perturbation_limit_sigma', 'P is redrawn beyond this many sigma_p (0: never).', 0.0, 10.0),
+    ('theta1_mm', 'Uncertainty threshold of Model 1 on the decision std (decision_std), mm.', 0.0, 10.0),
+    ('theta2_mm', 'Uncertainty threshold of Model 2 on the decision std (decision_std), mm.', 0.0, 10.0),
+    ('delta_mm', 'Depth tolerance delta of the final depth, mm.', 0.01, 1.0),
+    ('min_target_mm', 'Shallowest target the orchestrator sends, mm.', 0.0, 10.0),
+    ('max_target_mm', 'Deepest target the orchestrator sends, mm.', 0.1, 10.0),
+)
+# (name, default, description, low, high): where the holes are, for the records, mm.
+PITCH_PARAMETERS = (
     ('pitch_x_mm', 25.0, 'Hole spacing along x on the panel (for the records), mm.', 0.1, 1000.0),
     ('pitch_y_mm', 45.0, 'Hole spacing along y on the panel (for the records), mm.', 0.1, 1000.0),
 )
@@ -267,33 +271,41 @@ class Orchestrator(Node):
 
     def __init__(self) -> None:
         super().__init__('orchestrator')
-        for name, default, description, low, high in PROCEDURE_PARAMETERS:
-            self.declare_parameter(name, default, descriptor(description, (low, high), integer=False))
+        for name, description, low, high in PROCEDURE_PARAMETERS:
+            self.declare_parameter(name, float(getattr(PAPER, name)), descriptor(description, (low, high)))
+        for name, default, description, low, high in PITCH_PARAMETERS:
+            self.declare_parameter(name, default, descriptor(description, (low, high)))
         for name, default, description in TIMEOUT_PARAMETERS:
             self.declare_parameter(name, default, descriptor(description, (0.1, 3600.0)))
         integers = (
-            ('initial_dataset_size', 43, 'Cuts inspected for every model before it starts predicting.', 2, 100000),
-            ('seed', 0, 'Seed of the perturbations P (per panel and hole).', 0, 2**31 - 1),
+            ('initial_dataset_size', PAPER.initial_dataset_size,
+             'Cuts inspected for every model before it starts predicting.', 2, 100000),
+            ('seed', PAPER.seed, 'Seed of the perturbations P (per panel and hole).', 0, 2**31 - 1),
             ('first_panel', 1, 'First panel of a campaign whose Start names none.', 1, 1000),
             ('last_panel', 7, 'Last panel of a campaign whose Start names none.', 1, 1000),
             ('holes_per_panel', 44, 'Holes per panel.', 1, 10000),
             ('columns', 11, 'Hole columns per panel (holes are numbered row by row).', 1, 10000),
-            ('retries', 2, 'Retries of a call that failed without effect before the campaign faults.', 0, 20),
+            ('retries', PAPER.retries, 'Retries of a call that failed without effect before the campaign faults.',
+             0, 20),
         )
         for name, default, description, low, high in integers:
             self.declare_parameter(name, default, descriptor(description, (low, high), integer=True))
         strings = (
-            ('protocol', 'paper', f'What becomes of the cuts the procedure does not inspect ({", ".join(PROTOCOLS)}): '
+            ('protocol', PAPER.protocol,
+             f'What becomes of the cuts the procedure does not inspect ({", ".join(PROTOCOLS)}): '
              'paper = measured all the same, the measured E1 corrects cut 2, only scoring otherwise; '
              'closed-loop = the predicted error corrects, measured for scoring; production = not measured.'),
-            ('model_target', 'offset', f'What the models learn ({", ".join(MODEL_TARGETS)}): the depth of the cut, '
+            ('model_target', PAPER.model_target,
+             f'What the models learn ({", ".join(MODEL_TARGETS)}): the depth of the cut, '
              'mm, or its offset from the commanded target.'),
-            ('decision_std', 'y', f'The predictive std compared with theta ({", ".join(DECISION_STDS)}): '
+            ('decision_std', PAPER.decision_std,
+             f'The predictive std compared with theta ({", ".join(DECISION_STDS)}): '
              'y = of a new measurement, f = of the latent function.'),
         )
         for name, text, description in strings:
             self.declare_parameter(name, text, descriptor(description))
-        self.declare_parameter('third_cut', True, descriptor('Offer a third cut to a hole shallow by more than delta.'))
+        self.declare_parameter('third_cut', PAPER.third_cut,
+                               descriptor('Offer a third cut to a hole shallow by more than delta.'))
         self.declare_parameter('journal_path', '', descriptor(
             'File of the campaign journal, written before each cut (empty: $ROS_HOME/cell_orchestrator/journal.jsonl).',
             read_only=True))

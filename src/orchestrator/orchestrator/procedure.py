@@ -101,6 +101,11 @@ class Verdict(enum.IntEnum):
     FAULT = 4
     ABORTED = 5
 
+    @property
+    def label(self) -> str:
+        """The verdict as holes.csv and the report write it, e.g. ``out_of_tolerance_deep``."""
+        return self.name.lower()
+
 
 @dataclasses.dataclass(frozen=True)
 class ProcedureConfig:
@@ -156,6 +161,10 @@ class ProcedureConfig:
                               ('decision_std', DECISION_STDS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f'{name} must be one of {", ".join(allowed)}, got {getattr(self, name)!r}')
+
+
+# The paper's parameters (section 4.2): the one place the node, the CLI and the report take them from.
+PAPER = ProcedureConfig()
 
 
 def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float, limit_sigma: float = 2.0) -> float:

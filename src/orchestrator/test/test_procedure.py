@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cell_msgs.msg import HoleRecord
 
 from orchestrator.errors import AbortRequestedError, StepError
 from orchestrator.journal import Journal
@@ -530,3 +531,9 @@ def test_the_states_are_cell_msgs_values() -> None:
         assert getattr(CellState, state.name) == state.value
     for verdict in Verdict:
         assert getattr(HoleRecord, f'VERDICT_{verdict.name}') == verdict.value
+
+
+def test_the_verdicts_are_the_hole_records_constants() -> None:
+    for verdict in Verdict:
+        assert getattr(HoleRecord, f'VERDICT_{verdict.name}') == verdict.value
+    assert Verdict.OUT_OF_TOLERANCE_DEEP.label == 'out_of_tolerance_deep'
