@@ -7,7 +7,7 @@
   one 2.56 MB camera image per second; ``cell bag record`` records them in its own process.
   Figures: messages and MB per second written, and the messages lost (sent and not in the bag,
   which covers what the recorder counts from sequence gaps and what it cannot see).
-- play: the player (cell_bringup.player) publishes a bag of 100 Hz messages at rate 1 for 5 s ->
+- play: the player (cell_bag.player) publishes a bag of 100 Hz messages at rate 1 for 5 s ->
   lateness of each publication against its schedule, p50 and p99; and a bag of 20 000 small
   messages at rate 10 000 -> the most messages per second it publishes.
 - writers side by side, offline, the same messages: ours (BagWriter) and the ``rosbags`` package's
@@ -39,11 +39,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
+from cell_bag.bag import BagReader, BagWriter, TopicInfo, message_definition, qos_to_dict, type_hash
+from cell_bag.player import Player, PlayOptions
 from cell_bringup.ament import find_executable
-from cell_bringup.bag import BagReader, BagWriter, TopicInfo, message_definition, qos_to_dict, type_hash
 from cell_bringup.campaign import DAQ_BLOCK_SIZE, CampaignOptions
 from cell_bringup.graph import GraphProbe
-from cell_bringup.player import Player, PlayOptions
 from cell_bringup.process import child_environment
 from cell_bringup.testing import reserve_domain_id
 

@@ -20,8 +20,8 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from cell_bag.bag import BagReader, BagWriter, TopicInfo
 from cell_bringup.ament import find_executable
-from cell_bringup.bag import BagReader, BagWriter, TopicInfo
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
 from cell_bringup.testing import CellCommand as Command
@@ -184,7 +184,7 @@ def test_a_graph_config_records_on_the_graphs_simulated_time(
         parameters: [{{use_sim_time: true}}]
         nodes:
           - {{package: cell_sim, executable: sim_clock, parameters: [{{use_sim_time: false, start_time_s: 500.0}}]}}
-          - {{package: cell_bringup, executable: bag_record, name: recorder,
+          - {{package: cell_bag, executable: bag_record, name: recorder,
              arguments: [-e, '{namespace}/chatter', -o, {output}]}}
     '''))
     chatter = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=50))

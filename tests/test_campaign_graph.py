@@ -7,8 +7,8 @@ import json
 import subprocess
 from pathlib import Path
 
+from cell_bag.bag import BagReader
 from cell_bringup.ament import find_executable
-from cell_bringup.bag import BagReader
 from cell_bringup.process import child_environment
 from cell_bringup.report import read_holes_csv
 

@@ -3,7 +3,7 @@
 <package format="3">
   <name>cell_bringup</name>
   <version>0.1.0</version>
-  <description>Graph configs, parameter files, the launcher and the cell command-line tool.</description>
+  <description>Graph configs, the launcher, the cell command-line tool, the campaign, its report and the offline studies.</description>
   <maintainer email="cell@example.org">Countersinking cell maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,6 +14,7 @@
   <exec_depend>rosbag2_interfaces</exec_depend>
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>cell_common</exec_depend>
+  <exec_depend>cell_bag</exec_depend>
   <exec_depend>cell_sim</exec_depend>
   <exec_depend>inspection</exec_depend>
   <exec_depend>gpr_service</exec_depend>
@@ -22,7 +23,6 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- mcap (bags) has no rosdep key: it comes from pip (requirements.in). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_msgs</test_depend>

@@ -17,13 +17,11 @@ setup(
     zip_safe=True,
     maintainer='Countersinking cell maintainers',
     maintainer_email='cell@example.org',
-    description='Graph configs, parameter files, the launcher and the cell command-line tool.',
+    description='Graph configs, the launcher, the cell command-line tool, the campaign and its report.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'cell = cell_bringup.cli:main',
-            'bag_record = cell_bringup.cli:bag_record_main',
-            'bag_play = cell_bringup.cli:bag_play_main',
         ],
     },
 )

@@ -128,7 +128,7 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
         (options.bag_images, r'.*/camera/image'), (options.bag_raw_signals, r'.*/daq/.*')) if not wanted]
     arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / 'bag'), '--queue-depth', '2000',
                  '-x', '|'.join(exclude)]
-    recorder = make_node_spec({'package': 'cell_bringup', 'executable': 'bag_record', 'name': 'recorder',
+    recorder = make_node_spec({'package': 'cell_bag', 'executable': 'bag_record', 'name': 'recorder',
                                'arguments': arguments, 'required': True, 'parameters': [{'use_sim_time': True}]},
                               namespace=base.namespace)
     # First in, last out: the recorder starts before the cell and stops after it.

@@ -11,12 +11,8 @@
     cell bag record [TOPIC...] [-a] [-e RE] [-x RE] [-o BAG]   record live topics until Ctrl-C
     cell bag play BAG [--rate R] [--loop] [--clock [HZ]] ...     publish a bag into the graph
 
-``bag record`` and ``bag play`` also take ``--ros-args ...`` (node name, namespace, parameters such as
-``use_sim_time``), and the package has them as the executables ``bag_record`` and ``bag_play``, so
-that a graph config can record or play like any other node::
-
-    nodes:
-      - {package: cell_bringup, executable: bag_record, arguments: [-a, -o, /tmp/run/bag]}
+The ``bag`` verbs are cell_bag's (:mod:`cell_bag.cli`), which also has ``bag record`` and ``bag play``
+as the executables ``bag_record`` and ``bag_play`` of a graph config.
 
 Exit codes: 0 success; 1 a node failed (a required node exited, a node did
 not stop cleanly); 2 a usage or config error; 3 nodes did not come up in time.
@@ -26,25 +22,22 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import signal
 import sys
 import threading
-import time
 from collections.abc import Sequence
 from typing import Any
 
-from cell_bringup import bag
 from cell_bringup.ament import find_executable, package_executables
 from cell_bringup.config import GraphConfig, load_config
 from cell_bringup.errors import CellError, ConfigError, NodeNotReadyError, RequiredNodeExitedError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.process import child_environment
+from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_OK, EXIT_USAGE
 from orchestrator.procedure import PAPER, PROTOCOLS
 
 DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
-EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_NOT_READY = 0, 1, 2, 3
 
 
 def _error(message: str) -> None:
@@ -146,153 +139,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     return report_main([str(args.run_dir), *(['--studies'] if args.studies else [])])
 
 
+def cmd_bag(args: argparse.Namespace) -> int:
+    from cell_bag.cli import main as bag_main  # noqa: PLC0415 (rclpy and mcap only for this verb)
+    return bag_main(args.arguments)
+
+
 def cmd_redecide(args: argparse.Namespace) -> int:
-    # orchestrator depends on cell_bringup, not the other way round: imported only for this verb.
-    try:
-        from cell_bringup.redecide import redecide_main  # noqa: PLC0415
-    except ImportError as error:
-        raise CellError(f'cell redecide needs the orchestrator package ({error})') from error
+    from cell_bringup.redecide import redecide_main  # noqa: PLC0415 (torch only for this verb)
     return redecide_main(args.arguments)
-
-
-def cmd_bag_info(args: argparse.Namespace) -> int:
-    print(bag.info_text(args.bag), flush=True)
-    return EXIT_OK
-
-
-def cmd_bag_filter(args: argparse.Namespace) -> int:
-    include = re.compile(args.regex) if args.regex else None
-    exclude = re.compile(args.exclude_regex) if args.exclude_regex else None
-
-    def keep(topic: str) -> bool:
-        return ((include is None or include.fullmatch(topic) is not None)  # whole names, as rosbag2
-                and (exclude is None or exclude.fullmatch(topic) is None))
-
-    counts = bag.filter_bag(args.bag, args.output, keep=keep, compression=args.compression)
-    print(f'[cell bag filter] {sum(counts.values())} messages of {len(counts)} topics into {args.output}', flush=True)
-    print(bag.info_text(args.output), flush=True)
-    return EXIT_OK
-
-
-def cmd_bag_recover(args: argparse.Namespace) -> int:
-    print(bag.recover(args.bag).summary(), flush=True)
-    print(bag.info_text(args.bag), flush=True)
-    return EXIT_OK
-
-
-class _RosNode:
-    """A node in its own context with our signal handling: SIGINT/SIGTERM set ``stop``."""
-
-    def __init__(self, name: str, ros_args: Sequence[str], use_sim_time: bool | None = None) -> None:
-        import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
-        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
-        from rclpy.node import Node  # noqa: PLC0415
-        from rclpy.parameter import Parameter  # noqa: PLC0415
-
-        self.stop = threading.Event()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, lambda *_: self.stop.set())
-        self.context = rclpy.Context()
-        rclpy.init(args=['cell', '--ros-args', *ros_args] if ros_args else None, context=self.context,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        # A flag given on the command line wins over the parameter files of --ros-args.
-        overrides = [] if use_sim_time is None else [Parameter('use_sim_time', value=use_sim_time)]
-        self.node = Node(name, context=self.context, parameter_overrides=overrides)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.spinner = threading.Thread(target=self._spin, daemon=True)
-
-    def _spin(self) -> None:
-        import rclpy  # noqa: PLC0415
-        from rclpy.executors import ExternalShutdownException  # noqa: PLC0415
-        try:
-            self.executor.spin()
-        except ExternalShutdownException:
-            pass
-        except RuntimeError:
-            if rclpy.ok(context=self.context):
-                raise
-
-    def close(self) -> None:
-        import rclpy  # noqa: PLC0415
-        self.executor.shutdown()
-        if self.spinner.is_alive():
-            self.spinner.join(timeout=5.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
-def cmd_bag_record(args: argparse.Namespace) -> int:
-    from cell_bringup.recorder import Recorder, Selection, check_patterns  # noqa: PLC0415 (no ROS for the others)
-
-    if not (args.topics or args.all or args.regex):
-        raise ConfigError('name topics, or give --all or --regex')
-    check_patterns(args.regex, args.exclude)
-    if args.queue_depth < 1:
-        raise ConfigError(f'--queue-depth must be >= 1, got {args.queue_depth}')
-    output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
-    writer = bag.BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
-                           max_bagfile_duration_s=args.max_bag_duration)
-    ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
-    use_sim_time = bool(ros.node.get_parameter('use_sim_time').value)
-    recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude,
-                                                    args.include_hidden_topics),
-                        use_sim_time=use_sim_time, queue_depth=args.queue_depth)
-    print(f'[cell bag record] recording into {output}; Ctrl-C stops', flush=True)
-    ros.spinner.start()  # messages are written from the executor's thread; topics are discovered here
-    try:
-        while True:
-            for topic in recorder.discover():
-                print(f'[cell bag record] subscribed to {topic}', flush=True)
-            if ros.stop.wait(0.5):
-                break
-    finally:
-        ros.close()
-        writer.close()
-    print(recorder.report(), flush=True)
-    print(f'[cell bag record] {sum(c.written for c in recorder.counts.values())} messages in {output}', flush=True)
-    return EXIT_OK
-
-
-def cmd_bag_play(args: argparse.Namespace) -> int:
-    from cell_bringup.player import PlaybackError, Player, PlayOptions  # noqa: PLC0415
-
-    remap = {}
-    for rule in args.remap:
-        old, sep, new = rule.partition(':=')
-        if not sep or not old or not new:
-            raise ConfigError(f'--remap {rule!r}: expected old:=new')
-        remap[old] = new
-    options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics), exclude=args.exclude_topics,
-                          regex=args.regex, remap=remap, clock_hz=args.clock, start_offset_s=args.start_offset,
-                          playback_duration_s=args.playback_duration, start_paused=args.start_paused,
-                          wait_for_subscribers_s=args.wait_for_subscribers)
-    options.check()
-    reader = bag.BagReader(args.bag)
-    ros = _RosNode(args.node_name, args.ros_args)
-    try:
-        player = Player(ros.node, reader, options)
-        ros.spinner.start()  # the control services; the messages go out from this thread
-        def stop_on_signal() -> None:
-            ros.stop.wait()
-            player.stop()
-
-        threading.Thread(target=stop_on_signal, daemon=True).start()
-        print(f'[cell bag play] playing {len(player.topics)} topics of {args.bag} at rate {args.rate}'
-              + (' (paused: call ~/resume)' if args.start_paused else ''), flush=True)
-        player.play()
-    except PlaybackError as error:
-        _error(str(error))
-        return EXIT_NOT_READY
-    finally:
-        ros.close()
-    late = sorted(player.errors_ns)
-    if late:
-        print(f'[cell bag play] {player.published} messages; lateness p50 {late[len(late) // 2] / 1e6:.3f} ms, '
-              f'p99 {late[min(len(late) - 1, int(len(late) * 0.99))] / 1e6:.3f} ms', flush=True)
-    else:
-        print(f'[cell bag play] {player.published} messages', flush=True)
-    return EXIT_OK
 
 
 def _positive(text: str) -> float:
@@ -303,14 +157,6 @@ def _positive(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f'expected a positive number of seconds, got {text!r}')
     return value
-
-
-def _regex(text: str) -> str:
-    try:
-        re.compile(text)
-    except re.error as error:
-        raise argparse.ArgumentTypeError(f'not a regular expression: {text!r} ({error})') from None
-    return text
 
 
 def _add_run(verbs: Any) -> None:
@@ -341,63 +187,6 @@ def _add_run(verbs: Any) -> None:
     run.add_argument('--timeout', type=_positive, default=7200.0, metavar='S',
                      help='abort the campaign after this long (wall time, default 7200 s)')
     run.set_defaults(func=cmd_run)
-
-
-def _add_bag(verbs: Any) -> None:
-    bags = verbs.add_parser('bag', help='rosbag2 bags (MCAP storage)').add_subparsers(
-        dest='bag_verb', required=True, metavar='BAG_VERB')
-    info = bags.add_parser('info', help='what `ros2 bag info` prints: duration, start, end, size, topics')
-    info.add_argument('bag', help='the bag directory')
-    info.set_defaults(func=cmd_bag_info)
-    convert = bags.add_parser('filter', help='copy the topics a regex selects into a new bag (as `ros2 bag convert` '
-                                             'with a topic selection)')
-    convert.add_argument('bag', help='the bag directory to read')
-    convert.add_argument('output', help='the bag directory to write (must not exist)')
-    convert.add_argument('-e', '--regex', type=_regex,
-                         help='keep the topics whose whole name this regular expression matches')
-    convert.add_argument('-x', '--exclude-regex', type=_regex, help='leave out the topics whose whole name it matches')
-    convert.add_argument('--compression', choices=('none', 'zstd'), default='none',
-                         help='MCAP chunk compression of the new bag (default none)')
-    convert.set_defaults(func=cmd_bag_filter)
-    recover = bags.add_parser('recover', help='rebuild a bag whose recorder died: every message of every complete '
-                                              'chunk, and a metadata.yaml (the originals are kept as *.orig)')
-    recover.add_argument('bag', help='the bag directory')
-    recover.set_defaults(func=cmd_bag_recover)
-    record = bags.add_parser('record', help='record live topics raw until Ctrl-C or SIGTERM, counting losses')
-    record.add_argument('topics', nargs='*', help='topic names to record')
-    record.add_argument('-a', '--all', action='store_true', help='record every topic')
-    record.add_argument('-e', '--regex', default='', help='record the topics whose whole name this regular '
-                        'expression matches (as rosbag2: "/cell/.*")')
-    record.add_argument('-x', '--exclude', default='', help='leave out the topics whose whole name it matches')
-    record.add_argument('--include-hidden-topics', action='store_true',
-                        help='record hidden topics too (a name part starting with "_", such as _action/status)')
-    record.add_argument('-o', '--output', help='the bag directory to create (default: rosbag2_<date>-<time>)')
-    record.add_argument('--use-sim-time', action='store_true', help="log times from the graph's /clock")
-    record.add_argument('--compression', choices=('none', 'zstd'), default='none', help='MCAP chunk compression')
-    record.add_argument('--max-bag-size', type=int, default=0, metavar='BYTES', help='split at this file size')
-    record.add_argument('--max-bag-duration', type=float, default=0.0, metavar='S', help='split after this long')
-    record.add_argument('--queue-depth', type=int, default=1000, help='subscription depth per topic')
-    record.add_argument('--node-name', default='cell_bag_recorder', help='the recorder node\'s name')
-    record.set_defaults(func=cmd_bag_record)
-    play = bags.add_parser('play', help="publish a bag's messages raw with their recorded timing")
-    play.add_argument('bag', help='the bag directory')
-    play.add_argument('-r', '--rate', type=float, default=1.0, help='playback rate (default 1)')
-    play.add_argument('-l', '--loop', action='store_true', help='play again and again until Ctrl-C')
-    play.add_argument('--topics', nargs='+', default=[], help='play only these topics')
-    play.add_argument('-e', '--regex', default='', help='play only the topics whose whole name this expression '
-                      'matches')
-    play.add_argument('-x', '--exclude-topics', default='', help='leave out the topics whose whole name it matches')
-    play.add_argument('--remap', nargs='+', default=[], metavar='OLD:=NEW', help='publish OLD as NEW')
-    play.add_argument('--clock', type=float, nargs='?', const=40.0, default=0.0, metavar='HZ',
-                      help='publish /clock from the bag time (default 40 Hz when given without a value)')
-    play.add_argument('--start-offset', type=float, default=0.0, metavar='S', help='start this far into the bag')
-    play.add_argument('--playback-duration', type=float, default=0.0, metavar='S', help='play only this long')
-    play.add_argument('--start-paused', action='store_true', help='wait for ~/resume before playing')
-    play.add_argument('--wait-for-subscribers', type=float, nargs='?', const=60.0, default=0.0, metavar='S',
-                      help='start once every played topic (and /clock) has a matched subscriber, waiting at '
-                           'most S seconds (default 60 when given without a value)')
-    play.add_argument('--node-name', default='cell_bag_player', help="the player node's name")
-    play.set_defaults(func=cmd_bag_play)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -435,33 +224,21 @@ def parser() -> argparse.ArgumentParser:
     redecide.add_argument('arguments', nargs=argparse.REMAINDER)
     redecide.set_defaults(func=cmd_redecide)
 
-    _add_bag(verbs)
+    bags = verbs.add_parser('bag', add_help=False, help='rosbag2 bags, MCAP storage: info, recover, filter, '
+                                                        'record, play (cell bag --help)')
+    bags.add_argument('arguments', nargs=argparse.REMAINDER)
+    bags.set_defaults(func=cmd_bag)
     return top
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if '--ros-args' in argv and argv[:1] == ['bag']:  # `cell node` passes its own through untouched
-        at = argv.index('--ros-args')
-        argv, ros_args = argv[:at], argv[at + 1:]
     args = parser().parse_args(argv)
-    args.ros_args = ros_args
     try:
         return int(args.func(args))
     except CellError as error:
         _error(str(error))
         return EXIT_USAGE
-
-
-def bag_record_main() -> int:
-    """The ``bag_record`` executable: ``cell bag record`` as a node of a graph config."""
-    return main(['bag', 'record', *sys.argv[1:]])
-
-
-def bag_play_main() -> int:
-    """The ``bag_play`` executable: ``cell bag play`` as a node of a graph config."""
-    return main(['bag', 'play', *sys.argv[1:]])
 
 
 if __name__ == '__main__':

@@ -1,13 +1,9 @@
 """The errors of cell_bringup; each message names what is wrong (the root is the runtime's)."""
 
-from cell_common.errors import CellError, GraphTimeoutError
+from cell_common.errors import CellError, ConfigError, GraphTimeoutError
 
 __all__ = ['CellError', 'ConfigError', 'ExecutableNotFoundError', 'GraphTimeoutError', 'NodeNotReadyError',
            'PackageNotFoundError', 'RequiredNodeExitedError']
-
-
-class ConfigError(CellError):
-    """A graph config or parameter file is missing, unreadable or malformed."""
 
 
 class PackageNotFoundError(CellError):

@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from cell_bringup.bag import BagError, BagReader
+from cell_bag.bag import BagError, BagReader
 from cell_bringup.run_records import latest_per_hole
 from cell_common.errors import CellError
 from orchestrator.errors import StepError

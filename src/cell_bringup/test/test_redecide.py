@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from cell_bringup.bag import BagWriter
+from cell_bag.bag import BagWriter
 from cell_bringup.redecide import (
     Outcome,
     RecordedCampaign,

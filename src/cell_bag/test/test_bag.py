@@ -19,7 +19,7 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import String
 
-from cell_bringup.bag import (
+from cell_bag.bag import (
     SEPARATOR,
     BagError,
     BagReader,
@@ -32,7 +32,7 @@ from cell_bringup.bag import (
     recover,
     type_hash,
 )
-from cell_bringup.cli import main
+from cell_bag.cli import main
 
 T0 = 1_765_000_000_000_000_000
 
@@ -209,7 +209,7 @@ def test_errors_name_what_is_wrong(tmp_path: Path) -> None:
 
 def test_info_prints_what_ros2_bag_info_prints(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     written = write_sample(tmp_path / 'bag', count=4)
-    assert main(['bag', 'info', str(tmp_path / 'bag')]) == 0
+    assert main(['info', str(tmp_path / 'bag')]) == 0
     text = capsys.readouterr().out
     assert 'Files:             bag_0.mcap' in text and 'Storage id:        mcap' in text
     assert 'Messages:          8' in text
@@ -217,7 +217,7 @@ def test_info_prints_what_ros2_bag_info_prints(tmp_path: Path, capsys: pytest.Ca
     assert f'Duration:          {seconds // 1_000_000_000}.{seconds % 1_000_000_000:09d}s' in text
     assert 'Topic: /cell/daq/accel_z                | Type: cell_msgs/msg/SensorBlock | Count: 4 | ' \
            'Serialization Format: cdr' in text
-    assert main(['bag', 'info', str(tmp_path / 'nothing')]) == 2
+    assert main(['info', str(tmp_path / 'nothing')]) == 2
     assert 'not a bag' in capsys.readouterr().err
 
 
@@ -271,18 +271,18 @@ def test_cell_bag_recover_says_how_much_it_recovered(tmp_path: Path, capsys: pyt
     (tmp_path / 'bag' / 'metadata.yaml').unlink()
     data = tmp_path / 'bag' / 'bag_0.mcap'
     data.write_bytes(data.read_bytes()[:-3000])
-    assert main(['bag', 'info', str(tmp_path / 'bag')]) == 2
+    assert main(['info', str(tmp_path / 'bag')]) == 2
     assert 'cell bag recover' in capsys.readouterr().err
-    assert main(['bag', 'recover', str(tmp_path / 'bag')]) == 0
+    assert main(['recover', str(tmp_path / 'bag')]) == 0
     out = capsys.readouterr().out
     assert 'bag_0.mcap: ' in out and 'bytes after the last complete record dropped' in out and 'Messages:' in out
-    assert main(['bag', 'recover', str(tmp_path / 'nothing')]) == 2
+    assert main(['recover', str(tmp_path / 'nothing')]) == 2
 
 
 def test_cell_bag_filter_keeps_the_selected_topics_byte_for_byte(tmp_path: Path,
                                                                  capsys: pytest.CaptureFixture[str]) -> None:
     written = write_sample(tmp_path / 'full', count=12)
-    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small'), '-x', '.*/daq/.*',
+    assert main(['filter', str(tmp_path / 'full'), str(tmp_path / 'small'), '-x', '.*/daq/.*',
                  '--compression', 'zstd']) == 0
     assert '12 messages of 1 topics' in capsys.readouterr().out
     small = BagReader(tmp_path / 'small')
@@ -292,11 +292,11 @@ def test_cell_bag_filter_keeps_the_selected_topics_byte_for_byte(tmp_path: Path,
     kept = [(m.topic, m.data, m.log_time_ns) for m in small.messages()]
     assert kept == [w for w in written if w[0] == '/cell/feature_extractor/features']
     # Nothing selected, an existing output, a bad regex: clear errors, nothing written.
-    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', '^/nothing$']) == 2
+    assert main(['filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', '^/nothing$']) == 2
     # Expressions match whole names, as rosbag2's: a part of a name selects nothing.
-    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', 'features']) == 2
+    assert main(['filter', str(tmp_path / 'full'), str(tmp_path / 'none'), '-e', 'features']) == 2
     assert not (tmp_path / 'none').exists()
-    assert main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'small')]) == 2
+    assert main(['filter', str(tmp_path / 'full'), str(tmp_path / 'small')]) == 2
     with pytest.raises(SystemExit) as exit_info:
-        main(['bag', 'filter', str(tmp_path / 'full'), str(tmp_path / 'x'), '-e', '(unclosed'])
+        main(['filter', str(tmp_path / 'full'), str(tmp_path / 'x'), '-e', '(unclosed'])
     assert exit_info.value.code == 2

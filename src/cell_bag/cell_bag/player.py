@@ -34,9 +34,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbag2_interfaces.srv import GetRate, IsPaused, Pause, Resume, SetRate, TogglePaused
 from rosgraph_msgs.msg import Clock
 
-from cell_bringup.bag import BagMessage, BagReader, get_message
-from cell_bringup.errors import CellError, ConfigError
-from cell_bringup.recorder import check_patterns
+from cell_bag.bag import BagMessage, BagReader, get_message
+from cell_bag.recorder import check_patterns
+from cell_common.errors import CellError, ConfigError
 
 SPIN_S = 0.001  # the last millisecond before a message is due is spun, not slept
 

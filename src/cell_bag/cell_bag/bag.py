@@ -13,8 +13,8 @@ default, zstd as an option. The ``.msg`` texts and type hashes come from the fil
 every interface package (``share/<pkg>/msg/<Type>.msg`` and ``.json``), found through the ament
 index.
 
-The command line (``cell bag ...``) is in cell_bringup.cli; recording and playback through a live
-graph build on this module (issue #6).
+The command line (``cell bag ...``) is :mod:`cell_bag.cli`; recording and playback through a live
+graph (:mod:`cell_bag.recorder`, :mod:`cell_bag.player`) build on this module.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from cell_bringup.errors import CellError
+from cell_common.errors import CellError
 
 METADATA_FILE = 'metadata.yaml'
 METADATA_VERSION = 9
@@ -46,7 +46,7 @@ ROOT_KEY = 'rosbag2_bagfile_information'
 DEFAULT_CHUNK_SIZE = 768 * 1024
 SEPARATOR = '=' * 80
 INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}
-LIBRARY = 'cell_bringup.bag (rosbag2 jazzy compatible)'
+LIBRARY = 'cell_bag.bag (rosbag2 jazzy compatible)'
 
 
 class BagError(CellError):

@@ -29,8 +29,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden  # what rosbag2 asks too
 
-from cell_bringup.bag import BagWriter, TopicInfo, get_message, qos_to_dict
-from cell_bringup.errors import ConfigError
+from cell_bag.bag import BagWriter, TopicInfo, get_message, qos_to_dict
+from cell_common.errors import ConfigError
 
 
 @dataclass

@@ -10,8 +10,8 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from cell_bringup.bag import BagReader, BagWriter
-from cell_bringup.recorder import Recorder, Selection
+from cell_bag.bag import BagReader, BagWriter
+from cell_bag.recorder import Recorder, Selection
 
 
 def test_selection_is_rosbag2s() -> None:

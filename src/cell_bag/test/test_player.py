@@ -12,9 +12,9 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from cell_bringup.bag import BagReader, BagWriter, TopicInfo
-from cell_bringup.errors import ConfigError
-from cell_bringup.player import PlaybackClock, PlaybackError, Player, PlayOptions, qos_from_dict
+from cell_bag.bag import BagReader, BagWriter, TopicInfo
+from cell_bag.player import PlaybackClock, PlaybackError, Player, PlayOptions, qos_from_dict
+from cell_common.errors import ConfigError
 
 T0 = 1_700_000_000_000_000_000
 
