@@ -53,3 +53,51 @@ def test_a_crashed_node_is_reported_with_its_output(probe: GraphProbe) -> None:
     assert len(problems) == 1
     assert '/crash/gpr' in problems[0] and f'exit code {-signal.SIGKILL}' in problems[0]
     assert not process.running
+
+
+def test_a_query_is_sent_again_when_its_answer_does_not_come(probe: GraphProbe, ros_domain: int) -> None:
+    import threading  # noqa: PLC0415
+    import time  # noqa: PLC0415
+
+    import rclpy  # noqa: PLC0415
+    from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: PLC0415
+    from rclpy.executors import MultiThreadedExecutor  # noqa: PLC0415
+    from std_srvs.srv import Trigger  # noqa: PLC0415
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    node = rclpy.create_node('slow_first_answer', context=context)
+    started: list[int] = []
+    finished: list[int] = []
+    release = threading.Event()  # holds the first request of each round, as good as lost for the caller
+
+    def answer(_: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        started.append(len(started) + 1)
+        number = started[-1]
+        if number in (1, 3):
+            release.wait(6.0)
+        response.success, response.message = True, f'answer {number}'
+        finished.append(number)
+        return response
+
+    node.create_service(Trigger, '/slow/query', answer, callback_group=ReentrantCallbackGroup())
+    executor = MultiThreadedExecutor(num_threads=3, context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        began = time.monotonic()
+        response = probe.call(Trigger, '/slow/query', Trigger.Request(), timeout_s=10.0, resend_after_s=1.0)
+        assert response.message == 'answer 2' and time.monotonic() - began < 5.0
+        release.set()
+        probe.wait_until(lambda: len(finished) == 2, 5.0, 'the held answer')
+        release.clear()
+        with pytest.raises(GraphTimeoutError, match='did not answer within 2 s'):
+            probe.call(Trigger, '/slow/query', Trigger.Request(), timeout_s=2.0)  # no resend: waits, then says so
+    finally:
+        release.set()
+        probe.wait_until(lambda: len(finished) == len(started), 5.0, 'every answer')
+        executor.shutdown()
+        spinner.join(timeout=10.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

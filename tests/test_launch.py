@@ -274,6 +274,8 @@ def test_a_nodes_inline_parameters_win_over_a_shared_file_that_names_it(
           - {package: cell_sim, executable: sim_clock, parameters: [{publish_rate_hz: 20.0}]}
     ''')
     graph.launch(config)
+    # A query: asked again if the first answer was lost while the new client was being discovered
+    # (2 of 4 full runs lost it, never one alone).
     response = probe.call(GetParameters, '/prec/sim_clock/get_parameters',
-                          GetParameters.Request(names=['publish_rate_hz']), timeout_s=20.0)
+                          GetParameters.Request(names=['publish_rate_hz']), timeout_s=20.0, resend_after_s=3.0)
     assert response.values[0].double_value == 20.0

@@ -154,9 +154,11 @@ class GraphProbe:
                         f'action {name} did not appear')
 
     # --- calls (see cell_common.calls) ------------------------------------------------------
-    def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0) -> Any:
-        """Call a service and return its response, waiting at most ``timeout_s`` in all."""
-        return self.calls.call(service_type, name, request, timeout_s)
+    def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0, *,
+             resend_after_s: float | None = None) -> Any:
+        """Call a service and return its response, waiting at most ``timeout_s`` in all (a query may be
+        sent again after ``resend_after_s``: see BlockingCalls.call)."""
+        return self.calls.call(service_type, name, request, timeout_s, resend_after_s=resend_after_s)
 
     def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0,
                    feedback: list[Any] | None = None) -> Any:

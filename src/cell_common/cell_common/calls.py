@@ -56,8 +56,13 @@ class BlockingCalls:
             self._service_clients.clear()
 
     def call(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0, *,
-             interrupted: Callable[[], bool] | None = None) -> Any:
-        """Call a service and return its response, waiting at most ``timeout_s`` in all."""
+             interrupted: Callable[[], bool] | None = None, resend_after_s: float | None = None) -> Any:
+        """Call a service and return its response, waiting at most ``timeout_s`` in all.
+
+        With ``resend_after_s``, a request still unanswered after that long is sent again (only for
+        requests that are safe to repeat, such as queries): a server may answer a new client before
+        its response writer has matched the client's reader, and that answer is lost.
+        """
         with self._lock:
             key = (service_type, name)
             client = self._service_clients.get(key)
@@ -69,13 +74,19 @@ class BlockingCalls:
             raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
         if fresh:
             time.sleep(self.settle_s)
-        future = client.call_async(request)
-        try:
-            return self.wait_future(future, deadline, f'service {name} did not answer within {timeout_s:g} s',
-                                    interrupted)
-        except CellError:
-            client.remove_pending_request(future)
-            raise
+        what = f'service {name} did not answer within {timeout_s:g} s'
+        while True:
+            future = client.call_async(request)
+            attempt_end = deadline if resend_after_s is None else min(deadline, time.monotonic() + resend_after_s)
+            try:
+                return self.wait_future(future, attempt_end, what, interrupted)
+            except GraphTimeoutError:
+                client.remove_pending_request(future)
+                if time.monotonic() >= deadline:
+                    raise
+            except CellError:
+                client.remove_pending_request(future)
+                raise
 
     def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0, *,
                    feedback: list[Any] | None = None, interrupted: Callable[[], bool] | None = None) -> Any:
