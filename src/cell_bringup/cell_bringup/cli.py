@@ -219,8 +219,8 @@ def parser() -> argparse.ArgumentParser:
     report.set_defaults(func=cmd_report)
 
     redecide = verbs.add_parser('redecide', add_help=False,
-                                help='the procedure offline on a recorded evaluation-mode campaign, with other '
-                                'parameters (cell redecide --help)')
+                                help='the procedure offline on a recorded campaign whose every cut was measured, '
+                                'with other parameters (cell redecide --help)')
     redecide.add_argument('arguments', nargs=argparse.REMAINDER)
     redecide.set_defaults(func=cmd_redecide)
 

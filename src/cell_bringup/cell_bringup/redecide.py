@@ -125,7 +125,7 @@ def _suffix_topic(topics: Iterable[str], suffix: str) -> str | None:
 
 
 def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCampaign:
-    """The recorded campaign of an evaluation-mode bag (its first ``holes`` holes if > 0)."""
+    """The recorded campaign of a bag whose every cut was measured (its first ``holes`` holes if > 0)."""
     try:
         reader = BagReader(bag)
         wanted = {key: _suffix_topic(reader.topics, suffix) for key, suffix in (
@@ -163,8 +163,8 @@ def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCam
                   and not c.record.evaluated]
     evaluated = sum(c.record.evaluated and not c.record.inspected for h in recorded for c in h.cuts.values())
     if unmeasured and not evaluated:
-        raise RedecideError(f'{bag}: no cut was measured for evaluation: redecide needs an evaluation-mode '
-                            'campaign (cell run with --protocol paper or closed-loop)')
+        raise RedecideError(f'{bag}: no cut was measured for evaluation: redecide needs a campaign whose '
+                            'every cut was measured (cell run with --protocol paper or closed-loop)')
     # The few whose evaluation measurement failed stay unmeasured: inspecting them fails again.
     return RecordedCampaign(records[0].campaign_id, recorded, recorded_config(recorded), bool(truth))
 
@@ -632,8 +632,8 @@ def _compare_text(outcome: Outcome, recorded: dict[str, Any]) -> str:
 def redecide_main(argv: Sequence[str] | None = None) -> int:
     """``cell redecide BAG [options]``; exit codes 0 done, 2 a bad bag or option."""
     parser = argparse.ArgumentParser(
-        prog='cell redecide', description='Run the two-step active-learning procedure offline on an evaluation-mode '
-        'campaign bag with other parameters, and report what they would have done.')
+        prog='cell redecide', description='Run the two-step active-learning procedure offline on a campaign bag '
+        'whose every cut was measured, with other parameters, and report what they would have done.')
     parser.add_argument('bag', help='a campaign bag whose every cut was measured (cell run --protocol paper or '
                         'closed-loop)')
     parser.add_argument('--theta', type=float, help='theta of both models, mm')

@@ -7,8 +7,8 @@ are accepted too.
 
 What the figures and figures of merit use (Leco et al. 2022, sections 4.3 and 5):
 
-- *depth of a cut*: the simulator's truth when the row has it, else the evaluation-mode
-  measurement, else (Fig. 6 only) the inspection the algorithm requested;
+- *depth of a cut*: the simulator's truth when the row has it, else the evaluation
+  measurement (protocols paper and closed-loop), else (Fig. 6 only) the inspection the algorithm requested;
 - *reference* of a prediction: truth, else the evaluation measurement (never the requested
   inspection, so inspected and non-inspected cuts are judged alike); prediction error =
   reference - predicted depth (the paper's model error M = Y - Y-hat);
