@@ -1,4 +1,4 @@
-"""Benchmark of the bag tools (issue #6). Prints its figures; the last line is one JSON object.
+"""Benchmark of the bag tools. Prints its figures; the last line is one JSON object.
 
 - record: a publisher in this process sends the campaign's message mix at the rates of a campaign
   (``cell run``'s real-time factor, 40, and DAQ block size, 4096 samples), as during a cut and

@@ -1,4 +1,4 @@
-"""Benchmark of the GPR models (issue #5). Prints its figures; the last line is one JSON object.
+"""Benchmark of the GPR models. Prints its figures; the last line is one JSON object.
 
 Data: the simulated cell's first cuts (cell_bringup.process_study: the process model, the DAQ's
 signal synthesis and the feature extractor, no ROS): the 369 features of each cut and its label as

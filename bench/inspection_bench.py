@@ -1,4 +1,4 @@
-"""Benchmark of the countersink measurement (issue #4). Prints its figures; the last line is one JSON object.
+"""Benchmark of the countersink measurement. Prints its figures; the last line is one JSON object.
 
 Renders 300 holes with the simulator's telecentric renderer (depths uniform in 1.2-3.5 mm, centring
 error, and every rendering condition varied around the scenario's camera: light level, noise, blur,

@@ -5,7 +5,7 @@ paper's protocol through the process model, the DAQ's signal synthesis and the f
 (cell_bringup.process_study, no ROS), and 40 rendered images measured by the inspector. Prints one
 row per seed, then one JSON line with the per-seed figures and their ranges.
 
-Targets (issue #13, from the paper): first cuts mostly deeper than D1; every final depth within
+Targets (from the paper): first cuts mostly deeper than D1; every final depth within
 +-0.2 mm of D2, E2 std 0.04-0.06 mm; camera minus truth 0.015-0.025 mm rms; at least 0.03 mm of
 the depth error Y - T unexplained by a ridge fit of the features (panel 1 -> panels 2-4); no
 feature with |r| > 0.9 against Y - T.

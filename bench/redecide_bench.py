@@ -1,4 +1,4 @@
-"""Benchmark of `cell redecide --sweep` (issue #8). Prints its figures; the last line is one JSON object.
+"""Benchmark of `cell redecide --sweep`. Prints its figures; the last line is one JSON object.
 
 - sweep_s: wall time of the whole sweep (16 settings, one process per CPU) on the recorded 7-panel
   campaign in bags/, table and plots written; the target is under 300 s on this machine;

@@ -1,4 +1,4 @@
-"""Benchmark of the simulated cell (issue #3). Prints its figures; the last line is one JSON object.
+"""Benchmark of the simulated cell. Prints its figures; the last line is one JSON object.
 
 - cut_signal_ms: CPU time to synthesise one cut's signals (median of many cuts);
 - image_render_ms: wall time to render one telecentric image (median);

@@ -11,7 +11,7 @@ Bring-up:
 - ``testing``: the graph test harness (isolated domains, helpers, teardown by pid);
 - ``cli``: the ``cell`` command, thin over the above (its ``bag`` verbs are cell_bag's).
 
-The campaign and its studies (to become a package of their own, issue 14):
+The campaign and its studies (an application of the domain packages, to be a package of its own):
 
 - ``campaign``: ``cell run``: the graph, the recorder, the procedure, the run folder;
 - ``run_records``: a run's hole records and truths as its bag holds them;

@@ -10,8 +10,8 @@ A signal may land at any moment, and each of these ends with exit code 0:
   error, and any other RuntimeError is raised;
 - while cleaning up: rclpy's SIGINT handler shuts the context down at once (the spin ends with
   ExternalShutdownException) and then hands the signal on to Python, whose KeyboardInterrupt can
-  arrive a moment later, inside the cleanup. A stray one killed the gpr node with exit -2 in CI.
-  So SIGINT is ignored once cleanup begins, and an interrupted cleanup step is finished.
+  arrive a moment later, inside the cleanup. So SIGINT is ignored once cleanup begins, and an
+  interrupted cleanup step is finished.
 """
 
 from __future__ import annotations

@@ -10,6 +10,6 @@ One node per device, each a thin rclpy adapter (``*_node.py``):
 - ``camera``: the telecentric camera that captures an image of the hole.
 
 The process model (depth errors, signals, images) will live in plain modules
-that never import rclpy (issue #3). The world truth is published under
+that never import rclpy. The world truth is published under
 ``sim/`` for the camera and for evaluation only.
 """

@@ -49,14 +49,13 @@ from cell_sim.devices import TRUTH_QOS, declare_scenario, timed, wait_sim
 from cell_sim.process_model import ProcessModel
 
 FRAME_ID = 'camera_optical'
-# How long a Capture result (holding its 2.56 MB image) is kept for a client to fetch, s. rclpy's
-# default, 15 minutes, kept a panel's worth of images in memory.
+# How long a Capture result (holding its 2.56 MB image) is kept for a client to fetch, s (rclpy's
+# default of 15 minutes keeps a panel's worth of images in memory).
 RESULT_KEPT_S = 60
 # Images rendered ahead and not captured yet that are kept (the latest cuts).
 PREFETCH_KEPT = 4
-# How long a capture waits for the master's status to show the pivot at the camera, s (wall time). The
-# SetPivot result and the status topic travel apart: a capture sent on the result can arrive first
-# (seen once in a 308-hole campaign, which lost that evaluation measurement).
+# How long a capture waits for the master's status to show the pivot at the camera, s (wall time): the
+# SetPivot result and the status topic travel apart, and a capture sent on the result can arrive first.
 STATUS_WAIT_S = 1.0
 
 

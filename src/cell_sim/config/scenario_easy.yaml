@@ -1,4 +1,4 @@
-# The easy process: the magnitudes of the scenario before the error budget of issue #13, kept for
+# The easy process: the magnitudes of the scenario before its error budget (see scenario_default.yaml), kept for
 # anyone who wants a nearly deterministic cell. Merged over scenario_default.yaml
 # (cell run --scenario src/cell_sim/config/scenario_easy.yaml).
 #

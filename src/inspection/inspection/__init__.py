@@ -1,6 +1,6 @@
 """inspection: countersink measurement from telecentric images.
 
-- a pure measurement library (no rclpy; issue #4) that finds the hole, fits
+- a pure measurement library (no rclpy) that finds the hole, fits
   the top rim and the bore edge and returns the depth with a validity flag and
   a reason;
 - ``inspector_node``: the rclpy adapter (image in, CountersinkMeasurement out,

@@ -16,7 +16,7 @@ from inspection.measure import MeasureConfig, Reason, decode_mono8, measure_coun
 
 CAMERA = load_scenario().camera
 PILOT = 4.8
-# The accuracy asked of the inspector (issue #4: five times the paper's +-0.05 mm gauge).
+# The accuracy asked of the inspector: five times better than the paper's +-0.05 mm gauge.
 DEPTH_TOLERANCE_MM = 0.01
 
 

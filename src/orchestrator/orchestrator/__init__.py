@@ -4,5 +4,5 @@
   CutFeatures out);
 - a pure state machine (paper table 2) and ``orchestrator_node``, which
   drives the robots, the feed drive, the inspector and the GPR models through
-  their interfaces only (issue #7). It never reads the simulator's truth.
+  their interfaces only. It never reads the simulator's truth.
 """
