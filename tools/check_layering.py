@@ -24,6 +24,7 @@ Usage: tools/check_layering.py [ROOT]   (run in the workspace: the ament index m
 from __future__ import annotations
 
 import ast
+import functools
 import os
 import re
 import sys
@@ -48,9 +49,15 @@ LAYERS = [
 ]
 
 
+@functools.cache
+def parsed(path: Path) -> ast.Module:
+    """A file's syntax tree, read once for both checks."""
+    return ast.parse(path.read_text(), filename=str(path))
+
+
 def imported_modules(path: Path) -> set[str]:
     """Top-level names of the absolute imports of one file."""
-    tree = ast.parse(path.read_text(), filename=str(path))
+    tree = parsed(path)
     names: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -63,7 +70,7 @@ def imported_modules(path: Path) -> set[str]:
 def module_imports(path: Path, module: str) -> set[str]:
     """The dotted names ``module`` (the file at ``path``) imports, relative imports resolved; a name
     may be a module or something inside one (see :func:`module_graph`)."""
-    tree = ast.parse(path.read_text(), filename=str(path))
+    tree = parsed(path)
     package = module if path.name == '__init__.py' else module.rpartition('.')[0]
     found: set[str] = set()
     for node in ast.walk(tree):
