@@ -1,7 +1,7 @@
 """Benchmark of the GPR models. Prints its figures; the last line is one JSON object.
 
 Data: the simulated cell's first cuts (cell_bringup.process_study: the process model, the DAQ's
-signal synthesis and the feature extractor, no ROS): the 369 features of each cut and its label as
+signal synthesis and the feature extractor, no ROS): the 370 features of each cut and its label as
 Model 1 learns it, the camera's depth (the gauge's reading) less the commanded target. The training
 stream is 300 usable holes of the campaign of seed 0, in order; the 200 held out are the first
 usable holes of seed 1's campaign (another scenario seed: other panel offsets and random draws).
@@ -18,7 +18,8 @@ usable holes of seed 1's campaign (another scenario seed: other panel offsets an
   grows, on the other core. Both models' held-out figures are printed at every one of those sizes.
 
 JSON: refit_ms_p50, refit_ms_p95, refit_ms_max, cold_fits, predict_ms_p50, predict_rtt_ms_p50,
-predict_rtt_ms_p95, heldout_rmse, heldout_nlpd, heldout_coverage_2sigma, sklearn_fit_ms_p50,
+predict_rtt_ms_p95, heldout_rmse, heldout_rmse_constant (the training labels' mean, a model that
+learns nothing), heldout_nlpd, heldout_coverage_2sigma, sklearn_fit_ms_p50,
 sklearn_heldout_rmse, sklearn_heldout_nlpd (at the largest sklearn size) with ours at that size
 (heldout_rmse_at_sklearn_size, heldout_nlpd_at_sklearn_size), sklearn_sizes,
 speedup_vs_sklearn (sklearn fit p50 / our refit p50).
@@ -202,6 +203,8 @@ def main() -> None:
         'heldout_rmse': float(np.sqrt(np.mean((mean - y_test) ** 2))),
         'heldout_nlpd': nlpd(y_test, mean, std_y),
         'heldout_coverage_2sigma': float(np.mean(np.abs(mean - y_test) <= 2 * std_y)),
+        # What a model that learns nothing from the features would do: the training labels' mean.
+        'heldout_rmse_constant': float(np.sqrt(np.mean((y_train.mean() - y_test) ** 2))),
         'sklearn_fit_ms_p50': sklearn_fit_p50,
         'sklearn_heldout_rmse': float(np.sqrt(np.mean((sk_mean - y_test) ** 2))),
         'sklearn_heldout_nlpd': nlpd(y_test, sk_mean, sk_std),
@@ -211,7 +214,9 @@ def main() -> None:
         'speedup_vs_sklearn': sklearn_fit_p50 / float(np.percentile(refit_ms, 50)),
         'rows': ROWS, 'features': FEATURES, 'heldout_rows': HELD_OUT,
     }
-    print(f'held out at {ROWS} rows: ours rmse {figures["heldout_rmse"]:.4f} nlpd {figures["heldout_nlpd"]:.3f}, '
+    print(f'held out at {ROWS} rows: ours rmse {figures["heldout_rmse"]:.4f} (the training mean '
+          f'{figures["heldout_rmse_constant"]:.4f}) nlpd {figures["heldout_nlpd"]:.3f} coverage +-2 std_y '
+          f'{figures["heldout_coverage_2sigma"]:.3f}, '
           f'scikit-learn at {last["size"]} rows rmse {figures["sklearn_heldout_rmse"]:.4f} '
           f'nlpd {figures["sklearn_heldout_nlpd"]:.3f}')
     print(f'predict in process p50 {figures["predict_ms_p50"]:.2f} ms; through the service p50 '

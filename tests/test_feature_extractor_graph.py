@@ -121,7 +121,8 @@ def test_one_valid_feature_vector_per_cut(extractor: Extractor) -> None:
         expected = (cut_truth.target_mm - contact) / feed
         assert message.time_in_cut_s == pytest.approx(expected, abs=0.006)
     first, second, other = received
-    assert 0.40 <= first.time_in_cut_s <= 0.47 and 0.12 <= second.time_in_cut_s <= 0.17
+    # About 2.2 mm at the feed; the second step 0.74 mm plus what the first cone sprang back.
+    assert 0.40 <= first.time_in_cut_s <= 0.47 and 0.13 <= second.time_in_cut_s <= 0.19
     assert second.time_in_cut_s < first.time_in_cut_s < other.time_in_cut_s
     # Stamped with each record's start in simulated time; the second cut comes after the first's record.
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in received]

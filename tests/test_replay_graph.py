@@ -152,9 +152,13 @@ def test_the_feature_extractor_computes_the_recorded_features_on_the_bags_clock(
     assert set(got) == set(expected)
     for record_id, was in expected.items():
         now = got[record_id]
-        assert now.signal_valid == was.signal_valid and list(now.names) == list(was.names)
+        assert now.signal_valid == was.signal_valid
         assert list(now.quality_issues) == list(was.quality_issues)
-        np.testing.assert_allclose(now.values, was.values, rtol=FEATURE_RTOL, atol=1e-12)
+        # Every feature the bag recorded, computed again; features added since come on top.
+        now_values = dict(zip(now.names, now.values, strict=True))
+        assert set(was.names) <= set(now_values), sorted(set(was.names) - set(now_values))
+        np.testing.assert_allclose([now_values[name] for name in was.names], was.values,
+                                   rtol=FEATURE_RTOL, atol=1e-12)
         assert now.time_in_cut_s == pytest.approx(was.time_in_cut_s, rel=FEATURE_RTOL)
     # The extractor ran on the bag's clock (played /clock), not on today's.
     start_ns, end_ns = bag_time_range_ns()

@@ -65,7 +65,9 @@ def feature_config(scenario: Scenario) -> FeatureConfig:
     return FeatureConfig(feed_mm_per_s=process.feed_mm_per_s, rapid_speed_mm_per_s=process.rapid_speed_mm_per_s,
                          foot_travel_mm=process.foot_travel_mm, clamp_time_s=process.clamp_time_s,
                          spindle_speed_rpm=process.spindle_speed_rpm, flutes=scenario.tool.flutes,
-                         columns=scenario.layout.columns, power_lag_s=scenario.signals.power_lag_s)
+                         columns=scenario.layout.columns, power_lag_s=scenario.signals.power_lag_s,
+                         pilot_diameter_mm=scenario.tool.pilot_diameter_mm,
+                         included_angle_deg=scenario.tool.included_angle_deg)
 
 
 def gauge_depth_mm(model: ProcessModel, outcome: CutOutcome) -> float:

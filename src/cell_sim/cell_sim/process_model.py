@@ -13,6 +13,8 @@ Depth reached by cut n of hole i (paper eqs. 1, 4, 6):
 - Q_n, random (material), and N_r, the re-clamp error of later cuts;
 - S_n, the spring-back: the CFRP recovers elastically once the tool leaves, so
   the cone left behind is shallower than the deepest point the tip reached.
+  Part of it follows the local laminate's stiffness (the hole's, shared by its
+  cuts; a stiffer batch on a drifted panel), the rest is resin and fibre angle.
 
 What a sensor can see of these is the physics of ``signals.py``: the tool
 first touches material (AE and power rise) when the tip reaches the surface
@@ -20,7 +22,10 @@ it meets (the pilot hole's edge on a first cut, the cone of the previous cut
 after), so the drive's stroke at that moment reveals the surface-position
 terms B_i + N_r, blurred by the edge's condition (chamfer, burr, resin:
 ``contact_stroke_mm``); L_n builds with the thrust and Q_n and S_n act at the bottom
-of the cut, after contact: no signal sees Q_n or S_n. The camera sees the
+of the cut, after contact: no signal sees Q_n, nor the part of S_n that is not the
+laminate's stiffness. The stiffness itself is seen, not the spring-back: a stiffer
+laminate takes more energy per mm^3 and gives more AE (``energy_factor`` and
+``ae_factor`` carry it to the signals). The camera sees the
 rim, whose definition in CFRP (rounding, resin, fraying) moves its edge from
 the cone's geometric one (``rim_offset_mm``): the gauge's own error.
 
@@ -179,16 +184,22 @@ class ProcessModel:
         if rng.random() < signals.bad_signal_fraction:
             kind = str(rng.choice(BAD_SIGNAL_KINDS))
             channel = str(rng.choice(BAD_SIGNAL_CHANNELS))
-        energy_factor = condition.energy_factor * float(
-            np.clip(1.0 + rng.normal(0.0, signals.energy_variation), 0.5, 1.5))
+        variation = float(np.clip(1.0 + rng.normal(0.0, signals.energy_variation), 0.5, 1.5))
         signal_seed = int(rng.integers(0, 2**31 - 1))
         # The terms no signal sees in full, from a stream of their own (the draws above stay
         # those of a scenario without them).
         hidden = np.random.default_rng([self.scenario.seed, site.panel, site.hole, cut, 5])
-        # Spring-back depends on the local laminate (resin, fibre angle): mostly the hole's, a little the cut's.
+        # The local laminate is the hole's, shared by its cuts. Its stiffness is seen by the cut's
+        # energy and AE (a stiffer, fibre-rich laminate takes more to cut) and sets part of the
+        # spring-back; the rest of the spring-back (resin, fibre angle) no signal sees.
         local = np.random.default_rng([self.scenario.seed, site.panel, site.hole, 7])
-        springback_mm = max(0.0, float(errors.springback_mean_mm + local.normal(0.0, errors.springback_hole_std_mm)
+        springback_hole = float(local.normal(0.0, errors.springback_hole_std_mm))
+        stiffness = float(np.clip(local.normal(0.0, errors.stiffness_std) + condition.stiffness_offset, -0.5, 0.5))
+        springback_mm = max(0.0, float(errors.springback_mean_mm + springback_hole
+                                       + errors.springback_per_stiffness_mm * stiffness
                                        + hidden.normal(0.0, errors.springback_std_mm)))
+        energy_factor = condition.energy_factor * variation * (1.0 + stiffness)
+        ae_factor = condition.ae_factor * (1.0 + stiffness)
         contact_std = errors.pilot_edge_std_mm if engage_depth_mm <= 0.0 else errors.cone_contact_std_mm
         contact_mm = float(hidden.normal(0.0, contact_std))
         tip_depth = target_mm + systematic_mm + load_mm + random_mm + reclamp_mm
@@ -197,7 +208,7 @@ class ProcessModel:
         return CutOutcome(
             site=site, cut=cut, target_mm=target_mm, engage_depth_mm=engage_depth_mm, depth_mm=depth,
             systematic_mm=systematic_mm, load_mm=load_mm, random_mm=random_mm, reclamp_mm=reclamp_mm,
-            pose=pose, energy_factor=energy_factor, ae_factor=condition.ae_factor,
+            pose=pose, energy_factor=energy_factor, ae_factor=ae_factor,
             bad_signal_kind=kind, bad_signal_channel=channel, signal_seed=signal_seed,
             # The surface the tool meets is where the foot's reference puts it (B_i + N_r); the
             # load and the material terms act only once it cuts.

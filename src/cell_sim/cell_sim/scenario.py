@@ -95,6 +95,10 @@ class Errors:
     springback_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
     pilot_edge_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
     cone_contact_std_mm: float = dataclasses.field(metadata=_range(0.0, 0.5))
+    # The local laminate's stiffness (fibre and resin content) relative to nominal: it sets the
+    # energy and AE of the cut and how far the cone springs back (0: uniform material).
+    stiffness_std: float = dataclasses.field(default=0.0, metadata=_range(0.0, 0.5))
+    springback_per_stiffness_mm: float = dataclasses.field(default=0.0, metadata=_range(0.0, 5.0))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,6 +139,7 @@ class PanelCondition:
     energy_factor: float = dataclasses.field(default=1.0, metadata=_range(0.1, 10.0))
     ae_factor: float = dataclasses.field(default=1.0, metadata=_range(0.1, 10.0))
     depth_offset_mm: float = dataclasses.field(default=0.0, metadata=_range(-1.0, 1.0))
+    stiffness_offset: float = dataclasses.field(default=0.0, metadata=_range(-0.5, 0.5))
     tool_wear_mm_per_cut: float | None = dataclasses.field(default=None, metadata=_range(0.0, 0.01))
 
 

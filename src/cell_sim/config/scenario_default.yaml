@@ -37,39 +37,48 @@ process:                           # the machining parameters and the feed drive
 #
 # | term                          | physical cause                                  | size (mm)          | observability |
 # |-------------------------------|-------------------------------------------------|--------------------|---------------|
-# | B: calibration offset         | tool length / cone apex against the foot's zero | +0.16              | constant; the contact stroke (AE and power rise) shows it, blurred by the edge |
-# | B: pose deflection            | robot stiffness over the panel under the clamp  | 0.05 x shape(u, v) | hole position features; the structural mode's frequency (accelerometers); the contact stroke |
-# | B: panel offset               | fixture, laminate thickness, anvil support      | 0.010 std / panel  | only the contact stroke, blurred by the edge (0.04) |
-# | B: batch (panel_conditions)   | a different material batch (panel 5)            | +0.03 on panel 5   | energy x1.25, AE x1.4: the power and AE levels show the batch, not the offset |
+# | B: calibration offset         | tool length / cone apex against the foot's zero | +0.21              | constant; the contact stroke (AE and power rise) shows it, blurred by the edge |
+# | B: pose deflection            | robot stiffness over the panel under the clamp  | 0.08 x shape(u, v) | hole position features; the structural mode's frequency (accelerometers); the contact stroke |
+# | B: panel offset               | fixture, laminate thickness, anvil support      | 0.010 std / panel  | only the contact stroke, blurred by the edge (0.025) |
 # | L: thrust push-back           | compliance x thrust at the target (differs by cut) | -0.015 .. -0.03 | thrust through the accelerometer lines and the power; the encoder cannot (it measures the drive against the end-effector) |
 # | Q: random material            | local fibre/resin content, compaction            | 0.025 std         | none |
-# | S: spring-back                | elastic recovery of the cone after the tool leaves | 0.03; 0.04 std by hole (the local laminate, shared by its cuts), 0.008 by cut | none (the signals see where the tip went, not where the cone settles) |
+# | S: spring-back, stiffness part | elastic recovery of the cone: a stiffer, fibre-rich laminate recovers more | 0.7 x stiffness (stiffness 0.06 std by hole: 0.042 std) | the cut's specific energy (power over removal rate: the stiffer laminate takes more energy per mm^3) and the AE level; the same for the hole's cuts |
+# | S: spring-back, the rest      | resin, fibre angle, and from cut to cut          | mean 0.08; 0.025 std by hole, 0.008 by cut | none (the signals see where the tip went, not where the cone settles) |
+# | batch (panel_conditions)      | a stiffer material batch (panel 5)              | stiffness +0.10: spring-back +0.07 | energy x1.1 x1.1, AE x1.3 x1.1: the specific energy and the AE level show it |
 # | N_r: re-clamp                 | the foot re-seats between cuts                  | 0.010 std          | the contact stroke of the later cut |
-# | contact jitter (not a depth)  | the pilot hole's edge: chamfer, burr, resin     | 0.04 std (cut 1), 0.01 (later) | blurs the contact stroke: where cutting starts is not where the surface is |
+# | contact jitter (not a depth)  | the pilot hole's edge: chamfer, burr, resin     | 0.025 std (cut 1), 0.01 (later) | blurs the contact stroke: where cutting starts is not where the surface is |
 # | camera gauge (a reading)      | rim rounding, resin, fraying of the CFRP rim    | 0.024 std radial = 0.020 depth | none (the paper's +-0.05 mm); repeated images of one cut share it |
 # | tool wear (off)               | flank wear shortens the tool                    | 0 per cut          | the power per volume rises with wear |
 #
+# B and the hole's spring-back are the same for both cuts of a hole, so the two-step correction
+# cancels them; what the models must learn is most of B (pose, panel) and the stiffness part of S,
+# and what no signal sees (Q, the rest of S: 0.035 mm per cut) they cannot.
+#
 # At these values (cell_bringup.process_study; bench/process_bench.py prints them for seeds 0-4,
-# test_process_calibration.py checks seed 0): 65-71 % of first cuts deeper than D1, E2 std
-# 0.042-0.045 mm and every final depth within +-0.2 mm (largest 0.12-0.13), camera error 0.020 mm
-# rms, 0.044-0.062 mm (cut 1) and 0.045-0.065 mm (cut 2) of the depth error that a ridge fit of
-# the features cannot explain (panel 1 -> panels 2-4), no feature with |r| above 0.69 against
-# Y - T, the drifted batch's AE level 3.6-4.3 std above panels 2-4.
-# scenario_easy.yaml keeps the earlier, nearly deterministic magnitudes.
+# test_process_calibration.py checks seed 0): 64-68 % of first cuts deeper than D1, E2 std
+# 0.042-0.045 mm and every final depth within +-0.2 mm (largest 0.12-0.14), camera error 0.014-0.020
+# mm rms (20 images), 0.053-0.063 mm (cut 1) and 0.051-0.063 mm (cut 2) of the depth error that a
+# ridge fit of all the features cannot explain (panel 1 -> panels 2-4), no feature with |r| above
+# 0.82 against Y - T, the drifted batch's AE level 3.1-3.8 std above panels 2-4. A GP on panel 1
+# (ARD working kernel) predicts panels 2-4 to 0.059 mm rms against 0.070 for the panel-1 mean.
+# scenario_previous.yaml keeps the magnitudes before the laminate's stiffness was seen (the GPs
+# learn almost nothing there); scenario_easy.yaml the earlier, nearly deterministic ones.
 errors:                            # depth reached Y = T + B_i + L_n + Q_n (+ N_r on re-clamp) - S_n, mm
-  calibration_offset_mm: 0.16      # tool length / cone apex calibration: first cuts deeper than D1
-  pose_deflection_mm: 0.05         # amplitude of the smooth pose-dependent deflection over the panel
+  calibration_offset_mm: 0.21      # tool length / cone apex calibration: first cuts deeper than D1
+  pose_deflection_mm: 0.08         # amplitude of the smooth pose-dependent deflection over the panel
   compliance_variation: 0.35       # relative change of robot compliance over the panel (0 = uniform)
   panel_offset_std_mm: 0.010       # per-panel offset (fixture, thickness), standard deviation
   load_compliance_mm_per_n: 0.00015  # tool pushed back by the thrust: differs between the two cuts
   random_std_mm: 0.025             # Q: random error of a cut (material), standard deviation
   reclamp_std_mm: 0.010            # N_r: re-clamp error of cuts after the first, standard deviation
   tool_wear_mm_per_cut: 0.0        # depth lost per cut by tool wear (0: the paper's negligible wear)
-  springback_mean_mm: 0.03         # S: elastic recovery of the cone after the tool leaves, mean,
-  springback_hole_std_mm: 0.04     #    its std from hole to hole (the local laminate: the same for every cut),
+  springback_mean_mm: 0.08         # S: elastic recovery of the cone after the tool leaves, mean,
+  springback_hole_std_mm: 0.025    #    its std from hole to hole (the local laminate: the same for every cut),
   springback_std_mm: 0.008         #    and from cut to cut (never below 0 in all)
-  pilot_edge_std_mm: 0.04          # where a first cut touches the pilot hole's edge (chamfer, burr, resin), std
+  pilot_edge_std_mm: 0.025         # where a first cut touches the pilot hole's edge (chamfer, burr, resin), std
   cone_contact_std_mm: 0.01        # where a later cut touches the cone of the previous one, std
+  stiffness_std: 0.06              # the local laminate's stiffness relative to nominal, std by hole
+  springback_per_stiffness_mm: 0.7 # spring-back per unit relative stiffness, mm
 
 dynamics:                          # robot structure as the accelerometers see it
   mode_frequency_hz: 28.0          # first structural mode at nominal compliance, Hz
@@ -82,7 +91,7 @@ signals:                           # what the sensors make of the cut
   specific_energy_j_per_mm3: 1.1   # cutting energy of the CFRP per mm^3 removed, J/mm^3
   power_lag_s: 0.04                # time constant of the power transducer, s
   power_noise_w: 3.0               # power transducer noise, W rms
-  energy_variation: 0.04           # hole-to-hole variation of the specific energy (fraction, std)
+  energy_variation: 0.015          # cut-to-cut variation of the specific energy beside the laminate's (fraction, std)
   ae_baseline_v: 0.05              # AE RMS without cutting, V
   ae_gain_v: 0.012                 # AE RMS per (mm^3/s)^ae_exponent, V
   ae_exponent: 0.75
@@ -101,9 +110,10 @@ signals:                           # what the sensors make of the cut
 
 panel_conditions:                  # panels that differ from the rest (the paper's panel 5)
   - panel: 5
-    energy_factor: 1.25            # a different material batch: more energy per mm^3
-    ae_factor: 1.4                 # and more acoustic emission
-    depth_offset_mm: 0.03          # and a slightly different response of the cut
+    energy_factor: 1.1             # a different material batch: more energy per mm^3
+    ae_factor: 1.3                 # and more acoustic emission
+    depth_offset_mm: 0.0           # a depth offset of its own (none: the batch acts through its stiffness)
+    stiffness_offset: 0.1          # and a stiffer laminate: x1.1 energy and AE again, more spring-back
 
 camera:                            # the telecentric camera and its images
   width_px: 1600

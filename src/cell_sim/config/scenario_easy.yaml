@@ -8,6 +8,10 @@
 # and random terms, which act only once the tool cuts (the earlier one let the onset see the whole
 # offset, |r| 0.996 for cut_start_stroke_mm; here about 0.83).
 errors:
+  calibration_offset_mm: 0.16
+  pose_deflection_mm: 0.05
+  stiffness_std: 0.0
+  springback_per_stiffness_mm: 0.0
   panel_offset_std_mm: 0.025
   random_std_mm: 0.015
   reclamp_std_mm: 0.006
@@ -16,5 +20,12 @@ errors:
   springback_std_mm: 0.0
   pilot_edge_std_mm: 0.0
   cone_contact_std_mm: 0.0
+signals:
+  energy_variation: 0.04
+panel_conditions:
+  - panel: 5
+    energy_factor: 1.25
+    ae_factor: 1.4
+    depth_offset_mm: 0.03
 camera:
   rim_definition_std_mm: 0.0

@@ -31,8 +31,10 @@ def two_step_campaign(seed: int) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize('seed', [2022, 7])
 def test_two_step_correction_removes_the_systematic_error(seed: int) -> None:
     errors = two_step_campaign(seed)
-    # First cuts: the calibration offset makes them deeper than their target.
-    assert errors['first'].mean() > 0.1
+    # First cuts: the calibration offset makes them deeper than their target, less the spring-back.
+    budget = load_scenario().errors
+    assert errors['first'].mean() > 0.05
+    assert errors['first'].mean() == pytest.approx(budget.calibration_offset_mm - budget.springback_mean_mm, abs=0.04)
     # Final depths: the systematic part is gone (paper eq. 8), spread well inside +-0.2 mm.
     assert abs(errors['final'].mean()) < 0.02
     assert errors['final'].std() < 0.05
@@ -91,6 +93,34 @@ def test_panel_conditions_change_the_panel() -> None:
     batch = model.cut(model.site(5, 3), 1, 2.0, engage_depth_mm=0.0)
     assert batch.ae_factor > normal.ae_factor
     assert batch.energy_factor > 1.1 > normal.energy_factor
+
+
+def test_the_laminates_stiffness_is_seen_in_the_energy_and_sets_the_spring_back() -> None:
+    scenario = load_scenario()
+    model = ProcessModel(scenario)
+    cuts = [model.cut(model.site(p, h), 1, 2.0, engage_depth_mm=0.0) for p in (2, 3, 4) for h in range(1, 45)]
+    energy = np.array([c.energy_factor for c in cuts])
+    ae = np.array([c.ae_factor for c in cuts])
+    springback = np.array([c.springback_mm for c in cuts])
+    # One stiffness drives the energy, the AE and part of the spring-back; the rest is unseen.
+    assert np.corrcoef(energy, ae)[0, 1] > 0.95
+    assert 0.6 < np.corrcoef(energy, springback)[0, 1] < 0.95
+    assert energy.std() == pytest.approx(scenario.errors.stiffness_std, rel=0.25)
+    # The laminate is the hole's: a second cut sees the same stiffness.
+    first = model.cut(model.site(3, 7), 1, 2.0, engage_depth_mm=0.0)
+    second = model.cut(model.site(3, 7), 2, 2.74, engage_depth_mm=first.depth_mm)
+    assert second.ae_factor == first.ae_factor
+    # Nothing of it without a stiffness spread (the previous scenario's uniform laminate).
+    uniform = ProcessModel(load_scenario(overrides={'errors': {'stiffness_std': 0.0}}))
+    assert {uniform.cut(uniform.site(2, h), 1, 2.0, engage_depth_mm=0.0).ae_factor for h in range(1, 10)} == {1.0}
+
+
+def test_the_drifted_batch_is_stiffer_and_springs_back_more() -> None:
+    model = ProcessModel(load_scenario())
+    def mean_springback(panel: int) -> float:
+        return float(np.mean([model.cut(model.site(panel, h), 1, 2.0, engage_depth_mm=0.0).springback_mm
+                              for h in range(1, 45)]))
+    assert mean_springback(5) > mean_springback(4) + 0.04
 
 
 def test_bad_signal_fraction_is_what_the_scenario_says() -> None:

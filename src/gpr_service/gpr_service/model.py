@@ -11,9 +11,13 @@ A. **Selection.** An ARD squared-exponential GP (eq. 12) on all ``d`` features i
    (FS) *grows*: it is the previous FS plus the newly selected ones ("the current FS is updated to
    include the newly selected features"); only above ``max_feature_subset`` are the least
    relevant dropped.
-B. **Working model.** An SE GP on the FS only (``working_kernel='se'``: one lengthscale, the
-   paper's "GPR-SE" of line 13; ``'ard'``: one per feature), fitted the same way; its posterior
-   answers the predictions.
+B. **Working model.** A GP on the FS only, fitted the same way; its posterior answers the
+   predictions. ``working_kernel='ard'`` (default): a lengthscale per feature; ``'se'``: one
+   lengthscale, the paper's "GPR-SE" of line 13. The FS holds at least 20 features of which a
+   few carry the depth (hole position, the contact stroke, the specific energy), and one
+   lengthscale weighs the rest as much. On the simulated cell (seeds 0-4, fitted on panel 1)
+   both beat panel 1's mean on panels 2-4 (Model 1: ARD 0.059, SE 0.061, the mean 0.070 mm rms),
+   and over whole campaigns the ARD model's decisions meet the procedure's targets more often.
 C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-validation of stages A
    and B together scales the predictive variance so that held-out z-scores are unit. Features
    selected on the noise of a few rows fit those rows and no others (on the simulated cell:
@@ -95,8 +99,8 @@ class GprConfig:
     noise_floor_mm: float = 0.025
     # Median of the prior on the noise std, mm: the gauge's error with the process's own of the same size.
     noise_prior_mm: float = 0.04
-    # The working model's kernel: 'se' (one lengthscale, the paper's table 2 line 13) or 'ard'.
-    working_kernel: str = 'se'
+    # The working model's kernel: 'ard' (a lengthscale per feature) or 'se' (one, the paper's table 2 line 13).
+    working_kernel: str = 'ard'
     # Folds of the cross-validation that calibrates the predictive variance at every cold fit (0: none).
     calibration_folds: int = 5
     warm_maxiter: int = 12

@@ -45,6 +45,9 @@ CONFIG_PARAMETERS: dict[str, tuple[float, str, tuple[float, float]]] = {
     'clamp_time_s': (0.4, 'Time for the pressure foot to seat, s.', (0.01, 10.0)),
     'spindle_speed_rpm': (4978.0, 'Spindle speed, rev/min (spindle line = rpm / 60 Hz).', (1.0, 100000.0)),
     'power_lag_s': (0.04, "Time constant of the spindle power transducer's lag, s.", (0.0, 1.0)),
+    'pilot_diameter_mm': (4.8, 'Diameter of the pre-drilled hole, mm (the cone geometry of the specific energy).',
+                          (1.0, 20.0)),
+    'included_angle_deg': (100.0, "The countersink tool's cone angle, deg.", (60.0, 140.0)),
 }
 INTEGER_PARAMETERS: dict[str, tuple[int, str, tuple[int, int]]] = {
     'flutes': (2, 'Flutes of the countersink tool (tooth passing = flutes x spindle frequency).', (1, 16)),
@@ -81,7 +84,8 @@ class FeatureExtractor(Node):
             rapid_speed_mm_per_s=self._float('rapid_speed_mm_per_s'),
             foot_travel_mm=self._float('foot_travel_mm'), clamp_time_s=self._float('clamp_time_s'),
             spindle_speed_rpm=self._float('spindle_speed_rpm'), flutes=self._int('flutes'),
-            columns=self._int('columns'), power_lag_s=self._float('power_lag_s'))
+            columns=self._int('columns'), power_lag_s=self._float('power_lag_s'),
+            pilot_diameter_mm=self._float('pilot_diameter_mm'), included_angle_deg=self._float('included_angle_deg'))
         self._assembler = RecordAssembler(max_open_records=self._int('max_open_records'))
         # The orchestrator waits for every record's features.
         self._features = self.create_publisher(CutFeatures, '~/features', RECORD_QOS)

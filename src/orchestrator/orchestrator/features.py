@@ -45,7 +45,10 @@ order), over the cutting region of every channel:
 - ``<channel>.time_to_peak_s``; ``ae_rms.baseline`` and
   ``ae_rms.excess_integral_v_s``; ``spindle_power.baseline_w`` and
   ``spindle_power.cut_energy_j`` (the energy above idle, the lag's tail
-  included);
+  included); ``spindle_power.specific_energy_j_per_mm3``, the power above
+  idle at the end of the feed (the transducer's lag undone) over the removal
+  rate of the tool's cone at the stroke's depth: how hard the material is to
+  cut, whatever the depth;
 - per cut: ``time_in_cut_s``, ``cut_start_s``, ``feed_rate_mm_per_s``,
   ``clamp_time_s``, ``stroke_depth_mm``, ``cut_start_stroke_mm``,
   ``hole_number``, ``hole_row``, ``hole_column`` (1-based, row by row over
@@ -85,7 +88,7 @@ SLOW_BANDS = ('low', 'mid', 'high')
 CHANNEL_BANDS = {'accel_z': ACCEL_BANDS, 'accel_x': ACCEL_BANDS, 'ae_rms': AE_BANDS,
                  'spindle_power': SLOW_BANDS, 'encoder': SLOW_BANDS}
 CHANNEL_EXTRAS = {'ae_rms': ('baseline', 'excess_integral_v_s'),
-                  'spindle_power': ('baseline_w', 'cut_energy_j')}
+                  'spindle_power': ('baseline_w', 'cut_energy_j', 'specific_energy_j_per_mm3')}
 CUT_FEATURES = ('time_in_cut_s', 'cut_start_s', 'feed_rate_mm_per_s', 'clamp_time_s', 'stroke_depth_mm',
                 'cut_start_stroke_mm', 'hole_number', 'hole_row', 'hole_column', 'cut_number')
 
@@ -105,6 +108,8 @@ class FeatureConfig:
     flutes: int = 2
     columns: int = 11
     power_lag_s: float = 0.04
+    pilot_diameter_mm: float = 4.8
+    included_angle_deg: float = 100.0
     # Segmentation.
     velocity_window_s: float = 0.021
     feed_tolerance: float = 0.25          # relative deviation from the nominal feed still counted as feed
@@ -114,6 +119,7 @@ class FeatureConfig:
     onset_sigma: float = 6.0
     onset_hold_s: float = 0.003
     min_cut_s: float = 0.005
+    specific_energy_window_s: float = 0.03  # end of the feed over which the specific energy is taken
     # Spectra.
     psd_segment_s: float = 0.16           # Welch segment (and FFT length, a power of 2 at least this long)
     line_half_width_hz: float = 10.0
@@ -667,7 +673,7 @@ class RecordFeatures:
     segmentation: Segmentation
 
 
-def _channel_features(name: str, channel: ChannelData, segmentation: Segmentation,
+def _channel_features(name: str, channel: ChannelData, segmentation: Segmentation, cut: int,
                       config: FeatureConfig) -> list[float]:
     bands = CHANNEL_BANDS[name]
     size = len(TD_STATS) + (1 + len(bands)) * len(SPECTRUM_STATS) + 1 + len(CHANNEL_EXTRAS.get(name, ()))
@@ -694,10 +700,32 @@ def _channel_features(name: str, channel: ChannelData, segmentation: Segmentatio
             # The transducer's lag carries the cut's energy past its end: integrate 5 time constants more.
             tail = min(last + int(5 * config.power_lag_s * rate), channel.samples.size)
             excess = float(np.sum(channel.samples[first:tail] - baseline)) / rate
+            values += [baseline, excess, _specific_energy(channel, segmentation, baseline, cut, config)]
         else:
-            excess = float(np.sum(region - baseline)) / rate
-        values += [baseline, excess]
+            values += [baseline, float(np.sum(region - baseline)) / rate]
     return values
+
+
+def _specific_energy(channel: ChannelData, segmentation: Segmentation, baseline_w: float, cut: int,
+                     config: FeatureConfig) -> float:
+    """Power above idle at the feed's end over the cone's removal rate there, J/mm^3 (0: unknown).
+
+    The transducer is a first-order lag: the true power is the reading plus tau times its slope.
+    """
+    rate = channel.sample_rate_hz
+    stop = min(int(segmentation.feed_end_s * rate), channel.samples.size)
+    start = max(stop - max(int(config.specific_energy_window_s * rate), 3), int(segmentation.cut_start_s * rate))
+    # A first cut meets the pilot hole's edge at the surface, so its cone is as deep as the advance
+    # past contact; a later cut meets the previous cone, whose depth the signals do not know.
+    depth = segmentation.stroke_depth_mm - (segmentation.cut_start_stroke_mm if cut == 1 else 0.0)
+    if stop - start < 3 or not math.isfinite(depth) or depth <= 0.0:
+        return 0.0
+    window = channel.samples[start:stop]
+    slope, level = np.polyfit((np.arange(window.size) - (window.size - 1) / 2.0) / rate, window, 1)
+    depth -= config.feed_mm_per_s * window.size / 2.0 / rate  # the stroke at the window's middle
+    r, t = config.pilot_diameter_mm / 2.0, math.tan(math.radians(config.included_angle_deg) / 2.0)
+    area = math.pi * (2.0 * r * t * depth + t**2 * depth**2)  # dV/dz of the cone there
+    return float((level + config.power_lag_s * slope - baseline_w) / (area * config.feed_mm_per_s))
 
 
 def extract_features(record: Record, config: FeatureConfig = DEFAULT_CONFIG) -> RecordFeatures:
@@ -711,7 +739,7 @@ def extract_features(record: Record, config: FeatureConfig = DEFAULT_CONFIG) -> 
     segmentation = segment(record, config, unfit)
     values: list[float] = []
     for name in CHANNELS:
-        values += _channel_features(name, record.channels[name], segmentation, config)
+        values += _channel_features(name, record.channels[name], segmentation, record.cut, config)
     row, column = hole_position(record.hole, config.columns)
     found = segmentation.found
 

@@ -205,9 +205,10 @@ def test_a_2_mm_first_cut_and_its_0_74_mm_second_step(scenario: Scenario) -> Non
     second = world.cut(1, 5, 2.74)
     times = [extract_features(assemble(blocks_of(scenario, simulated(scenario, c), c))).time_in_cut_s
              for c in (first, second)]
-    # 2 mm plus the calibration offset (~0.16 mm) at 4.97 mm/s; the second step about 0.74 mm.
+    # 2 mm plus the calibration offset (~0.2 mm) at 4.97 mm/s; the second step about 0.74 mm, plus
+    # what the first cone sprang back (0.08 mm on average).
     assert 0.40 <= times[0] <= 0.47
-    assert 0.12 <= times[1] <= 0.17
+    assert 0.13 <= times[1] <= 0.19
 
 
 def test_the_power_stands_in_for_an_unfit_ae_channel(scenario: Scenario) -> None:
@@ -227,7 +228,8 @@ def test_time_in_cut_energy_and_ae_follow_the_depth(scenario: Scenario) -> None:
     targets = np.linspace(1.5, 2.7, 9)
     rows = []
     for hole, target in enumerate(targets, start=20):
-        cut = world.cut(4, hole, float(target))
+        # Nominal material: the laminate's stiffness moves the energy and AE levels hole by hole.
+        cut = dataclasses.replace(world.cut(4, hole, float(target)), energy_factor=1.0, ae_factor=1.0)
         features = extract_features(assemble(blocks_of(scenario, simulated(scenario, cut), cut)))
         assert features.signal_valid, features.quality_issues
         value = dict(zip(features.names, features.values, strict=True))
@@ -241,6 +243,24 @@ def test_time_in_cut_energy_and_ae_follow_the_depth(scenario: Scenario) -> None:
     assert min(correlations[1:]) > 0.95, correlations
     slope = np.polyfit(depth, features_of_depth[0], 1)[0]
     assert slope == pytest.approx(1.0 / scenario.process.feed_mm_per_s, rel=0.03)
+
+
+def test_the_specific_energy_reads_the_material_whatever_the_depth(scenario: Scenario) -> None:
+    world = CellWorld(ProcessModel(scenario))
+    rows = []
+    for hole, (target, factor) in enumerate(zip(np.linspace(1.5, 2.9, 8), [0.9, 1.2, 1.0, 1.3, 0.95, 1.1, 1.25, 1.05],
+                                                strict=True), start=30):
+        cut = dataclasses.replace(world.cut(4, hole, float(target)), energy_factor=factor)
+        features = extract_features(assemble(blocks_of(scenario, simulated(scenario, cut), cut)))
+        value = dict(zip(features.names, features.values, strict=True))
+        rows.append((factor, float(target), value['spindle_power.specific_energy_j_per_mm3']))
+    factor, target, specific = np.array(rows).T
+    # The material's energy per mm^3, to the several per cent by which the stroke misses the depth
+    # (the cut's systematic offset: A(z) is taken at the stroke, the cone is where the tip went).
+    ratio = specific / (scenario.signals.specific_energy_j_per_mm3 * factor)
+    assert np.corrcoef(specific, factor)[0, 1] > 0.97
+    assert np.all(np.abs(ratio / np.median(ratio) - 1.0) < 0.06), ratio
+    assert 1.0 < float(np.median(ratio)) < 1.25
 
 
 # -- quality
