@@ -59,8 +59,9 @@ process:                           # the machining parameters and the feed drive
 # 0.042-0.045 mm and every final depth within +-0.2 mm (largest 0.12-0.14), camera error 0.014-0.020
 # mm rms (20 images), 0.053-0.063 mm (cut 1) and 0.051-0.063 mm (cut 2) of the depth error that a
 # ridge fit of all the features cannot explain (panel 1 -> panels 2-4), no feature with |r| above
-# 0.82 against Y - T, the drifted batch's AE level 3.1-3.8 std above panels 2-4. A GP on panel 1
-# (ARD working kernel) predicts panels 2-4 to 0.059 mm rms against 0.070 for the panel-1 mean.
+# 0.82 against Y - T, the drifted batch's AE level 3.1-3.8 std above panels 2-4. A GP fitted on
+# panel 1 (ARD working kernel) predicts the first cuts of panels 2-4 to 0.059 mm rms, the second
+# to 0.055, against 0.070 and 0.071 for panel 1's mean (seeds 0-4).
 # scenario_previous.yaml keeps the magnitudes before the laminate's stiffness was seen (the GPs
 # learn almost nothing there); scenario_easy.yaml the earlier, nearly deterministic ones.
 errors:                            # depth reached Y = T + B_i + L_n + Q_n (+ N_r on re-clamp) - S_n, mm
