@@ -16,8 +16,8 @@ B. **Working model.** A GP on the FS only, fitted the same way; its posterior an
    lengthscale, the paper's "GPR-SE" of line 13. The FS holds at least 20 features of which a
    few carry the depth (hole position, the contact stroke, the specific energy), and one
    lengthscale weighs the rest as much. On the simulated cell (seeds 0-4, fitted on panel 1)
-   both beat panel 1's mean on panels 2-4 (Model 1: ARD 0.059, SE 0.061, the mean 0.070 mm rms),
-   and over whole campaigns the ARD model's decisions meet the procedure's targets more often.
+   both beat panel 1's mean on panels 2-4 (Model 1: ARD 0.059, SE 0.061, the mean 0.070 mm rms);
+   over whole campaigns their decisions fare about alike (bench/active_learning_bench.py).
 C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-validation of stages A
    and B together scales the predictive variance so that held-out z-scores are unit. Features
    selected on the noise of a few rows fit those rows and no others (on the simulated cell:

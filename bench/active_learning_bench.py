@@ -1,0 +1,196 @@
+"""The active learning's targets on whole campaigns, in one process per seed: minutes, not hours.
+
+The real procedure (``orchestrator.procedure.Procedure``, the paper's protocol) runs on the
+simulated process without ROS: cell_sim's process model and signal synthesis at the DAQ's rates,
+the feature extractor, the camera's gauge reading (``process_study.gauge_depth_mm``, plus 0.003 mm
+of image noise, instead of rendering and measuring an image) and in-process GPR models
+(``gpr_service.model.GprModel``) for the gpr service. A campaign takes about a minute per seed on
+one core, against six in the real cell; the figures differ from a ``cell run`` of the same seed
+where the camera's reading does. The truth is used only to score.
+
+Per seed and model it prints the checks of the active learning that a campaign must pass:
+reduction over the usable holes in 35-70 %; inspections after the initial phase on every panel
+from 2; the drifted panel's inspection rate >= 1.5x that of panels 2-4; no non-inspected
+|error| above 0.2 mm (Model 1) / 0.15 mm (Model 2); the half of the non-inspected cuts with the
+larger std_y has the larger mean |error|; +-2 std_y coverage of the non-inspected 90-98 % (errors
+against the truth, as the report). Then
+one JSON line with every figure and the count of failed checks.
+
+Run: tools/in_workspace.sh python bench/active_learning_bench.py [--seeds 0,1,2,3,4] [--jobs 2]
+     [--scenario FILE] [--working-kernel ard|se] [--panels 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import dataclasses
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+from cell_bringup.process_study import RATES_HZ, feature_config, gauge_depth_mm
+from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
+from cell_sim.scenario import Scenario, load_scenario
+from cell_sim.signals import channel_range, synthesize
+from gpr_service.model import GprConfig, GprModel, limit_threads
+from orchestrator.features import ChannelData, Record, extract_features, feature_names
+from orchestrator.procedure import Features, Measurement, Prediction, Procedure, ProcedureConfig, Verdict
+
+NAMES = feature_names()
+DRIFTED_PANEL = 5
+IMAGE_NOISE_MM = 0.003
+MAX_ERROR_MM = {1: 0.2, 2: 0.15}
+
+
+class InProcessCell:
+    """The cell as the procedure sees it (orchestrator.procedure.CellPort), in this process."""
+
+    def __init__(self, scenario: Scenario, gpr_config: GprConfig) -> None:
+        self.scenario, self.gpr_config = scenario, gpr_config
+        self.model = ProcessModel(scenario)
+        self.world = CellWorld(self.model)
+        self.config = feature_config(scenario)
+        self.truth: dict[tuple[int, int, int], CutOutcome] = {}
+        self._features: dict[str, Features] = {}
+        self._last: CutOutcome | None = None
+        self._captures = 0
+        self.reset_models()
+
+    def prepare(self) -> None: ...
+    def move_to_hole(self, panel: int, hole: int) -> None: ...
+    def clamp(self, clamped: bool) -> None: ...
+    def pivot(self, camera: bool) -> None: ...
+    def make_safe(self) -> None: ...
+
+    def reset_models(self) -> None:
+        self.models = {n: GprModel(f'model{n}', self.gpr_config) for n in (1, 2)}
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        outcome = self.world.cut(panel, hole, target_mm)
+        signals = synthesize(self.scenario, outcome, RATES_HZ)
+        # float32 on the wire, as the DAQ publishes.
+        channels = {name: ChannelData(values.astype(np.float32).astype(np.float64), RATES_HZ[name],
+                                      *channel_range(self.scenario, name)) for name, values in signals.items()}
+        found = extract_features(Record(record_id, panel, hole, cut, 0, channels), self.config)
+        self._features[record_id] = Features(record_id, NAMES, tuple(found.values.tolist()), found.signal_valid,
+                                             found.quality_issues)
+        self.truth[(panel, hole, cut)] = self._last = outcome
+        self._captures = 0
+
+    def features(self, record_id: str) -> Features:
+        return self._features[record_id]
+
+    def inspect(self, capture_id: str) -> Measurement:
+        assert self._last is not None
+        site, self._captures = self._last.site, self._captures + 1
+        rng = np.random.default_rng([self.scenario.seed, site.panel, site.hole, self._last.cut, self._captures])
+        return Measurement(True, gauge_depth_mm(self.model, self._last) + float(rng.normal(0.0, IMAGE_NOISE_MM)))
+
+    def predict(self, model: int, features: Features) -> Prediction:
+        answer = self.models[model].predict(np.asarray(features.values), list(features.names))
+        return Prediction(float(answer.mean[0]), float(answer.std_f[0]), float(answer.std_y[0]),
+                          int(answer.dataset_size))
+
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
+        self.models[model].train([sample_id], np.asarray(features.values)[None, :], [depth_mm], list(features.names),
+                                 defer_fit=not fit)
+        return self.models[model].size
+
+
+def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any]) -> dict[str, Any]:
+    """One campaign of ``panels`` panels (seed as ``cell run --seed``) and its figures."""
+    limit_threads(1)
+    scenario = load_scenario(scenario_path, overrides={'seed': seed})
+    cell = InProcessCell(scenario, GprConfig(**gpr))
+    procedure = Procedure(dataclasses.replace(ProcedureConfig(), seed=seed), cell, log=lambda _: None)
+    began = time.perf_counter()
+    procedure.run(f'bench_seed{seed}', [(p, h) for p in range(1, panels + 1)
+                                        for h in range(1, scenario.layout.holes_per_panel + 1)])
+    figures: dict[str, Any] = {'seed': seed, 'wall_s': time.perf_counter() - began, 'outcome': str(procedure.outcome)}
+    results = procedure.results
+    usable = [r for r in results if r.verdict in (Verdict.IN_TOLERANCE, Verdict.OUT_OF_TOLERANCE_DEEP,
+                                                  Verdict.OUT_OF_TOLERANCE_SHALLOW)
+              and all(c.features_valid for c in r.cuts if c.cut in (1, 2))]
+    figures['usable'] = len(usable)
+    for m in (1, 2):
+        cuts = [(r, c) for r in results for c in r.cuts if c.cut == m]
+        predicted = [(r, c) for r, c in cuts if c.predicted]
+        later = {p: [c for r, c in predicted if r.panel == p] for p in range(2, panels + 1)}
+        per_panel = [sum(c.inspected for c in later[p]) for p in later]
+        # As the report: the drifted panel's rate over the pooled rate of panels 2-4.
+        reference_cuts = [c for p in (2, 3, 4) for c in later.get(p, [])]
+        reference = sum(c.inspected for c in reference_cuts) / max(len(reference_cuts), 1)
+        drifted = later.get(DRIFTED_PANEL, [])
+        drift = sum(c.inspected for c in drifted) / len(drifted) / reference if drifted and reference else None
+        kept = [(r, c) for r, c in predicted if not c.inspected]
+        error = np.array([cell.truth[(r.panel, r.hole, m)].depth_mm - c.predicted_depth_mm for r, c in kept])
+        std_y = np.array([c.predicted_std_y_mm for _, c in kept])
+        order = np.argsort(std_y, kind='stable')
+        half = len(order) // 2
+        halves = ([float(np.abs(error[order[:half]]).mean()), float(np.abs(error[order[half:]]).mean())]
+                  if half else None)
+        inspected_usable = sum(c.inspected for r in usable for c in r.cuts if c.cut == m)
+        model = {
+            'reduction': 1.0 - inspected_usable / max(len(usable), 1),
+            'after_initial_per_panel': per_panel,
+            'drifted_ratio': drift,
+            'max_abs_error_noninspected_mm': float(np.abs(error).max()) if error.size else None,
+            'mean_abs_error_by_std_half_mm': halves,
+            'coverage_2std_y_noninspected': float(np.mean(np.abs(error) <= 2 * std_y)) if error.size else None,
+        }
+        model['failed'] = failed_checks(model, m)
+        figures[f'model{m}'] = model
+    final = np.array([cell.truth[(r.panel, r.hole, max(c.cut for c in r.cuts))].depth_mm for r in results if r.cuts])
+    paper = ProcedureConfig()
+    figures['final_in_tolerance'] = float(np.mean(np.abs(final - paper.d2_mm) <= paper.delta_mm))
+    return figures
+
+
+def failed_checks(model: dict[str, Any], m: int) -> list[str]:
+    checks = {
+        'reduction': 0.35 <= model['reduction'] <= 0.70,
+        'every_panel': bool(model['after_initial_per_panel']) and min(model['after_initial_per_panel']) > 0,
+        'drifted_panel': (model['drifted_ratio'] or 0.0) >= 1.5,
+        'max_error': (model['max_abs_error_noninspected_mm'] or 0.0) <= MAX_ERROR_MM[m],
+        'informative_std': bool(model['mean_abs_error_by_std_half_mm'])
+        and model['mean_abs_error_by_std_half_mm'][1] > model['mean_abs_error_by_std_half_mm'][0],
+        'coverage': 0.90 <= (model['coverage_2std_y_noninspected'] or 0.0) <= 0.98,
+    }
+    return [name for name, ok in checks.items() if not ok]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seeds', default='0,1,2,3,4')
+    parser.add_argument('--panels', type=int, default=7)
+    parser.add_argument('--jobs', type=int, default=2, help='campaigns at once (one core each)')
+    parser.add_argument('--scenario', default=None, help='a scenario file merged over the default')
+    parser.add_argument('--working-kernel', choices=('ard', 'se'), default=GprConfig().working_kernel)
+    args = parser.parse_args()
+    seeds = [int(s) for s in args.seeds.split(',')]
+    gpr = {'working_kernel': args.working_kernel}
+    with concurrent.futures.ProcessPoolExecutor(max(1, args.jobs)) as pool:
+        rows = list(pool.map(campaign, seeds, [args.panels] * len(seeds), [args.scenario] * len(seeds),
+                             [gpr] * len(seeds)))
+    print(f'{"seed":>4} {"model":>5} {"reduction":>9} {"after initial, panels 2-":<24} {"drift":>5} {"max|e|":>6} '
+          f'{"|e| low/high std":>16} {"cov":>5}  failed')
+    for row in rows:
+        for m in (1, 2):
+            x = row[f'model{m}']
+            drift = f'{x["drifted_ratio"]:.2f}' if x['drifted_ratio'] is not None else '-'
+            halves = '/'.join(f'{v:.3f}' for v in x['mean_abs_error_by_std_half_mm'] or [])
+            per_panel = ' '.join(map(str, x['after_initial_per_panel']))
+            print(f'{row["seed"]:4d} {m:5d} {x["reduction"]:9.3f} {per_panel:<24} '
+                  f'{drift:>5} {x["max_abs_error_noninspected_mm"] or 0:6.3f} {halves:>16} '
+                  f'{x["coverage_2std_y_noninspected"] or 0:5.3f}  {", ".join(x["failed"])}')
+    failed = sum(len(row[f'model{m}']['failed']) for row in rows for m in (1, 2))
+    print(f'failed checks: {failed} of {6 * 2 * len(rows)}')
+    print(json.dumps({'seeds': seeds, 'working_kernel': args.working_kernel, 'scenario': args.scenario,
+                      'failed_checks': failed, 'checks': 12 * len(rows), 'per_seed': rows}))
+
+
+if __name__ == '__main__':
+    main()
