@@ -4,9 +4,10 @@ The real procedure (``orchestrator.procedure.Procedure``, the paper's protocol) 
 simulated process without ROS: cell_sim's process model and signal synthesis at the DAQ's rates,
 the feature extractor, the camera's gauge reading (``process_study.gauge_depth_mm``, plus 0.003 mm
 of image noise, instead of rendering and measuring an image) and in-process GPR models
-(``gpr_service.model.GprModel``) for the gpr service. A campaign takes about a minute per seed on
-one core, against six in the real cell; the figures differ from a ``cell run`` of the same seed
-where the camera's reading does. The truth is used only to score.
+(``gpr_service.model.GprModel``, through ``cell redecide``'s ``InProcessModels``) for the gpr
+service. A campaign takes about a minute per seed on one core, against six in the real cell; the
+figures differ from a ``cell run`` of the same seed where the camera's reading does. The truth
+is used only to score.
 
 Per seed and model it prints the checks of the active learning that a campaign must pass:
 reduction over the usable holes in 35-70 %; inspections after the initial phase on every panel
@@ -32,12 +33,13 @@ from typing import Any
 import numpy as np
 
 from cell_bringup.process_study import RATES_HZ, feature_config, gauge_depth_mm
+from cell_bringup.redecide import InProcessModels
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.scenario import Scenario, load_scenario
 from cell_sim.signals import channel_range, synthesize
-from gpr_service.model import GprConfig, GprModel, limit_threads
+from gpr_service.model import GprConfig, limit_threads
 from orchestrator.features import ChannelData, Record, extract_features, feature_names
-from orchestrator.procedure import Features, Measurement, Prediction, Procedure, ProcedureConfig, Verdict
+from orchestrator.procedure import Features, Measurement, Procedure, ProcedureConfig, Verdict
 
 NAMES = feature_names()
 DRIFTED_PANEL = 5
@@ -45,11 +47,11 @@ IMAGE_NOISE_MM = 0.003
 MAX_ERROR_MM = {1: 0.2, 2: 0.15}
 
 
-class InProcessCell:
+class InProcessCell(InProcessModels):
     """The cell as the procedure sees it (orchestrator.procedure.CellPort), in this process."""
 
     def __init__(self, scenario: Scenario, gpr_config: GprConfig) -> None:
-        self.scenario, self.gpr_config = scenario, gpr_config
+        self.scenario = scenario
         self.model = ProcessModel(scenario)
         self.world = CellWorld(self.model)
         self.config = feature_config(scenario)
@@ -57,16 +59,7 @@ class InProcessCell:
         self._features: dict[str, Features] = {}
         self._last: CutOutcome | None = None
         self._captures = 0
-        self.reset_models()
-
-    def prepare(self) -> None: ...
-    def move_to_hole(self, panel: int, hole: int) -> None: ...
-    def clamp(self, clamped: bool) -> None: ...
-    def pivot(self, camera: bool) -> None: ...
-    def make_safe(self) -> None: ...
-
-    def reset_models(self) -> None:
-        self.models = {n: GprModel(f'model{n}', self.gpr_config) for n in (1, 2)}
+        super().__init__(gpr_config)
 
     def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
         outcome = self.world.cut(panel, hole, target_mm)
@@ -88,16 +81,6 @@ class InProcessCell:
         site, self._captures = self._last.site, self._captures + 1
         rng = np.random.default_rng([self.scenario.seed, site.panel, site.hole, self._last.cut, self._captures])
         return Measurement(True, gauge_depth_mm(self.model, self._last) + float(rng.normal(0.0, IMAGE_NOISE_MM)))
-
-    def predict(self, model: int, features: Features) -> Prediction:
-        answer = self.models[model].predict(np.asarray(features.values), list(features.names))
-        return Prediction(float(answer.mean[0]), float(answer.std_f[0]), float(answer.std_y[0]),
-                          int(answer.dataset_size))
-
-    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
-        self.models[model].train([sample_id], np.asarray(features.values)[None, :], [depth_mm], list(features.names),
-                                 defer_fit=not fit)
-        return self.models[model].size
 
 
 def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any]) -> dict[str, Any]:

@@ -200,13 +200,14 @@ def recorded_config(holes: Sequence[RecordedHole]) -> ProcedureConfig:
 # -- the port
 
 
-class ReplayPort:
-    """The cell of a recorded campaign, as a CellPort: recorded cuts, in-process GPR models."""
+class InProcessModels:
+    """The half of a CellPort that runs offline: no motions, and GPR models in this process.
 
-    def __init__(self, campaign: RecordedCampaign, gpr_config: Any) -> None:
-        self.campaign = campaign
+    A refused request is a StepError, as the gpr node's error answer is to the orchestrator.
+    """
+
+    def __init__(self, gpr_config: Any) -> None:
         self.gpr_config = gpr_config
-        self.targets: dict[tuple[int, int, int], float] = {}
         self.models: dict[int, Any] = {}
         self.reset_models()
 
@@ -220,6 +221,33 @@ class ReplayPort:
     def reset_models(self) -> None:
         from gpr_service.model import GprModel  # noqa: PLC0415 (torch: only when a replay runs)
         self.models = {n: GprModel(f'model{n}', self.gpr_config) for n in (1, 2)}
+
+    def predict(self, model: int, features: Features) -> Prediction:
+        from gpr_service.model import GprError  # noqa: PLC0415
+        try:
+            answer = self.models[model].predict(np.array(features.values), list(features.names))
+        except GprError as error:
+            raise StepError('predict', str(error), retryable=False) from error
+        return Prediction(float(answer.mean[0]), float(answer.std_f[0]), float(answer.std_y[0]),
+                          int(answer.dataset_size))
+
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
+        from gpr_service.model import GprError  # noqa: PLC0415
+        try:
+            self.models[model].train([sample_id], np.array(features.values), [depth_mm], list(features.names),
+                                     defer_fit=not fit)
+        except GprError as error:
+            raise StepError('train', str(error), retryable=False) from error
+        return int(self.models[model].size)
+
+
+class ReplayPort(InProcessModels):
+    """The cell of a recorded campaign, as a CellPort: recorded cuts, in-process GPR models."""
+
+    def __init__(self, campaign: RecordedCampaign, gpr_config: Any) -> None:
+        self.campaign = campaign
+        self.targets: dict[tuple[int, int, int], float] = {}
+        super().__init__(gpr_config)
 
     def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
         self.targets[panel, hole, cut] = target_mm
@@ -255,24 +283,6 @@ class ReplayPort:
         if not math.isfinite(base.measured_mm):
             return Measurement(False, reason='the recorded inspection was not valid')
         return Measurement(True, base.measured_mm + self.shift_mm(panel, hole, cut))
-
-    def predict(self, model: int, features: Features) -> Prediction:
-        from gpr_service.model import GprError  # noqa: PLC0415
-        try:
-            answer = self.models[model].predict(np.array(features.values), list(features.names))
-        except GprError as error:
-            raise StepError('predict', str(error), retryable=False) from error
-        return Prediction(float(answer.mean[0]), float(answer.std_f[0]), float(answer.std_y[0]),
-                          int(answer.dataset_size))
-
-    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
-        from gpr_service.model import GprError  # noqa: PLC0415
-        try:
-            self.models[model].train([sample_id], np.array(features.values), [depth_mm], list(features.names),
-                                     defer_fit=not fit)
-        except GprError as error:
-            raise StepError('train', str(error), retryable=False) from error
-        return int(self.models[model].size)
 
 
 # -- a setting and its outcome
