@@ -18,7 +18,7 @@ against the truth, as the report). Then
 one JSON line with every figure and the count of failed checks.
 
 Run: tools/in_workspace.sh python bench/active_learning_bench.py [--seeds 0,1,2,3,4] [--jobs 2]
-     [--scenario FILE] [--working-kernel ard|se] [--panels 7]
+     [--scenario FILE] [--working-kernel ard|se] [--panels 7] [--gpr KEY=VALUE] [--procedure KEY=VALUE]
 """
 
 from __future__ import annotations
@@ -83,12 +83,14 @@ class InProcessCell(InProcessModels):
         return Measurement(True, gauge_depth_mm(self.model, self._last) + float(rng.normal(0.0, IMAGE_NOISE_MM)))
 
 
-def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any]) -> dict[str, Any]:
+def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any],
+             procedure_overrides: dict[str, Any]) -> dict[str, Any]:
     """One campaign of ``panels`` panels (seed as ``cell run --seed``) and its figures."""
     limit_threads(1)
     scenario = load_scenario(scenario_path, overrides={'seed': seed})
     cell = InProcessCell(scenario, GprConfig(**gpr))
-    procedure = Procedure(dataclasses.replace(ProcedureConfig(), seed=seed), cell, log=lambda _: None)
+    config = dataclasses.replace(ProcedureConfig(), seed=seed, **procedure_overrides)
+    procedure = Procedure(config, cell, log=lambda _: None)
     began = time.perf_counter()
     procedure.run(f'bench_seed{seed}', [(p, h) for p in range(1, panels + 1)
                                         for h in range(1, scenario.layout.holes_per_panel + 1)])
@@ -145,6 +147,18 @@ def failed_checks(model: dict[str, Any], m: int) -> list[str]:
     return [name for name, ok in checks.items() if not ok]
 
 
+def overrides(defaults: Any, pairs: list[str]) -> dict[str, Any]:
+    """KEY=VALUE pairs as fields of the dataclass ``defaults``, each converted to its field's type."""
+    values: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition('=')
+        if not sep or not hasattr(defaults, key):
+            raise SystemExit(f'{pair!r}: expected KEY=VALUE with KEY a field of {type(defaults).__name__}')
+        kind = type(getattr(defaults, key))
+        values[key] = text.lower() in ('1', 'true', 'yes') if kind is bool else kind(text)
+    return values
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', default='0,1,2,3,4')
@@ -152,12 +166,17 @@ def main() -> None:
     parser.add_argument('--jobs', type=int, default=2, help='campaigns at once (one core each)')
     parser.add_argument('--scenario', default=None, help='a scenario file merged over the default')
     parser.add_argument('--working-kernel', choices=('ard', 'se'), default=GprConfig().working_kernel)
+    parser.add_argument('--gpr', action='append', default=[], metavar='KEY=VALUE',
+                        help='a GprConfig field, e.g. noise_floor_mm=0.03 (repeatable)')
+    parser.add_argument('--procedure', action='append', default=[], metavar='KEY=VALUE',
+                        help='a ProcedureConfig field, e.g. decision_std=f (repeatable)')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
-    gpr = {'working_kernel': args.working_kernel}
+    gpr = {'working_kernel': args.working_kernel, **overrides(GprConfig(), args.gpr)}
+    procedure = overrides(ProcedureConfig(), args.procedure)
     with concurrent.futures.ProcessPoolExecutor(max(1, args.jobs)) as pool:
         rows = list(pool.map(campaign, seeds, [args.panels] * len(seeds), [args.scenario] * len(seeds),
-                             [gpr] * len(seeds)))
+                             [gpr] * len(seeds), [procedure] * len(seeds)))
     print(f'{"seed":>4} {"model":>5} {"reduction":>9} {"after initial, panels 2-":<24} {"drift":>5} {"max|e|":>6} '
           f'{"|e| low/high std":>16} {"cov":>5}  failed')
     for row in rows:
@@ -172,6 +191,7 @@ def main() -> None:
     failed = sum(len(row[f'model{m}']['failed']) for row in rows for m in (1, 2))
     print(f'failed checks: {failed} of {6 * 2 * len(rows)}')
     print(json.dumps({'seeds': seeds, 'working_kernel': args.working_kernel, 'scenario': args.scenario,
+                      'gpr': gpr, 'procedure': procedure,
                       'failed_checks': failed, 'checks': 12 * len(rows), 'per_seed': rows}))
 
 
