@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from cell_bringup.process_study import RATES_HZ, feature_config, gauge_depth_mm
-from cell_bringup.redecide import InProcessModels
+from cell_campaign.process_study import RATES_HZ, feature_config, gauge_depth_mm
+from cell_campaign.redecide import InProcessModels
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.scenario import Scenario, load_scenario
 from cell_sim.signals import channel_range, synthesize

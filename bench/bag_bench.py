@@ -42,10 +42,10 @@ from std_msgs.msg import String
 from cell_bag.bag import BagReader, BagWriter, TopicInfo, message_definition, qos_to_dict, type_hash
 from cell_bag.player import Player, PlayOptions
 from cell_bringup.ament import find_executable
-from cell_bringup.campaign import DAQ_BLOCK_SIZE, CampaignOptions
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
 from cell_bringup.testing import reserve_domain_id
+from cell_campaign.campaign import DAQ_BLOCK_SIZE, CampaignOptions
 
 CHANNELS = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
 BLOCK = DAQ_BLOCK_SIZE

@@ -4,7 +4,7 @@ the scale the later panels need.
 The GPR's predictive variance is scaled at every cold fit by a cross-validation of the whole fit
 (``gpr_service.model``, stage C). At the first fit that cross-validation has only the initial
 dataset, panel 1's 43 holes. This benchmark measures, per seed and model, on the simulated
-process without ROS (``cell_bringup.process_study``, the paper's protocol, labels = the camera
+process without ROS (``cell_campaign.process_study``, the paper's protocol, labels = the camera
 gauge's reading, as the models learn):
 
 - ``estimated``: the scale the first fit's cross-validation chose;
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from cell_bringup.process_study import simulate_campaign
+from cell_campaign.process_study import simulate_campaign
 from cell_sim.scenario import load_scenario
 from gpr_service.model import GprConfig, GprModel, limit_threads
 from orchestrator.features import feature_names

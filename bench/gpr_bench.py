@@ -1,6 +1,6 @@
 """Benchmark of the GPR models. Prints its figures; the last line is one JSON object.
 
-Data: the simulated cell's first cuts (cell_bringup.process_study: the process model, the DAQ's
+Data: the simulated cell's first cuts (cell_campaign.process_study: the process model, the DAQ's
 signal synthesis and the feature extractor, no ROS): the 370 features of each cut and its label as
 Model 1 learns it, the camera's depth (the gauge's reading) less the commanded target. The training
 stream is 300 usable holes of the campaign of seed 0, in order; the 200 held out are the first
@@ -49,8 +49,8 @@ from tqdm import tqdm
 from cell_bringup.config import make_node_spec
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import NodeProcess
-from cell_bringup.process_study import simulate_campaign
 from cell_bringup.testing import reserve_domain_id
+from cell_campaign.process_study import simulate_campaign
 from cell_sim.scenario import load_scenario
 from gpr_service.model import GprConfig, GprModel, Prediction, limit_threads
 from orchestrator.features import feature_names

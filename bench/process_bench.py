@@ -2,7 +2,7 @@
 
 For each seed (scenario seed = P seed, as ``cell run --seed``), 308 holes cut twice under the
 paper's protocol through the process model, the DAQ's signal synthesis and the feature extractor
-(cell_bringup.process_study, no ROS), and 40 rendered images measured by the inspector. Prints one
+(cell_campaign.process_study, no ROS), and 40 rendered images measured by the inspector. Prints one
 row per seed, then one JSON line with the per-seed figures and their ranges.
 
 Targets (from the paper): first cuts mostly deeper than D1; every final depth within
@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from cell_bringup.process_study import camera_errors, process_statistics, simulate_campaign
+from cell_campaign.process_study import camera_errors, process_statistics, simulate_campaign
 from cell_sim.scenario import load_scenario
 
 COLUMNS = (('holes_usable', 'usable', '{:d}'), ('first_cut_frac_deeper_than_d1', 'Y1>D1', '{:.2f}'),

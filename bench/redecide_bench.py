@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cell_bringup.redecide import (
+from cell_campaign.redecide import (
     Setting,
     load_campaign,
     replay,

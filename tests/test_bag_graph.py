@@ -40,7 +40,7 @@ def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorde
     chatter = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=50))
     features = probe.node.create_publisher(CutFeatures, f'{namespace}/features', qos_profile_sensor_data)
     ignored = probe.node.create_publisher(String, f'{namespace}/features_ignored', 10)
-    cell = find_executable('cell_bringup', 'cell')
+    cell = find_executable('cell_campaign', 'cell')
     process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'{namespace}/.*', '-x', '.*features_ignored',
                                 '-o', str(recorder_output)], env=child_environment(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

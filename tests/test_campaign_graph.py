@@ -10,12 +10,12 @@ from pathlib import Path
 from cell_bag.bag import BagReader
 from cell_bringup.ament import find_executable
 from cell_bringup.process import child_environment
-from cell_bringup.report import read_holes_csv
+from cell_campaign.report import read_holes_csv
 
 
 def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path: Path) -> None:
     run_dir = tmp_path / 'run'
-    command = [str(find_executable('cell_bringup', 'cell')), 'run', '--panels', '1', '--holes', '12',
+    command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', '12',
                '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--campaign-id', 'smoke',
                '-o', str(run_dir), '--timeout', '400']
     process = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -45,7 +45,7 @@ def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path
     assert 'holes in' in out and 'paper' in out
 
     # The studies: the run's bag replayed under the sweep's settings, added to the report.
-    studies = subprocess.run([str(find_executable('cell_bringup', 'cell')), 'report', str(run_dir), '--studies'],
+    studies = subprocess.run([str(find_executable('cell_campaign', 'cell')), 'report', str(run_dir), '--studies'],
                              env=child_environment(), capture_output=True, text=True, timeout=600, check=False)
     assert studies.returncode == 0, studies.stdout[-3000:] + studies.stderr[-3000:]
     table = (run_dir / 'studies' / 'redecide.csv').read_text().splitlines()

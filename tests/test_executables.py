@@ -117,7 +117,7 @@ def test_executable_starts_with_its_interfaces_and_exits_0(
 
 
 def test_cell_node_runs_a_node_like_ros2_run(probe: GraphProbe) -> None:
-    cell = find_executable('cell_bringup', 'cell')
+    cell = find_executable('cell_campaign', 'cell')
     process = subprocess.Popen(
         [str(cell), 'node', 'cell_sim', 'sim_clock', '--ros-args', '-r', '__ns:=/cell_node_test'],
         env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
@@ -133,7 +133,7 @@ def test_cell_node_runs_a_node_like_ros2_run(probe: GraphProbe) -> None:
 
 
 def test_cell_node_names_an_unknown_executable() -> None:
-    cell = find_executable('cell_bringup', 'cell')
+    cell = find_executable('cell_campaign', 'cell')
     done = subprocess.run([str(cell), 'node', 'cell_sim', 'no_such_node'], env=child_environment(),
                           capture_output=True, text=True, timeout=30.0, check=False)
     assert done.returncode == 2

@@ -54,7 +54,7 @@ class CellCli:
     """`cell launch ...` as a subprocess, ended by pid whatever happens."""
 
     def __init__(self, *arguments: str, env: dict[str, str] | None = None) -> None:
-        cell = find_executable('cell_bringup', 'cell')
+        cell = find_executable('cell_campaign', 'cell')
         self.process = subprocess.Popen(
             [str(cell), *arguments], env=env or child_environment(),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

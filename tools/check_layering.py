@@ -10,10 +10,10 @@ For every ament_python package under src/, the top-level modules its code import
   library that has no rosdep key and comes from pip, it must be in requirements.in;
 - the standard library and the package itself are free.
 
-Then the layers (DESIGN.md): cell_msgs <- cell_common <- the domain packages <- cell_bag (the bag
-tooling) <- cell_bringup.
+Then the layers: cell_msgs <- cell_common <- the domain packages <- cell_bag (the bag tooling) <-
+cell_bringup <- cell_campaign (the application: a campaign runs on a brought-up graph).
 A package may import only packages of its own layer or below, the packages of one layer may not
-import each other in a cycle, and no domain package imports cell_bringup. Nor may the modules of
+import each other in a cycle, and no domain package imports cell_bringup or cell_campaign. Nor may the modules of
 the workspace import each other in a cycle (imports inside functions count: they hide a cycle,
 they do not break it).
 
@@ -46,6 +46,7 @@ LAYERS = [
     {'cell_sim', 'inspection', 'gpr_service', 'orchestrator'},
     {'cell_bag'},
     {'cell_bringup'},
+    {'cell_campaign'},
 ]
 
 

@@ -11,7 +11,7 @@ source "$root/.venv/bin/activate"
 export AMENT_PREFIX_PATH="$root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 # shellcheck disable=SC1091
 source "$root/install/setup.bash"
-export PATH="$root/install/cell_bringup/lib/cell_bringup:$PATH"
+export PATH="$root/install/cell_campaign/lib/cell_campaign:$PATH"
 # Large messages (camera images) between processes: see src/cell_bringup/config/fastdds.xml.
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$root/src/cell_bringup/config/fastdds.xml}"
 exec "$@"

@@ -17,11 +17,6 @@ setup(
     zip_safe=True,
     maintainer='Countersinking cell maintainers',
     maintainer_email='cell@example.org',
-    description='Graph configs, the launcher, the cell command-line tool, the campaign and its report.',
+    description='Graph configs, the launcher, the graph probe and test harness, the node and launch verbs.',
     license='Apache-2.0',
-    entry_points={
-        'console_scripts': [
-            'cell = cell_bringup.cli:main',
-        ],
-    },
 )

@@ -42,6 +42,8 @@ import yaml
 from cell_bringup.ament import find_executable, resolve_path
 from cell_bringup.errors import CellError, ConfigError
 
+# The cell's graph: what `cell run` brings up unless told otherwise.
+CELL_GRAPH = 'package://cell_bringup/config/cell.yaml'
 NAME_PATTERN = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
 GRAPH_KEYS = {
     'namespace', 'ready_timeout_s', 'sigint_timeout_s', 'sigterm_timeout_s', 'parameters', 'nodes'}

@@ -187,7 +187,7 @@ class CellCommand:
 
     def __init__(self, *arguments: str) -> None:
         self.process = subprocess.Popen(  # noqa: S603 - our own installed executable
-            [str(find_executable('cell_bringup', 'cell')), *arguments],
+            [str(find_executable('cell_campaign', 'cell')), *arguments],
             env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def interrupt(self, timeout_s: float = 30.0, signum: int = signal.SIGINT) -> tuple[int, str]:

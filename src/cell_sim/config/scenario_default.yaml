@@ -54,7 +54,7 @@ process:                           # the machining parameters and the feed drive
 # cancels them; what the models must learn is most of B (pose, panel) and the stiffness part of S,
 # and what no signal sees (Q, the rest of S: 0.035 mm per cut) they cannot.
 #
-# At these values (cell_bringup.process_study; bench/process_bench.py prints them for seeds 0-4,
+# At these values (cell_campaign.process_study; bench/process_bench.py prints them for seeds 0-4,
 # test_process_calibration.py checks seed 0): 64-68 % of first cuts deeper than D1, E2 std
 # 0.042-0.045 mm and every final depth within +-0.2 mm (largest 0.12-0.14), camera error 0.014-0.020
 # mm rms (20 images), 0.053-0.063 mm (cut 1) and 0.051-0.063 mm (cut 2) of the depth error that a

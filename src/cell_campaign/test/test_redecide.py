@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from cell_bag.bag import BagWriter
-from cell_bringup.redecide import (
+from cell_campaign.redecide import (
     Outcome,
     RecordedCampaign,
     RedecideError,

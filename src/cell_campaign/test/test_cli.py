@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cell_bringup import cli
+from cell_campaign import cli
 
 
 @pytest.mark.parametrize(('arguments', 'message'), [

@@ -14,7 +14,7 @@
 4. shuts the graph down (the recorder closes the bag), then reads the bag: the orchestrator's
    HoleRecords and, for evaluation only, the simulator's ``sim/hole_truth`` (the orchestrator
    never reads it) -> ``holes.csv``, ``summary.json``, ``report.html`` and the figures
-   (cell_bringup.report), and prints the summary beside the paper's figures and the wall time.
+   (cell_campaign.report), and prints the summary beside the paper's figures and the wall time.
 """
 
 from __future__ import annotations
@@ -29,14 +29,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
-from cell_bringup import report
-from cell_bringup.config import GraphConfig, NodeSpec, load_config, make_node_spec
+from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, make_node_spec
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
-from cell_bringup.run_records import read_run_bag
+from cell_campaign import report
+from cell_campaign.run_records import read_run_bag
 from orchestrator.procedure import PAPER, PROTOCOLS, Verdict
 
-DEFAULT_CONFIG = 'package://cell_bringup/config/cell.yaml'
 VERDICTS = {int(v): v.label for v in Verdict}
 FINAL_STATES = {'DONE', 'FAULT', 'ABORTED'}
 
@@ -60,7 +59,7 @@ class CampaignOptions:
     bag_raw_signals: bool = True
     campaign_id: str = ''
     output: str = ''
-    config: str = DEFAULT_CONFIG
+    config: str = CELL_GRAPH
     # Wall-time bound of the whole campaign, s.
     timeout_s: float = 7200.0
 

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cell_bringup import report
-from cell_bringup.report import (
+from cell_campaign import report
+from cell_campaign.report import (
     FIGURE_FILES,
     HOLE_COLUMNS,
     ReportError,

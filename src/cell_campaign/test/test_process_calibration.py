@@ -1,7 +1,7 @@
 """The default scenario is as hard as the paper's process: its statistics, on 308 simulated holes.
 
 No ROS: the process model, the signal synthesis and the feature extractor in one process
-(cell_bringup.process_study), 15 s; the camera on 40 rendered images, 4 s. The targets are those
+(cell_campaign.process_study), 15 s; the camera on 40 rendered images, 4 s. The targets are those
 of the paper (section 4.3, Fig. 6, the gauge's +-0.05 mm) or implied by its results (some 0.04 to
 0.06 mm of depth variation per cut that the signals cannot explain).
 """
@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cell_bringup.process_study import SimulatedHole, camera_errors, process_statistics, simulate_campaign
+from cell_campaign.process_study import SimulatedHole, camera_errors, process_statistics, simulate_campaign
 from cell_sim.scenario import Scenario, default_scenario_path, load_scenario
 
 

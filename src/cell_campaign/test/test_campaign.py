@@ -9,9 +9,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from cell_bringup import report
-from cell_bringup.campaign import CampaignOptions, campaign_config, hole_rows
 from cell_bringup.errors import ConfigError
+from cell_campaign import report
+from cell_campaign.campaign import CampaignOptions, campaign_config, hole_rows
 
 
 def parameters_of(spec: object) -> dict[str, object]:
