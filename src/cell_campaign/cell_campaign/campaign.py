@@ -34,10 +34,10 @@ from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
 from cell_campaign import report
 from cell_campaign.run_records import read_run_bag
-from orchestrator.procedure import PAPER, PROTOCOLS, Verdict
+from orchestrator.procedure import PAPER, PROTOCOLS, State, Verdict
 
 VERDICTS = {int(v): v.label for v in Verdict}
-FINAL_STATES = {'DONE', 'FAULT', 'ABORTED'}
+FINAL_STATES = frozenset(s.name for s in (State.DONE, State.FAULT, State.ABORTED))  # CellState.state_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -334,7 +334,7 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         log.close()
-    code = 0 if final is not None and final.state_name == 'DONE' else 1
+    code = 0 if final is not None and final.state_name == State.DONE.name else 1
     if final is not None and final.state_name == 'FAULT':
         out(f'[cell run] the campaign faulted: {final.fault_reason}')
     for result in results:

@@ -45,7 +45,7 @@ from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
 from cell_sim.camera_view import render_view
-from cell_sim.devices import TRUTH_QOS, declare_scenario, timed, wait_sim
+from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, timed, wait_sim
 from cell_sim.process_model import ProcessModel
 
 FRAME_ID = 'camera_optical'
@@ -138,7 +138,7 @@ class Camera(Node):
         spent_s = (self.get_clock().now() - began).nanoseconds / 1e9
         outcome = wait_sim(self, max(float(self.get_parameter('exposure_time_s').value) - spent_s, 0.0),
                            goal_handle)
-        if outcome != 'done':
+        if outcome != WaitOutcome.DONE:
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
             else:

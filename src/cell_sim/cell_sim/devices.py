@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import time
 from collections.abc import Callable
 from typing import Any
@@ -50,9 +51,17 @@ def timed(node: Node, execute: Callable[[ServerGoalHandle], Any]) -> Callable[[S
     return run
 
 
+class WaitOutcome(enum.StrEnum):
+    """How :func:`wait_sim` ended (a string: messages name it as is)."""
+
+    DONE = 'done'
+    CANCELED = 'canceled'
+    SHUTDOWN = 'shutdown'
+
+
 def wait_sim(node: Node, seconds: float, goal_handle: ServerGoalHandle | None = None,
-             on_step: Callable[[float], None] | None = None) -> str:
-    """Wait ``seconds`` of simulated time; returns 'done', 'canceled' or 'shutdown'.
+             on_step: Callable[[float], None] | None = None) -> WaitOutcome:
+    """Wait ``seconds`` of simulated time; DONE, CANCELED (the goal) or SHUTDOWN (the node).
 
     ``on_step(elapsed_s)`` is called at every step (for feedback).
     """
@@ -64,12 +73,12 @@ def wait_sim(node: Node, seconds: float, goal_handle: ServerGoalHandle | None = 
         if on_step is not None:
             on_step((now - start).nanoseconds / 1e9)
         if now >= end:
-            return 'done'
+            return WaitOutcome.DONE
         if goal_handle is not None and goal_handle.is_cancel_requested:
-            return 'canceled'
+            return WaitOutcome.CANCELED
         if not node.context.ok():
-            return 'shutdown'
+            return WaitOutcome.SHUTDOWN
         step = min((end - now).nanoseconds / 1e9, WAIT_STEP_S)
         if not clock.sleep_for(Duration(seconds=step)):
-            return 'shutdown'
+            return WaitOutcome.SHUTDOWN
         time.sleep(0)  # let other threads run between steps

@@ -29,7 +29,7 @@ from rclpy.action.server import ServerGoalHandle
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
-from cell_sim.devices import timed, wait_sim
+from cell_sim.devices import WaitOutcome, timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
@@ -71,7 +71,7 @@ class MasterRobot(RobotBase):
             return MoveToHole.Result.FAULT, 'the pivot is not in TOOL position'
         return None
 
-    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> str:
+    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> WaitOutcome:
         goal_handle.publish_feedback(MoveToHole.Feedback(progress=1.0, phase='align'))
         return wait_sim(self, seconds_parameter(self.get_parameter('align_time_s')), goal_handle)
 
@@ -88,7 +88,7 @@ class MasterRobot(RobotBase):
         if not self.status.clamped:
             return self.end_goal(goal_handle, codes.OK, 'already released')
         outcome = wait_sim(self, seconds_parameter(self.get_parameter('release_time_s')), goal_handle)
-        if outcome != 'done':
+        if outcome != WaitOutcome.DONE:
             return self.end_goal(goal_handle, codes.CANCELED, f'release {outcome}', canceled=True)
         self.publish_status(clamped=False, clamp_force_newton=0.0)
         return self.end_goal(goal_handle, codes.OK, 'released')
@@ -115,7 +115,7 @@ class MasterRobot(RobotBase):
                 foot_position_mm=-self.scenario.process.foot_travel_mm * (1.0 - fraction)))
 
         outcome = wait_sim(self, seat_s, goal_handle, on_step)
-        if outcome != 'done':
+        if outcome != WaitOutcome.DONE:
             return self.end_goal(goal_handle, codes.CANCELED, f'clamp {outcome}', canceled=True)
         self.publish_status(clamped=True, clamp_force_newton=force)
         result = self.end_goal(goal_handle, codes.OK, f'clamped at {force:.0f} N')
@@ -141,7 +141,7 @@ class MasterRobot(RobotBase):
         duration = seconds_parameter(self.get_parameter('pivot_time_s'))
         outcome = wait_sim(self, duration, goal_handle, lambda elapsed: goal_handle.publish_feedback(
             SetPivot.Feedback(progress=min(elapsed / duration, 1.0))))
-        if outcome != 'done':
+        if outcome != WaitOutcome.DONE:
             # A stopped pivot swings back to where it came from (TOOL is the safe side).
             self.publish_status(pivot=RobotStatus.PIVOT_TOOL, moving=False)
             return self.end_goal(goal_handle, codes.CANCELED, f'pivot {outcome}', canceled=True)

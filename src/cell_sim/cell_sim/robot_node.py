@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
-from cell_sim.devices import JOINT_NAMES, declare_scenario, timed, wait_sim
+from cell_sim.devices import JOINT_NAMES, WaitOutcome, declare_scenario, timed, wait_sim
 from cell_sim.kinematics import distance_mm, interpolate, joint_angles_rad, tcp_position_mm
 from cell_sim.process_model import ProcessModel
 
@@ -105,10 +105,10 @@ class RobotBase(Node):
             goal_handle.publish_feedback(feedback)
 
         outcome = wait_sim(self, duration, goal_handle, on_step)
-        if outcome == 'done':
+        if outcome == WaitOutcome.DONE:
             outcome = self.finish_move(goal, goal_handle)
         self.publish_status(moving=False)
-        if outcome != 'done':
+        if outcome != WaitOutcome.DONE:
             return self.end_goal(goal_handle, MoveToHole.Result.CANCELED, f'move {outcome}', canceled=True)
         self.position_mm = end
         self.publish_status(panel=goal.panel, hole=goal.hole)
@@ -119,10 +119,10 @@ class RobotBase(Node):
         result.final_pose.pose.orientation.w = 1.0
         return result
 
-    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> str:
+    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> WaitOutcome:
         """What follows the motion (alignment, contact); returns the wait's outcome."""
         del goal, goal_handle
-        return 'done'
+        return WaitOutcome.DONE
 
     @staticmethod
     def end_goal(goal_handle: ServerGoalHandle, code: int, message: str, *, canceled: bool = False) -> Any:

@@ -19,7 +19,7 @@ from rclpy.action.server import ServerGoalHandle
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
-from cell_sim.devices import wait_sim
+from cell_sim.devices import WaitOutcome, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 
 
@@ -43,12 +43,12 @@ class SlaveRobot(RobotBase):
             return MoveToHole.Result.CLAMPED, 'the master clamps the panel: the anvil must stay'
         return None
 
-    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> str:
+    def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> WaitOutcome:
         if not goal.contact:
-            return 'done'
+            return WaitOutcome.DONE
         goal_handle.publish_feedback(MoveToHole.Feedback(progress=1.0, phase='contact'))
         outcome = wait_sim(self, seconds_parameter(self.get_parameter('contact_time_s')), goal_handle)
-        if outcome == 'done':
+        if outcome == WaitOutcome.DONE:
             self.publish_status(in_contact=True)
         return outcome
 

@@ -36,7 +36,7 @@ from rclpy.time import Time
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
-from cell_sim.devices import TRUTH_QOS, declare_scenario, wait_sim
+from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.signals import Timeline, cutting_state, stroke_mm, timeline
@@ -125,7 +125,7 @@ class SpindleDrive(Node):
 
         stroke_s = phases.retract_end_s - phases.clamp_end_s
         result_of_wait = wait_sim(self, stroke_s, goal_handle, on_step)
-        aborted = result_of_wait != 'done'
+        aborted = result_of_wait != WaitOutcome.DONE
         if aborted:
             elapsed = (self.get_clock().now() - started).nanoseconds / 1e9
             outcome = self._abort_cut(outcome, phases.clamp_end_s + elapsed)

@@ -107,6 +107,15 @@ class Verdict(enum.IntEnum):
         return self.name.lower()
 
 
+class RunOutcome(enum.StrEnum):
+    """How :meth:`Procedure.run` ended (a string: logs, replay tables and JSON write it as is)."""
+
+    IDLE = 'idle'  # not run yet
+    DONE = 'done'
+    ABORTED = 'aborted'
+    FAULT = 'fault'
+
+
 @dataclasses.dataclass(frozen=True)
 class ProcedureConfig:
     """The procedure's parameters; the defaults are the paper's (mm unless stated)."""
@@ -415,7 +424,7 @@ class Procedure:
         self.results: list[HoleResult] = []
         self.dataset_size = {1: 0, 2: 0}
         self.inspections = {1: 0, 2: 0}
-        self.outcome = 'idle'
+        self.outcome = RunOutcome.IDLE
         self.fault_reason = ''
         # Wall time spent in each port call: step -> (calls, seconds).
         self.timings: dict[str, tuple[int, float]] = {}
@@ -424,8 +433,8 @@ class Procedure:
 
     # -- the campaign
 
-    def run(self, campaign_id: str, holes: Sequence[tuple[int, int]], *, resume: bool = False) -> str:
-        """Machine ``holes`` ((panel, hole), in order); 'done', 'aborted' or 'fault'."""
+    def run(self, campaign_id: str, holes: Sequence[tuple[int, int]], *, resume: bool = False) -> RunOutcome:
+        """Machine ``holes`` ((panel, hole), in order); DONE, ABORTED or FAULT."""
         self.campaign_id, self.holes = campaign_id, [(int(p), int(h)) for p, h in holes]
         try:
             self._call('reach every server of the cell', self.port.prepare)
@@ -442,15 +451,15 @@ class Procedure:
                     continue
                 result = self._hole(panel, hole, progress.get((panel, hole), _HoleProgress()), resumed=resume)
                 self._finish_hole(result)
-            self.outcome = 'done'
+            self.outcome = RunOutcome.DONE
             self._set(State.DONE, panel=0, hole=0, cut=0)
         except AbortRequestedError:
-            self.outcome = 'aborted'
+            self.outcome = RunOutcome.ABORTED
             self._stop_safely(Verdict.ABORTED, 'aborted by the operator')
             self._set(State.ABORTED)
         except (FaultError, JournalError) as error:
             reason = error.reason if isinstance(error, FaultError) else str(error)
-            self.outcome, self.fault_reason = 'fault', reason
+            self.outcome, self.fault_reason = RunOutcome.FAULT, reason
             self._log(f'FAULT: {reason}')
             self._stop_safely(Verdict.FAULT, reason)
             self._set(State.FAULT, fault_reason=reason)

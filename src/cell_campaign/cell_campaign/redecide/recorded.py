@@ -16,6 +16,7 @@ from cell_common.errors import CellError
 from orchestrator.procedure import (
     Features,
     ProcedureConfig,
+    Verdict,
 )
 
 # A record id: <campaign>_p<panel>_h<hole>_c<cut>, then _eval for an evaluation measurement, _r<n> for a retry.
@@ -102,7 +103,7 @@ def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCam
             cuts[cut.cut] = RecordedCut(float(cut.target_mm), float(measured),
                                         truth.get((record.panel, record.hole, cut.cut), math.nan),
                                         features.get(cut.record_id), cut)
-        if 1 not in cuts or (2 not in cuts and record.verdict != record.VERDICT_MANUAL_INSPECTION):
+        if 1 not in cuts or (2 not in cuts and record.verdict != Verdict.MANUAL_INSPECTION):
             raise RedecideError(f'{bag}: panel {record.panel} hole {record.hole} is not a whole hole (cuts '
                                 f'{sorted(cuts)})')
         recorded.append(RecordedHole(int(record.panel), int(record.hole), float(record.perturbation_mm), cuts, record))

@@ -53,6 +53,8 @@ from orchestrator.procedure import (
     Prediction,
     Procedure,
     ProcedureConfig,
+    RunOutcome,
+    Verdict,
 )
 
 POLICIES = ('active', 'random')
@@ -258,7 +260,7 @@ def replay(campaign: RecordedCampaign, setting: Setting = Setting(), *,
     procedure = Procedure(config, port, perturbation=lambda panel, hole: recorded_p[panel, hole],
                           skip_inspection=skip_inspection, log=log)
     outcome = procedure.run(campaign.campaign_id, [(h.panel, h.hole) for h in campaign.holes])
-    if outcome != 'done':
+    if outcome != RunOutcome.DONE:
         raise RedecideError(f'the replay of {setting.label(campaign.config)} ended in {outcome}: '
                             f'{procedure.fault_reason}')
     return _judge(campaign, setting, config, port, results=procedure.results, outcome=outcome)
@@ -306,14 +308,14 @@ def _judge(campaign: RecordedCampaign, setting: Setting, config: ProcedureConfig
             covered[n].append(abs(error) <= 2 * record.predicted_std_y_mm)
             if not record.inspected:
                 errors[n].append(error)
-        if result.cuts and result.verdict.name != 'MANUAL_INSPECTION':
+        if result.cuts and result.verdict != Verdict.MANUAL_INSPECTION:
             last = result.cuts[-1]
             finals.append(port.reached_mm(result.panel, result.hole, last.cut) - config.d2_mm)
     return Outcome(
         setting, setting.label(campaign.config), config.theta1_mm, config.theta2_mm, config.initial_dataset_size,
         results, inspections, later, errors,
         {n: float(np.mean(covered[n])) if covered[n] else math.nan for n in (1, 2)}, finals, config.delta_mm,
-        sum(r.third_cut for r in results), sum(r.verdict.name == 'MANUAL_INSPECTION' for r in results), outcome)
+        sum(r.third_cut for r in results), sum(r.verdict == Verdict.MANUAL_INSPECTION for r in results), outcome)
 
 
 def replay_check(campaign: RecordedCampaign, outcome: Outcome) -> list[str]:

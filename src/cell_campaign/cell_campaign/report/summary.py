@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from cell_campaign.report.holes_csv import CUTS, EXCLUDED_VERDICTS, MODELS, ReportParameters, normalize_rows
+from orchestrator.procedure import Verdict
 
 PAPER = {
     'paper_holes': 304,  # of 308 machined: 4 left out for bad signal quality
@@ -293,9 +294,9 @@ def _summary(campaign: _Campaign) -> dict[str, Any]:
         'final_depth_std_mm': _number(deviation.std()) if deviation.size else None,
         'final_depth_range_mm': _range(campaign.final_mm[final]),
         'third_cuts': int(campaign.third_cut.sum()),
-        'manual_inspections': verdicts['manual_inspection'],
-        'faults': verdicts['fault'],
-        'aborted': verdicts['aborted'],
+        'manual_inspections': verdicts[Verdict.MANUAL_INSPECTION.label],
+        'faults': verdicts[Verdict.FAULT.label],
+        'aborted': verdicts[Verdict.ABORTED.label],
         'verdicts': dict(sorted(verdicts.items())),
         'excluded_holes': [
             {'index': int(campaign.index[i]), 'panel': campaign.rows[i]['panel'], 'hole': campaign.rows[i]['hole'],
