@@ -39,8 +39,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
-from cell_bag.bag import BagReader, BagWriter, TopicInfo, message_definition, qos_to_dict, type_hash
+from cell_bag.layout import TopicInfo
 from cell_bag.player import Player, PlayOptions
+from cell_bag.qos import qos_to_dict
+from cell_bag.reader import BagReader
+from cell_bag.typesys import message_definition, type_hash
+from cell_bag.writer import BagWriter
 from cell_bringup.ament import find_executable
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment

@@ -20,7 +20,9 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from cell_bag.bag import BagReader, BagWriter, TopicInfo
+from cell_bag.layout import TopicInfo
+from cell_bag.reader import BagReader
+from cell_bag.writer import BagWriter
 from cell_bringup.ament import find_executable
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment

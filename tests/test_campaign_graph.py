@@ -7,7 +7,7 @@ import json
 import subprocess
 from pathlib import Path
 
-from cell_bag.bag import BagReader
+from cell_bag.reader import BagReader
 from cell_bringup.ament import find_executable
 from cell_bringup.process import child_environment
 from cell_campaign.report import read_holes_csv

@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosbag2_interfaces.srv import Resume
 
-from cell_bag.bag import BagReader
+from cell_bag.reader import BagReader
 from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import CellCommand, GraphHarness
 

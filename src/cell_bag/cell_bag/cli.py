@@ -13,7 +13,7 @@ that a graph config can record or play like any other node::
     nodes:
       - {package: cell_bag, executable: bag_record, arguments: [-a, -o, /tmp/run/bag]}
 
-The verbs only parse and call :mod:`cell_bag.bag`, :mod:`cell_bag.recorder` and :mod:`cell_bag.player`.
+The verbs only parse and call the library's modules, :mod:`cell_bag.recorder` and :mod:`cell_bag.player`.
 Exit codes as ``cell``'s: 0 success; 2 a usage or config error; 3 no subscriber came in time.
 """
 
@@ -27,7 +27,11 @@ import threading
 import time
 from collections.abc import Sequence
 
-from cell_bag import bag
+from cell_bag.info import info_text
+from cell_bag.reader import BagReader, filter_bag
+from cell_bag.recover import recover
+from cell_bag.selection import Selection, check_patterns
+from cell_bag.writer import BagWriter
 from cell_common.errors import EXIT_NOT_READY, EXIT_OK, EXIT_USAGE, CellError, ConfigError
 
 
@@ -36,27 +40,21 @@ def _error(message: str) -> None:
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
-    print(bag.info_text(args.bag), flush=True)
+    print(info_text(args.bag), flush=True)
     return EXIT_OK
 
 
 def cmd_bag_filter(args: argparse.Namespace) -> int:
-    include = re.compile(args.regex) if args.regex else None
-    exclude = re.compile(args.exclude_regex) if args.exclude_regex else None
-
-    def keep(topic: str) -> bool:
-        return ((include is None or include.fullmatch(topic) is not None)  # whole names, as rosbag2
-                and (exclude is None or exclude.fullmatch(topic) is None))
-
-    counts = bag.filter_bag(args.bag, args.output, keep=keep, compression=args.compression)
+    keep = Selection.named_or_all(regex=args.regex or '', exclude=args.exclude_regex or '').selects
+    counts = filter_bag(args.bag, args.output, keep=keep, compression=args.compression)
     print(f'[cell bag filter] {sum(counts.values())} messages of {len(counts)} topics into {args.output}', flush=True)
-    print(bag.info_text(args.output), flush=True)
+    print(info_text(args.output), flush=True)
     return EXIT_OK
 
 
 def cmd_bag_recover(args: argparse.Namespace) -> int:
-    print(bag.recover(args.bag).summary(), flush=True)
-    print(bag.info_text(args.bag), flush=True)
+    print(recover(args.bag).summary(), flush=True)
+    print(info_text(args.bag), flush=True)
     return EXIT_OK
 
 
@@ -103,7 +101,7 @@ class _RosNode:
 
 
 def cmd_bag_record(args: argparse.Namespace) -> int:
-    from cell_bag.recorder import Recorder, Selection, check_patterns  # noqa: PLC0415 (no ROS for the others)
+    from cell_bag.recorder import Recorder  # noqa: PLC0415 (no ROS for the others)
 
     if not (args.topics or args.all or args.regex):
         raise ConfigError('name topics, or give --all or --regex')
@@ -111,7 +109,7 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     if args.queue_depth < 1:
         raise ConfigError(f'--queue-depth must be >= 1, got {args.queue_depth}')
     output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
-    writer = bag.BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
+    writer = BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
                            max_bagfile_duration_s=args.max_bag_duration)
     ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
     use_sim_time = bool(ros.node.get_parameter('use_sim_time').value)
@@ -148,7 +146,7 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
                           playback_duration_s=args.playback_duration, start_paused=args.start_paused,
                           wait_for_subscribers_s=args.wait_for_subscribers)
     options.check()
-    reader = bag.BagReader(args.bag)
+    reader = BagReader(args.bag)
     ros = _RosNode(args.node_name, args.ros_args)
     try:
         player = Player(ros.node, reader, options)

@@ -22,7 +22,6 @@ of a replayed bag on a loaded machine.
 from __future__ import annotations
 
 import math
-import re
 import threading
 import time
 from collections.abc import Iterator
@@ -30,12 +29,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbag2_interfaces.srv import GetRate, IsPaused, Pause, Resume, SetRate, TogglePaused
 from rosgraph_msgs.msg import Clock
 
-from cell_bag.bag import BagMessage, BagReader, get_message
-from cell_bag.recorder import check_patterns
+from cell_bag.layout import BagMessage
+from cell_bag.qos import qos_from_dict
+from cell_bag.reader import BagReader
+from cell_bag.selection import Selection, check_patterns
+from cell_bag.typesys import get_message
 from cell_common.errors import CellError, ConfigError
 
 SPIN_S = 0.001  # the last millisecond before a message is due is spun, not slept
@@ -68,22 +69,7 @@ class PlayOptions:
 
     def selects(self, topic: str) -> bool:
         """Whether to play a topic; the expressions match whole names, as rosbag2's."""
-        if self.exclude and re.fullmatch(self.exclude, topic):
-            return False
-        if not self.topics and not self.regex:
-            return True
-        return topic in self.topics or bool(self.regex and re.fullmatch(self.regex, topic))
-
-
-def qos_from_dict(entries: list[dict[str, Any]]) -> QoSProfile:
-    """The QoS to publish a recorded topic with: what its publishers offered."""
-    entry = entries[0] if entries else {}
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(int(entry.get('depth', 10) or 10), 1),
-        reliability=ReliabilityPolicy.BEST_EFFORT if entry.get('reliability') == 'best_effort'
-        else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if entry.get('durability') == 'transient_local'
-        else DurabilityPolicy.VOLATILE)
+        return Selection.named_or_all(self.topics, self.regex, self.exclude).selects(topic)
 
 
 class PlaybackClock:

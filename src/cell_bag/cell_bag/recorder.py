@@ -19,7 +19,6 @@ the subscription matched are not counted as lost.
 
 from __future__ import annotations
 
-import re
 import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -27,10 +26,12 @@ from typing import Any, cast
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden  # what rosbag2 asks too
 
-from cell_bag.bag import BagWriter, TopicInfo, get_message, qos_to_dict
-from cell_common.errors import ConfigError
+from cell_bag.layout import TopicInfo
+from cell_bag.qos import qos_to_dict
+from cell_bag.selection import Selection
+from cell_bag.typesys import get_message
+from cell_bag.writer import BagWriter
 
 
 @dataclass
@@ -39,37 +40,6 @@ class TopicCount:
     lost: int = 0
     counted: bool = True  # False when the topic has several publishers
     last_sequence: int | None = None
-
-
-def check_patterns(*patterns: str) -> None:
-    """ConfigError naming the first pattern that is not a regular expression."""
-    for pattern in patterns:
-        try:
-            re.compile(pattern)
-        except re.error as error:
-            raise ConfigError(f'bad regular expression {pattern!r}: {error}') from None
-
-
-@dataclass(frozen=True)
-class Selection:
-    """Which topics to record, as rosbag2 selects them: ``topics`` by name, or the names ``regex``
-    matches in full, or ``all``; minus the names ``exclude`` matches in full; hidden topics only
-    with ``include_hidden``."""
-
-    topics: tuple[str, ...] = ()
-    regex: str = ''
-    all: bool = False
-    exclude: str = ''
-    include_hidden: bool = False
-
-    def selects(self, name: str) -> bool:
-        """Whether the name is selected, hidden or not."""
-        if self.exclude and re.fullmatch(self.exclude, name):
-            return False
-        return self.all or name in self.topics or bool(self.regex and re.fullmatch(self.regex, name))
-
-    def matches(self, name: str) -> bool:
-        return self.selects(name) and (self.include_hidden or not topic_or_service_is_hidden(name))
 
 
 class Recorder:

@@ -19,20 +19,14 @@ from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import String
 
-from cell_bag.bag import (
-    SEPARATOR,
-    BagError,
-    BagReader,
-    BagWriter,
-    TopicInfo,
-    UnknownTypeError,
-    message_definition,
-    qos_to_dict,
-    read_metadata,
-    recover,
-    type_hash,
-)
 from cell_bag.cli import main
+from cell_bag.errors import BagError, UnknownTypeError
+from cell_bag.layout import SEPARATOR, TopicInfo
+from cell_bag.qos import qos_to_dict
+from cell_bag.reader import BagReader, read_metadata
+from cell_bag.recover import recover
+from cell_bag.typesys import message_definition, type_hash
+from cell_bag.writer import BagWriter
 
 T0 = 1_765_000_000_000_000_000
 

@@ -12,8 +12,11 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from cell_bag.bag import BagReader, BagWriter, TopicInfo
-from cell_bag.player import PlaybackClock, PlaybackError, Player, PlayOptions, qos_from_dict
+from cell_bag.layout import TopicInfo
+from cell_bag.player import PlaybackClock, PlaybackError, Player, PlayOptions
+from cell_bag.qos import qos_from_dict
+from cell_bag.reader import BagReader
+from cell_bag.writer import BagWriter
 from cell_common.errors import ConfigError
 
 T0 = 1_700_000_000_000_000_000

@@ -10,8 +10,10 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
-from cell_bag.bag import BagReader, BagWriter
-from cell_bag.recorder import Recorder, Selection
+from cell_bag.reader import BagReader
+from cell_bag.recorder import Recorder
+from cell_bag.selection import Selection
+from cell_bag.writer import BagWriter
 
 
 def test_selection_is_rosbag2s() -> None:

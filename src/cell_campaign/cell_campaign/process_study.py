@@ -32,7 +32,7 @@ from cell_sim.scenario import Scenario
 from cell_sim.signals import channel_range, synthesize
 from inspection.measure import measure_countersink
 from orchestrator.features import ChannelData, FeatureConfig, Record, extract_features, feature_names
-from orchestrator.procedure import perturbation_mm
+from orchestrator.procedure import PAPER, perturbation_mm
 
 # The DAQ node's default sample rates, Hz.
 RATES_HZ = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
@@ -84,8 +84,9 @@ def _features(scenario: Scenario, config: FeatureConfig, outcome: CutOutcome) ->
     return features.values, features.signal_valid
 
 
-def simulate_campaign(scenario: Scenario, *, seed: int = 0, panels: int | None = None, d1_mm: float = 2.0,
-                      d2_mm: float = 2.74, sigma_p_mm: float = 0.25, limit_sigma: float = 2.0) -> list[SimulatedHole]:
+def simulate_campaign(scenario: Scenario, *, seed: int = 0, panels: int | None = None, d1_mm: float = PAPER.d1_mm,
+                      d2_mm: float = PAPER.d2_mm, sigma_p_mm: float = PAPER.sigma_p_mm,
+                      limit_sigma: float = PAPER.perturbation_limit_sigma) -> list[SimulatedHole]:
     """Every hole of ``panels`` panels cut twice under the paper's protocol (P from ``seed``, as cell run)."""
     model = ProcessModel(scenario)
     world = CellWorld(model)
@@ -142,8 +143,8 @@ def _max_correlation(x: np.ndarray, y: np.ndarray) -> tuple[float, int]:
     return float(r[best]), int(varying[best])
 
 
-def process_statistics(holes: Sequence[SimulatedHole], *, d1_mm: float = 2.0, d2_mm: float = 2.74,
-                       tolerance_mm: float = 0.2, drifted_panel: int = 5) -> dict[str, float | int | str]:
+def process_statistics(holes: Sequence[SimulatedHole], *, d1_mm: float = PAPER.d1_mm, d2_mm: float = PAPER.d2_mm,
+                       tolerance_mm: float = PAPER.delta_mm, drifted_panel: int = 5) -> dict[str, float | int | str]:
     """The figures of merit of a simulated campaign (module docstring), JSON-able."""
     usable = [h for h in holes if h.usable]
     names = feature_names()

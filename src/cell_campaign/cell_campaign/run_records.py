@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from cell_bag.bag import BagReader
+from cell_bag.reader import BagReader
 
 
 def latest_per_hole(records: list[Any]) -> list[Any]:

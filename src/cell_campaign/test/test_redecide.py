@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from cell_bag.bag import BagWriter
+from cell_bag.writer import BagWriter
 from cell_campaign.redecide import (
     Outcome,
     RecordedCampaign,

@@ -9,8 +9,8 @@ Per hole (states as cell_msgs/CellState)::
 For cut n (Model n, its own dataset): while the model's dataset is smaller than the initial
 size, every cut is inspected and added (table 2 lines 4-8; the rows are added without a fit
 until the initial size is reached, then the model is fitted). Afterwards the model predicts;
-the cut is inspected when the predicted standard deviation of the latent function exceeds theta
-(lines 15-17), and every inspected cut with valid signals is added and the model refitted
+the cut is inspected when the prediction's standard deviation (``decision_std``, below) exceeds
+theta (lines 15-17), and every inspected cut with valid signals is added and the model refitted
 before its next prediction (lines 11-13, 18): the gpr service's Train refits before it answers.
 Otherwise the error is estimated from the prediction (line 20). A cut whose signals are not
 valid cannot be predicted: it is inspected and never added. A third cut (T3 = T2 - E2) is

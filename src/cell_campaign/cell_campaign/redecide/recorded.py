@@ -10,7 +10,8 @@ import re
 from collections.abc import Iterable, Sequence
 from typing import Any
 
-from cell_bag.bag import BagError, BagReader
+from cell_bag.errors import BagError
+from cell_bag.reader import BagReader
 from cell_campaign.run_records import latest_per_hole
 from cell_common.errors import CellError
 from orchestrator.procedure import (

@@ -10,6 +10,7 @@ from typing import Any
 
 from cell_campaign.report.figures import FIGURES
 from cell_campaign.report.summary import _comparison
+from orchestrator.procedure import PAPER as PAPER_PARAMETERS
 
 STUDIES_DIR = 'studies'  # cell report --studies: redecide.csv and redecide_tradeoff.png
 
@@ -30,7 +31,8 @@ def _studies_html(run_dir: pathlib.Path) -> str:
     return f'''<h2>Studies: the same campaign redecided offline</h2>
 <p>The procedure replayed on this run's recorded features and measurements (cell redecide --sweep) with other
 thresholds, initial dataset sizes and feature subsets, and a random policy spending the same inspections;
-the paper's operating point is theta 0.06 mm, initial dataset 43. Full table: {STUDIES_DIR}/redecide.csv.</p>
+the paper's operating point is theta {PAPER_PARAMETERS.theta1_mm} mm, initial dataset
+{PAPER_PARAMETERS.initial_dataset_size}. Full table: {STUDIES_DIR}/redecide.csv.</p>
 <img src="{STUDIES_DIR}/redecide_tradeoff.png" alt="trade-off" width="1200">
 <table><tr>{head}</tr>
 {body}

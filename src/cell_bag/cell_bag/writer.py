@@ -1,0 +1,191 @@
+"""The bag writer: metadata.yaml and MCAP files as rosbag2 Jazzy writes them, with splits."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from cell_bag.errors import BagError
+from cell_bag.layout import DEFAULT_CHUNK_SIZE, LIBRARY, METADATA_FILE, METADATA_VERSION, ROOT_KEY, TopicInfo
+from cell_bag.typesys import message_definition, type_hash
+
+
+@dataclass
+class _FileStats:
+    path: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+    count: int = 0
+
+    def add(self, time_ns: int) -> None:
+        self.start_ns = time_ns if self.start_ns is None else min(self.start_ns, time_ns)
+        self.end_ns = time_ns if self.end_ns is None else max(self.end_ns, time_ns)
+        self.count += 1
+
+
+class BagWriter:
+    """Writes one bag directory; refuses to overwrite an existing path.
+
+    ``max_bagfile_size`` (bytes) and ``max_bagfile_duration_s`` split the bag into files, as
+    rosbag2's options of the same names (0: no split).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, compression: str = 'none',
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, max_bagfile_size: int = 0, max_bagfile_duration_s: float = 0.0,
+                 custom_data: dict[str, str] | None = None, file_prefix: str | None = None) -> None:
+        self.path = Path(path)
+        self.file_prefix = file_prefix or self.path.name
+        if compression not in ('none', 'zstd'):
+            raise BagError(f'unknown compression {compression!r} (none or zstd)')
+        if chunk_size <= 0 or max_bagfile_size < 0 or max_bagfile_duration_s < 0:
+            raise BagError('chunk_size must be > 0, max_bagfile_size and max_bagfile_duration_s >= 0')
+        if self.path.exists():
+            raise BagError(f'{self.path} exists: a bag is never overwritten')
+        try:
+            self.path.mkdir(parents=True)
+        except OSError as error:
+            raise BagError(f'cannot create {self.path}: {error}') from error
+        self.compression = compression
+        self.chunk_size = chunk_size
+        self.max_size = max_bagfile_size
+        self.max_duration_ns = int(max_bagfile_duration_s * 1e9)
+        self.custom_data = dict(custom_data or {})
+        self.topics: dict[str, TopicInfo] = {}
+        self.counts: dict[str, int] = {}
+        self.files: list[_FileStats] = []
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._definitions: dict[str, str] = {}
+        self._stream: Any = None
+        self._writer: Writer | None = None
+        self._closed = False
+        self._open_file()
+
+    # -- files
+
+    def _open_file(self) -> None:
+        name = f'{self.file_prefix}_{len(self.files)}.mcap'
+        self._stream = (self.path / name).open('wb')
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
+                              compression=CompressionType.ZSTD if self.compression == 'zstd' else CompressionType.NONE)
+        self._writer.start(profile='ros2', library=LIBRARY)
+        self.files.append(_FileStats(name))
+        self._schemas, self._channels = {}, {}
+        for topic in self.topics.values():
+            self._register(topic)
+        self._write_metadata_record()
+
+    def _close_file(self) -> None:
+        assert self._writer is not None
+        self._write_metadata_record()
+        self._writer.finish()
+        self._stream.close()
+        self._writer = None
+
+    def _register(self, topic: TopicInfo) -> None:
+        assert self._writer is not None
+        if topic.type not in self._schemas:
+            if topic.type not in self._definitions:
+                self._definitions[topic.type] = message_definition(topic.type)
+            self._schemas[topic.type] = self._writer.register_schema(
+                name=topic.type, encoding='ros2msg', data=self._definitions[topic.type].encode())
+        self._channels[topic.name] = self._writer.register_channel(
+            topic=topic.name, message_encoding=topic.serialization_format, schema_id=self._schemas[topic.type],
+            metadata={'offered_qos_profiles': yaml.safe_dump(topic.offered_qos_profiles, sort_keys=False),
+                      'topic_type_hash': topic.type_description_hash})
+
+    def _write_metadata_record(self) -> None:
+        assert self._writer is not None
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(self.metadata(), sort_keys=False)})
+
+    # -- API
+
+    def add_topic(self, topic: TopicInfo, definition: str | None = None) -> TopicInfo:
+        """Register a topic. Its ``ros2msg`` definition and hash are looked up among the installed
+        interfaces unless given (a recovered bag brings its own)."""
+        if definition is not None:
+            self._definitions.setdefault(topic.type, definition)
+        if self._closed:
+            raise BagError(f'{self.path} is closed')
+        if topic.name in self.topics:
+            if self.topics[topic.name].type != topic.type:
+                raise BagError(f'topic {topic.name} is already in the bag with type {self.topics[topic.name].type}')
+            return self.topics[topic.name]
+        if not topic.type_description_hash and definition is None:
+            topic = TopicInfo(topic.name, topic.type, topic.offered_qos_profiles, type_hash(topic.type),
+                              topic.serialization_format)
+        self._register(topic)  # fails with UnknownTypeError before the topic is kept
+        self.topics[topic.name] = topic
+        self.counts[topic.name] = 0
+        return topic
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Append one serialized message of a registered topic."""
+        if self._closed:
+            raise BagError(f'{self.path} is closed')
+        if topic not in self.topics:
+            raise BagError(f'topic {topic} was not added to the bag')
+        current = self.files[-1]
+        if current.count and (
+                (self.max_size and self._stream.tell() >= self.max_size)
+                or (self.max_duration_ns and current.start_ns is not None
+                    and log_time_ns - current.start_ns >= self.max_duration_ns)):
+            self._close_file()
+            self._open_file()
+            current = self.files[-1]
+        assert self._writer is not None
+        self._writer.add_message(self._channels[topic], log_time=int(log_time_ns), data=bytes(data),
+                                 publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns))
+        current.add(int(log_time_ns))
+        self.counts[topic] += 1
+
+    def metadata(self) -> dict[str, Any]:
+        """The bag's metadata as rosbag2 writes it (without the root key)."""
+        starts = [f.start_ns for f in self.files if f.start_ns is not None]
+        ends = [f.end_ns for f in self.files if f.end_ns is not None]
+        start = min(starts) if starts else 0
+        return {
+            'version': METADATA_VERSION,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': (max(ends) - start) if ends else 0},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': sum(self.counts.values()),
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': t.name, 'type': t.type, 'serialization_format': t.serialization_format,
+                                    'offered_qos_profiles': t.offered_qos_profiles,
+                                    'type_description_hash': t.type_description_hash},
+                 'message_count': self.counts[t.name]} for t in self.topics.values()],
+            'compression_format': '',  # zstd here is MCAP chunk compression, as rosbag2's storage preset
+            'compression_mode': '',
+            'relative_file_paths': [f.path for f in self.files],
+            'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': f.start_ns or 0},
+                       'duration': {'nanoseconds': (f.end_ns - f.start_ns) if f.start_ns is not None
+                                    and f.end_ns is not None else 0},
+                       'message_count': f.count} for f in self.files],
+            'custom_data': self.custom_data,
+            'ros_distro': 'jazzy',
+        }
+
+    def close(self) -> None:
+        """Finish the MCAP file and write metadata.yaml (atomically)."""
+        if self._closed:
+            return
+        self._close_file()
+        self._closed = True
+        temporary = self.path / f'.{METADATA_FILE}.tmp'
+        temporary.write_text(yaml.safe_dump({ROOT_KEY: self.metadata()}, sort_keys=False))
+        os.replace(temporary, self.path / METADATA_FILE)
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+# ----- reading
