@@ -55,6 +55,9 @@ Numerics and conventions:
   evaluation that still fails counts as a very bad point for the optimiser; a fit whose final
   factorisation fails keeps the previous fit. No prediction is ever NaN: the variance is clamped
   at zero and a non-finite result raises :class:`GprError`.
+
+One module on purpose (about 730 lines): the stages, the calibration and the persistence of a
+model all read and write the same fitting state (:class:`_FitState`, the standardisation).
 """
 
 from __future__ import annotations

@@ -61,6 +61,10 @@ phase or cutting region. Each issue names its channel; any issue makes the
 record invalid. Every value is finite whatever the signals (an empty,
 constant or short channel gives zeros).
 
+One module on purpose (760 lines): assembly, segmentation, features and quality are the steps of
+one pipeline over one :class:`Record`, and :func:`feature_names` fixes the order of the vector the
+models are trained on; split, every step would import the others' private helpers.
+
 >>> len(feature_names()) >= 200
 True
 >>> feature_names()[:3]

@@ -15,6 +15,9 @@ The procedure (orchestrator.procedure) runs in a worker thread and calls the cel
 ``RosCellPort``, whose calls block with a deadline (wall time) while the node's executor spins;
 goals are sent from the executor's thread (cell_common.calls). Start refuses while a campaign
 runs; Pause holds at the next state boundary; Abort cancels what runs and leaves the cell safe.
+
+One module (about 520 lines): the node and its port (``RosCellPort``) are one adapter; the port
+calls the node's clients, timeouts and feature cache, and the node owns the port's lifetime.
 """
 
 from __future__ import annotations

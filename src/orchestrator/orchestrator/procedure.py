@@ -46,6 +46,10 @@ call (the port cancels it), and leaves the cell safe (``CellPort.make_safe``).
 
 The journal (orchestrator.journal) is written before each cut, so a restarted orchestrator
 resumes at the right step and never cuts a hole's cut twice.
+
+One module on purpose (about 730 lines): the state machine, its records and its journal replay
+share one state (the hole in progress, the datasets' sizes), and the node, redecide and the
+benches all drive this one class.
 """
 
 from __future__ import annotations
