@@ -86,7 +86,8 @@ def resume_and_wait(probe: GraphProbe, player: CellCommand, namespace: str, topi
     probe.wait_until(lambda: all(probe.node.count_publishers(t) > 0 and probe.node.count_subscribers(t) > 0
                                  for t in remapped), 30.0, 'the player and the node on every played topic')
     time.sleep(1.0)  # discovered on our side: let their endpoints match too (the blocks are best effort)
-    probe.call(Resume, f'{name}/resume', Resume.Request(), timeout_s=10.0)
+    # Resume is idempotent: sent again if the first request went out before the server's endpoints matched ours.
+    probe.call(Resume, f'{name}/resume', Resume.Request(), timeout_s=10.0, resend_after_s=2.0)
     assert player.process.wait(timeout=120.0) == 0, player.interrupt()[1]
 
 
