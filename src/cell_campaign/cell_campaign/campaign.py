@@ -34,7 +34,7 @@ from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher
 from cell_campaign import report
 from cell_campaign.run_records import read_run_bag
-from orchestrator.procedure import PAPER, PROTOCOLS, State, Verdict
+from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS, State, Verdict
 
 VERDICTS = {int(v): v.label for v in Verdict}
 FINAL_STATES = frozenset(s.name for s in (State.DONE, State.FAULT, State.ABORTED))  # CellState.state_name
@@ -46,8 +46,8 @@ class CampaignOptions:
 
     panels: int = 7
     first_panel: int = 1
-    # Holes machined per panel (the first ones of the 44; fewer for a quick run).
-    holes_per_panel: int = 44
+    # Holes machined per panel (the first ones; fewer for a quick run).
+    holes_per_panel: int = HOLES_PER_PANEL
     scenario_file: str = ''
     seed: int = PAPER.seed
     theta1_mm: float = PAPER.theta1_mm
@@ -66,8 +66,8 @@ class CampaignOptions:
     def check(self) -> None:
         if self.panels < 1 or self.first_panel < 1:
             raise ConfigError('--panels and --first-panel must be >= 1')
-        if not 1 <= self.holes_per_panel <= 44:
-            raise ConfigError(f'--holes must be in [1, 44], got {self.holes_per_panel}')
+        if not 1 <= self.holes_per_panel <= HOLES_PER_PANEL:
+            raise ConfigError(f'--holes must be in [1, {HOLES_PER_PANEL}], got {self.holes_per_panel}')
         if not 0.1 <= self.real_time_factor <= 1000:
             raise ConfigError(f'--rtf must be in [0.1, 1000], got {self.real_time_factor}')
         if self.initial_dataset_size < 2:

@@ -31,7 +31,7 @@ from cell_bringup import cli as bringup_cli
 from cell_bringup.config import CELL_GRAPH
 from cell_bringup.errors import CellError
 from cell_common.errors import EXIT_USAGE
-from orchestrator.procedure import PAPER, PROTOCOLS
+from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -66,9 +66,11 @@ def cmd_redecide(args: argparse.Namespace) -> int:
 def _add_run(verbs: Any) -> None:
     run = verbs.add_parser('run', help='the main job: a whole campaign on the simulated cell, recorded, with its '
                                        'report (runs/<campaign>/)')
-    run.add_argument('--panels', type=int, default=7, help='panels of 44 holes (default 7, as the paper)')
+    run.add_argument('--panels', type=int, default=7,
+                     help=f'panels of {HOLES_PER_PANEL} holes (default 7, as the paper)')
     run.add_argument('--first-panel', type=int, default=1, help='first panel (default 1)')
-    run.add_argument('--holes', type=int, default=44, help='holes per panel, the first ones (default all 44)')
+    run.add_argument('--holes', type=int, default=HOLES_PER_PANEL,
+                     help=f'holes per panel, the first ones (default all {HOLES_PER_PANEL})')
     run.add_argument('--seed', type=int, default=PAPER.seed, help='seed of the perturbations and the simulated process')
     run.add_argument('--scenario', help='scenario YAML merged over the default one (cell_sim)')
     run.add_argument('--theta1', type=float, default=PAPER.theta1_mm,

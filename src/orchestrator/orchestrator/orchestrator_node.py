@@ -46,6 +46,7 @@ from orchestrator.errors import AbortRequestedError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
     DECISION_STDS,
+    HOLES_PER_PANEL,
     MODEL_TARGETS,
     PAPER,
     PROTOCOLS,
@@ -286,7 +287,7 @@ class Orchestrator(Node):
             ('seed', PAPER.seed, 'Seed of the perturbations P (per panel and hole).', 0, 2**31 - 1),
             ('first_panel', 1, 'First panel of a campaign whose Start names none.', 1, 1000),
             ('last_panel', 7, 'Last panel of a campaign whose Start names none.', 1, 1000),
-            ('holes_per_panel', 44, 'Holes per panel.', 1, 10000),
+            ('holes_per_panel', HOLES_PER_PANEL, 'Holes per panel.', 1, 10000),
             ('columns', 11, 'Hole columns per panel (holes are numbered row by row).', 1, 10000),
             ('retries', PAPER.retries, 'Retries of a call that failed without effect before the campaign faults.',
              0, 20),

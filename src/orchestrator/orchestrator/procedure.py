@@ -178,6 +178,10 @@ class ProcedureConfig:
 
 # The paper's parameters (section 4.2): the one place the node, the CLI and the report take them from.
 PAPER = ProcedureConfig()
+# The paper's panels (section 4.2): 4 rows of 11 pre-drilled holes.
+HOLES_PER_PANEL = 44
+# The paper's minimum feature subset (section 4.2); the gpr service's own default is the same.
+MIN_FEATURE_SUBSET = 20
 
 
 def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float, limit_sigma: float = 2.0) -> float:

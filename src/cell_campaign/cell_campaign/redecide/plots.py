@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from cell_campaign.redecide.replay import PAPER_INITIAL, PAPER_THETA_MM
+from orchestrator.procedure import MIN_FEATURE_SUBSET
 
 
 def write_plots(directory: Path, rows: Sequence[dict[str, Any]]) -> list[Path]:
@@ -18,7 +19,7 @@ def write_plots(directory: Path, rows: Sequence[dict[str, Any]]) -> list[Path]:
     from matplotlib.figure import Figure  # noqa: PLC0415
 
     def theta_rows(policy: str) -> list[dict[str, Any]]:
-        chosen = [r for r in rows if r['policy'] == policy and r['min_feature_subset'] == 20
+        chosen = [r for r in rows if r['policy'] == policy and r['min_feature_subset'] == MIN_FEATURE_SUBSET
                   and r['initial_dataset_size'] == PAPER_INITIAL and r['theta1_mm'] == r['theta2_mm']
                   and not r.get('model_target')]
         return sorted(chosen, key=lambda r: r['theta1_mm'])

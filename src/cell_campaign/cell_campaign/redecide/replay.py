@@ -45,6 +45,7 @@ import numpy as np
 from cell_campaign.redecide.recorded import RECORD_ID, RecordedCampaign, RecordedCut, RedecideError
 from orchestrator.errors import StepError
 from orchestrator.procedure import (
+    MIN_FEATURE_SUBSET,
     PAPER,
     CutRecord,
     Features,
@@ -155,7 +156,7 @@ class Setting:
     theta1_mm: float | None = None
     theta2_mm: float | None = None
     initial_dataset_size: int | None = None
-    min_feature_subset: int = 20
+    min_feature_subset: int = MIN_FEATURE_SUBSET
     model_target: str | None = None
     policy: str = 'active'
     # The random policy's inspections per model after the initial phase (from the active run).

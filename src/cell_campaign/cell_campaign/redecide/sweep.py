@@ -14,6 +14,7 @@ from typing import Any
 from cell_campaign.redecide.recorded import RecordedCampaign, load_campaign
 from cell_campaign.redecide.replay import PAPER_INITIAL, PAPER_THETA_MM, Setting, replay
 from orchestrator.procedure import (
+    MIN_FEATURE_SUBSET,
     MODEL_TARGETS,
     ProcedureConfig,
 )
@@ -66,8 +67,8 @@ def sweep(bag: str | os.PathLike[str], *, holes: int = 0, jobs: int = 0, setting
     say = progress or (lambda text: None)
     rows: list[dict[str, Any]] = []
     # The random policy beside each theta of the paper's initial size and feature subset.
-    with_random = [s for s in active if s.min_feature_subset == 20 and s.initial_dataset_size == PAPER_INITIAL
-                   and s.model_target is None]
+    with_random = [s for s in active if s.min_feature_subset == MIN_FEATURE_SUBSET
+                   and s.initial_dataset_size == PAPER_INITIAL and s.model_target is None]
     total = len(active) + len(with_random)
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs) as pool:
         def run(batch: list[Setting]) -> list[dict[str, Any]]:

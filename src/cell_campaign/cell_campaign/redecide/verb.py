@@ -17,6 +17,7 @@ from cell_campaign.redecide.replay import POLICIES, Outcome, Setting, replay, re
 from cell_campaign.redecide.sweep import _fmt, sweep, table_text, write_table
 from cell_common.errors import CellError
 from orchestrator.procedure import (
+    MIN_FEATURE_SUBSET,
     MODEL_TARGETS,
 )
 
@@ -48,8 +49,8 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--theta2', type=float, help='theta of Model 2, mm (default: as recorded)')
     parser.add_argument('--initial-dataset-size', type=int, help='cuts per model before predicting (default: as '
                         'recorded)')
-    parser.add_argument('--min-feature-subset', type=int, default=20, help='the GPR\'s minimum feature subset '
-                        '(default 20, the cell\'s)')
+    parser.add_argument('--min-feature-subset', type=int, default=MIN_FEATURE_SUBSET,
+                        help='the GPR\'s minimum feature subset (default %(default)s, the cell\'s)')
     parser.add_argument('--model-target', choices=MODEL_TARGETS,
                         help='what the models learn: offset (Y - T, the default) or depth (default: as recorded)')
     parser.add_argument('--policy', choices=POLICIES, default='active',

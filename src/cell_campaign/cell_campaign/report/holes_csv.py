@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from cell_bringup.errors import CellError
+from orchestrator.procedure import HOLES_PER_PANEL, Verdict
 from orchestrator.procedure import PAPER as PAPER_PARAMETERS
-from orchestrator.procedure import Verdict
 
 CUTS = (1, 2, 3)
 MODELS = (1, 2)  # Model n predicts cut n; cut 3 has no model
@@ -67,7 +67,7 @@ class ReportParameters:
     delta_mm: float = PAPER_PARAMETERS.delta_mm
     sigma_p_mm: float = PAPER_PARAMETERS.sigma_p_mm
     initial_dataset_size: int = PAPER_PARAMETERS.initial_dataset_size
-    holes_per_panel: int = 44
+    holes_per_panel: int = HOLES_PER_PANEL
     rows: int = 4
     columns: int = 11
     wall_time_s: float | None = None
