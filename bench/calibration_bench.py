@@ -26,12 +26,12 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import dataclasses
 import json
 import math
 from typing import Any
 
 import numpy as np
+from active_learning_bench import overrides  # KEY=VALUE as a config field, the same parsing
 
 from cell_campaign.process_study import simulate_campaign
 from cell_sim.scenario import load_scenario
@@ -71,16 +71,6 @@ def seed_figures(seed: int, gpr: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def overrides(pairs: list[str]) -> dict[str, Any]:
-    defaults, values = GprConfig(), {}
-    for pair in pairs:
-        key, sep, text = pair.partition('=')
-        if not sep or key not in {f.name for f in dataclasses.fields(GprConfig)}:
-            raise SystemExit(f'{pair!r}: expected KEY=VALUE with KEY a field of GprConfig')
-        values[key] = type(getattr(defaults, key))(text)
-    return values
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seeds', default='0,1,2,3,4')
@@ -88,7 +78,7 @@ def main() -> None:
     parser.add_argument('--gpr', action='append', default=[], metavar='KEY=VALUE')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
-    gpr = overrides(args.gpr)
+    gpr = overrides(GprConfig(), args.gpr)
     with concurrent.futures.ProcessPoolExecutor(max(1, args.jobs)) as pool:
         rows = [row for rows in pool.map(seed_figures, seeds, [gpr] * len(seeds)) for row in rows]
     print(f'{"seed":>4} {"model":>5} {"estimated":>9} {"needed":>6} {"ratio":>5} {"cov 2sd":>7} '
