@@ -212,11 +212,12 @@ def test_ready_timeout_names_the_node_that_did_not_come_up(
         cli: list[CellCli], tmp_path: pathlib.Path, fake_env: dict[str, str]) -> None:
     config = write_config(tmp_path, '''
         namespace: /slow
-        ready_timeout_s: 2
+        ready_timeout_s: 10
         nodes:
           - {package: cell_sim, executable: sim_clock}
           - {package: fake_pkg, executable: fake_node, name: never_in_graph}
     ''')
+    # 10 s: on a loaded 2-core machine sim_clock once took over 2 s to appear, and was named too.
     cli.append(CellCli('launch', str(config), env=fake_env))
     code, _, err = cli[-1].finish(timeout_s=60.0)
     assert code == 3
