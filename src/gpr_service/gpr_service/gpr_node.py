@@ -118,6 +118,9 @@ class Gpr(Node):
         self.declare_parameter('working_kernel', DEFAULTS.working_kernel, descriptor(
             "Kernel of the working model: 'ard' (a lengthscale per feature) or 'se' (one, the paper's).",
             read_only=True))
+        self.declare_parameter('prequential_calibration', DEFAULTS.prequential_calibration, descriptor(
+            'Pool each new label\'s z-score against the fit that predicted it with the cross-validated ones.',
+            read_only=True))
         self.declare_parameter('predict_wait_s', 5.0, descriptor(
             'How long a Predict waits for a model\'s first fit in progress, s.', (0.0, 600.0)))
         self.declare_parameter('train_wait_s', 60.0, descriptor(

@@ -22,7 +22,12 @@ C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-valid
    and B together scales the predictive variance so that held-out z-scores are unit. Features
    selected on the noise of a few rows fit those rows and no others (on the simulated cell:
    training rmse 0.016 mm, held out 0.053 mm), which neither the marginal likelihood nor an
-   in-sample leave-one-out sees.
+   in-sample leave-one-out sees. With ``prequential_calibration`` (an option, not the default)
+   every row a Train adds is first scored against the fit that predicted it, and those z-scores
+   are pooled with the cross-validated ones at every fit: 43 rows fix the scale only to a factor
+   of about 1.5 (log sd 0.43, bench/calibration_bench.py), and a requested label tests it, the
+   procedure asking by the std, not by the error. Measured, it helps the coverage but not the
+   campaign checks as a whole (README, campaign section).
 
 Predictions carry two standard deviations: ``std_f`` of the latent function (eq. 13, the part
 that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. The
@@ -106,6 +111,9 @@ class GprConfig:
     working_kernel: str = 'ard'
     # Folds of the cross-validation that calibrates the predictive variance at every cold fit (0: none).
     calibration_folds: int = 5
+    # Also score every labelled row against the fit that predicted it before it was learnt
+    # (prequential) and pool those z-scores with the cross-validated ones into the variance scale.
+    prequential_calibration: bool = False
     warm_maxiter: int = 12
     working_warm_maxiter: int = 30
     cold_maxiter: int = 300
@@ -364,6 +372,12 @@ class _FitState:
     selected: list[int] = field(default_factory=list)
     cold_size: int = 0
     variance_scale: float = 1.0
+    # Sums of squared z-scores (unit variance scale) and their counts: the last cold fit's
+    # cross-validation, and the rows scored before they were learnt.
+    cv_squares: float = 0.0
+    cv_count: int = 0
+    prequential_squares: float = 0.0
+    prequential_count: int = 0
 
 
 class GprModel:
@@ -472,7 +486,10 @@ class GprModel:
         if not defer_fit and after < self.config.min_fit_samples:
             raise GprError(f'too few samples to fit: {after} < min_fit_samples {self.config.min_fit_samples} '
                            f'(send them with defer_fit to collect them first)')
+        previous = None if replace else self.fitted
         self.add(ids, x, y, names, replace=replace)
+        if previous is not None and self.config.prequential_calibration:
+            self._score_prequentially(previous, slice(self.size - len(ids), self.size))
         if defer_fit:
             return None
         try:
@@ -481,6 +498,15 @@ class GprModel:
             raise GprError(f'the {len(ids)} rows were added (dataset {self.size}) but the fit failed: {error}; '
                            f'predictions still come from version {self.fitted.version if self.fitted else "none"}'
                            ) from error
+
+    def _score_prequentially(self, previous: FittedGp, added: slice) -> None:
+        try:
+            mean, _, std_y = previous.predict(self.x[added])
+        except GprError:
+            return  # rows the previous fit cannot predict say nothing about its calibration
+        squares = ((self.y[added] - mean) / std_y) ** 2 * previous.variance_scale
+        self.state.prequential_squares += float(squares.sum())
+        self.state.prequential_count += squares.size
 
     def reset_dataset(self, names: list[str]) -> None:
         version = self.version
@@ -523,7 +549,13 @@ class GprModel:
         rng = np.random.default_rng([config.seed, self.size])
         hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling, rng=rng,
                                                               restarts=config.restarts)
-        variance_scale = self._calibrate(scaling) if cold else state.variance_scale
+        if cold:
+            state.cv_squares, state.cv_count = self._calibrate(scaling)
+        count = state.cv_count + state.prequential_count
+        if count:
+            variance_scale = (state.cv_squares + state.prequential_squares) / count
+        else:  # too few rows to calibrate, or a model saved before the sums were kept
+            variance_scale = 1.0 if cold else state.variance_scale
         fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,
                           y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=scaling.floor,
                           version=self.version + 1, variance_scale=variance_scale)
@@ -538,8 +570,8 @@ class GprModel:
                                      overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm, variance_scale)
         return self.last_report
 
-    def _calibrate(self, scaling: _Scaling) -> float:
-        """The variance scale that makes cross-validated z-scores unit (1 when there are too few rows).
+    def _calibrate(self, scaling: _Scaling) -> tuple[float, int]:
+        """The sum of cross-validated squared z-scores and their count (0, 0 with too few rows).
 
         Each fold is predicted by the whole fit, selection included, made again without it: the rows
         a selection was made on cannot judge it (features chosen for the noise of those rows fit
@@ -547,7 +579,7 @@ class GprModel:
         """
         folds = self.config.calibration_folds
         if not folds or self.size < 4 * folds:
-            return 1.0
+            return 0.0, 0
         squares = []
         for fold in range(folds):
             held = np.arange(self.size) % folds == fold
@@ -559,7 +591,7 @@ class GprModel:
                              y_train=self.y[~held], noise_floor=scaling.floor, version=0)
             mean, _, std_y = model.predict(self.x[held])
             squares.append(((self.y[held] - mean) / std_y) ** 2)
-        return float(np.mean(np.concatenate(squares)))
+        return float(np.concatenate(squares).sum()), self.size
 
     # ----- persistence (see store.py for the file)
 
@@ -567,7 +599,9 @@ class GprModel:
         """(JSON-able metadata, arrays) holding everything needed to answer exactly as now."""
         meta: dict[str, Any] = {'name': self.name, 'config': asdict(self.config), 'version': self.version,
                                 'feature_names': self.feature_names, 'selected': self.state.selected,
-                                'cold_size': self.state.cold_size, 'variance_scale': self.state.variance_scale}
+                                'cold_size': self.state.cold_size, 'variance_scale': self.state.variance_scale,
+                                'calibration': [self.state.cv_squares, self.state.cv_count,
+                                                self.state.prequential_squares, self.state.prequential_count]}
         arrays = {'ids': np.array(self.ids, dtype=str), 'x': self.x, 'y': self.y}
         state = self.state
         if state.x_mean is not None and state.x_std is not None:
@@ -598,6 +632,9 @@ class GprModel:
         state = model.state
         state.selected, state.cold_size = [int(i) for i in meta['selected']], int(meta['cold_size'])
         state.variance_scale = float(meta.get('variance_scale', 1.0))
+        cv_squares, cv_count, prequential_squares, prequential_count = meta.get('calibration', [0.0, 0, 0.0, 0])
+        state.cv_squares, state.cv_count = float(cv_squares), int(cv_count)
+        state.prequential_squares, state.prequential_count = float(prequential_squares), int(prequential_count)
         if 'x_mean' in arrays:
             state.x_mean, state.x_std = np.asarray(arrays['x_mean'], float), np.asarray(arrays['x_std'], float)
         if 'all_lengthscale' in arrays:

@@ -180,6 +180,35 @@ def test_a_grown_dataset_refits_warm_and_the_subset_only_grows() -> None:
     assert report is not None and report.cold
 
 
+def test_prequential_calibration_pools_each_new_row_scored_before_it_was_learnt() -> None:
+    model = fitted_model(prequential_calibration=True)
+    state = model.state
+    assert state.cv_count == 60 and state.prequential_count == 0
+    assert model.fitted is not None
+    assert model.fitted.variance_scale == pytest.approx(state.cv_squares / state.cv_count)
+    x, y = sparse_problem(64, 30, (3, 11, 17), seed=5)
+    expected_squares = state.cv_squares
+    for i in range(60, 64):
+        before = model.predict(x[i])
+        target = y[i] + 4.0 * float(before.std_y[0])  # a cut the model was far too sure of
+        unit = ((target - before.mean[0]) / before.std_y[0]) ** 2 * model.fitted.variance_scale
+        expected_squares += unit
+        model.train([f'n{i}'], x[i], [target], names(30))
+    assert state.prequential_count == 4
+    assert model.fitted.variance_scale == pytest.approx(expected_squares / 64, rel=1e-9)
+    assert model.fitted.variance_scale > state.cv_squares / state.cv_count  # surprises widen the std
+    # The sums survive a save and load, so a restarted service calibrates as before.
+    restored = GprModel.from_state(*model.to_state())
+    assert (restored.state.cv_squares, restored.state.cv_count, restored.state.prequential_squares,
+            restored.state.prequential_count) == (state.cv_squares, 60, state.prequential_squares, 4)
+    # Without the option the new rows leave the cross-validated scale alone.
+    plain = fitted_model()
+    plain.train(['n60'], x[60], [y[60] + 1.0], names(30))
+    assert plain.state.prequential_count == 0
+    assert plain.fitted is not None and plain.fitted.variance_scale == pytest.approx(
+        plain.state.cv_squares / plain.state.cv_count)
+
+
 def test_defer_fit_collects_rows_and_predictions_stay_with_the_last_fit() -> None:
     model = fitted_model()
     before = model.predict(np.zeros(30))
