@@ -25,6 +25,8 @@ OutputSink = Callable[[str], None]
 # without it and bootstrap themselves.
 BOOTSTRAP_GUARD = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
 FASTDDS_PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+# The launcher's pid, for a node to notice that it was orphaned (read by cell_common.node_main).
+PARENT_PID_VARIABLE = 'CELL_LAUNCHER_PID'
 OUTPUT_LINES_KEPT = 400
 PR_SET_PDEATHSIG = 1
 _libc = ctypes.CDLL(None, use_errno=True)
@@ -138,7 +140,8 @@ class NodeProcess:
         command = node_command(self.spec, self._parameter_dir)
         self._popen = subprocess.Popen(  # noqa: S603 - the command comes from a validated spec
             command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            env=child_environment(self.spec.env), start_new_session=True,
+            env=child_environment({**dict(self.spec.env), PARENT_PID_VARIABLE: str(os.getpid())}),
+            start_new_session=True,
             preexec_fn=_die_with_parent)  # noqa: PLW1509 - only a prctl call before exec
         self.started_at = time.monotonic()
         self.starts += 1

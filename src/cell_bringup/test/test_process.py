@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from cell_bringup import process
 from cell_bringup.config import NodeSpec, make_node_spec
 from cell_bringup.process import BOOTSTRAP_GUARD, NodeProcess, child_environment, node_command
 
@@ -90,3 +91,8 @@ def _wait_exit(process: NodeProcess, timeout_s: float = 10.0) -> int | None:
     while process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     return process.poll()
+
+
+def test_the_launcher_tells_its_nodes_its_pid_under_the_name_they_read() -> None:
+    from cell_common import node_main  # noqa: PLC0415 (rclpy)
+    assert process.PARENT_PID_VARIABLE == node_main.PARENT_PID_VARIABLE

@@ -10,7 +10,11 @@ whose executor spins elsewhere:
 - clients are kept per (type, name): a new client must first be discovered by its server, so on
   first use the call waits ``settle_s`` after "available" (the first reply can be lost otherwise);
 - goals are sent from the executor's thread: rclpy's ActionClient registers a goal request only
-  after sending it, so a response taken by the executor in between would be dropped.
+  after sending it, so a response taken by the executor in between would be dropped;
+- a call whose server dies while it waits ends at once with PeerLostError instead of running out
+  its time: the server has left the graph (DDS missed its lease), or its action's status
+  publisher is no longer the one that took the goal (a respawned server is a new process that
+  knows nothing of the goal).
 """
 
 from __future__ import annotations
@@ -36,6 +40,10 @@ class CallInterruptedError(CellError):
     """A call stopped because its ``interrupted`` predicate turned true."""
 
 
+class PeerLostError(GraphTimeoutError):
+    """The server of a call in flight died: the request or goal will never be answered."""
+
+
 class BlockingCalls:
     """Bounded blocking calls through ``node``, whose ``executor`` spins in another thread."""
 
@@ -43,6 +51,8 @@ class BlockingCalls:
         self.node, self.executor, self.settle_s = node, executor, settle_s
         self._action_clients: dict[tuple[Any, str], ActionClient] = {}
         self._service_clients: dict[tuple[Any, str], Any] = {}
+        self._goal_servers: dict[int, tuple[tuple[Any, str], Callable[[], None]]] = {}  # by id(goal handle)
+        self._unsettled: set[tuple[Any, str]] = set()  # clients whose server was replaced
         self._lock = threading.Lock()
 
     def close(self) -> None:
@@ -66,7 +76,8 @@ class BlockingCalls:
         with self._lock:
             key = (service_type, name)
             client = self._service_clients.get(key)
-            fresh = client is None
+            fresh = client is None or key in self._unsettled
+            self._unsettled.discard(key)
             if client is None:
                 client = self._service_clients[key] = self.node.create_client(service_type, name)
         deadline = time.monotonic() + timeout_s
@@ -75,11 +86,18 @@ class BlockingCalls:
         if fresh:
             time.sleep(self.settle_s)
         what = f'service {name} did not answer within {timeout_s:g} s'
+        # The reply writer as DDS names it (rr/<service>Reply, Fast DDS and Cyclone DDS alike).
+        alive = self._same_server(client.service_is_ready, 'rr' + self.node.resolve_service_name(name) + 'Reply',
+                                  name, no_mangle=True)
         while True:
             future = client.call_async(request)
             attempt_end = deadline if resend_after_s is None else min(deadline, time.monotonic() + resend_after_s)
             try:
-                return self.wait_future(future, attempt_end, what, interrupted)
+                return self.wait_future(future, attempt_end, what, interrupted, alive)
+            except PeerLostError:
+                client.remove_pending_request(future)
+                self._unsettled.add(key)  # its successor must discover this client first
+                raise
             except GraphTimeoutError:
                 client.remove_pending_request(future)
                 if time.monotonic() >= deadline:
@@ -105,7 +123,8 @@ class BlockingCalls:
         with self._lock:
             key = (action_type, name)
             client = self._action_clients.get(key)
-            fresh = client is None
+            fresh = client is None or key in self._unsettled
+            self._unsettled.discard(key)
             if client is None:
                 client = self._action_clients[key] = ActionClient(self.node, action_type, name)
         deadline = time.monotonic() + timeout_s
@@ -118,16 +137,50 @@ class BlockingCalls:
         handle = self.wait_future(sent, deadline, f'action {name} did not answer the goal', interrupted)
         if not handle.accepted:
             raise GraphTimeoutError(f'action {name} rejected the goal')
+        self._goal_servers[id(handle)] = (key, self._same_server(
+            client.server_is_ready, self.node.resolve_topic_name(name) + '/_action/status', name))
         return handle
+
+    def wait_for_action_server(self, action_type: Any, name: str, timeout_s: float) -> bool:
+        """Wait (bounded) until an action's server is in the graph; False if it is not in time."""
+        with self._lock:
+            client = self._action_clients.get((action_type, name))
+            if client is None:
+                client = self._action_clients[(action_type, name)] = ActionClient(self.node, action_type, name)
+        return bool(client.wait_for_server(timeout_sec=timeout_s))
+
+    def _same_server(self, ready: Callable[[], bool], topic: str, name: str, *,
+                     no_mangle: bool = False) -> Callable[[], None]:
+        """A check raising PeerLostError once the server of ``name`` is gone or replaced.
+
+        A server is known by the writers of one of its topics (``topic``: an action's status, a
+        service's replies); a respawned server has new ones even while DDS still lists the dead.
+        """
+        def writers() -> frozenset[bytes]:
+            infos = self.node.get_publishers_info_by_topic(topic, no_mangle=no_mangle)
+            return frozenset(bytes(info.endpoint_gid) for info in infos)
+
+        first = writers()
+
+        def check() -> None:
+            if not ready() or (first and writers() != first):
+                raise PeerLostError(f'the server of {name} died during the call (it left the graph or was '
+                                    'restarted)')
+        return check
 
     def action_result(self, handle: Any, timeout_s: float = 30.0, *,
                       interrupted: Callable[[], bool] | None = None) -> Any:
         """The result of an accepted goal; cancels the goal if it does not finish in time."""
         deadline = time.monotonic() + timeout_s
+        key, alive = self._goal_servers.pop(id(handle), (None, None))
         try:
             result = self.in_executor(handle.get_result_async, deadline)
             return self.wait_future(result, deadline, f'the action did not finish within {timeout_s:g} s',
-                                    interrupted).result
+                                    interrupted, alive).result
+        except PeerLostError:
+            if key is not None:
+                self._unsettled.add(key)  # its successor must discover this client first
+            raise  # nobody is left to cancel the goal
         except CellError:
             with contextlib.suppress(CellError):  # an executor that is gone took the goal's client with it
                 self.in_executor(handle.cancel_goal_async, time.monotonic() + 2.0)
@@ -146,14 +199,18 @@ class BlockingCalls:
 
     @staticmethod
     def wait_future(future: Any, deadline: float, what: str,
-                    interrupted: Callable[[], bool] | None = None) -> Any:
+                    interrupted: Callable[[], bool] | None = None, alive: Callable[[], None] | None = None) -> Any:
+        """The future's result; ``alive`` (polled) raises PeerLostError once nobody can answer it."""
         done = threading.Event()
         future.add_done_callback(lambda _: done.set())
+        polled = interrupted is not None or alive is not None
         while True:
             remaining = deadline - time.monotonic()
-            if done.wait(max(min(remaining, POLL_PERIOD_S if interrupted else remaining), 0.0)):
+            if done.wait(max(min(remaining, POLL_PERIOD_S if polled else remaining), 0.0)):
                 return future.result()
             if interrupted is not None and interrupted():
                 raise CallInterruptedError(f'interrupted: {what.split(" did not", 1)[0]}')
+            if alive is not None:
+                alive()
             if time.monotonic() >= deadline:
                 raise GraphTimeoutError(what)

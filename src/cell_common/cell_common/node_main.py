@@ -11,12 +11,23 @@ A signal may land at any moment, and each of these ends with exit code 0:
 - while cleaning up: rclpy's SIGINT handler shuts the context down at once (the spin ends with
   ExternalShutdownException) and then hands the signal on to Python, whose KeyboardInterrupt can
   arrive a moment later, inside the cleanup. So SIGINT is ignored once cleanup begins, and an
-  interrupted cleanup step is finished.
+  interrupted cleanup step is finished;
+- while a callback sleeps on the ROS clock (an action waiting out simulated time, the clock gone
+  with its own node): rclpy's signal handler shuts the rcl context down without running the
+  Python context's on-shutdown callbacks (``try_shutdown`` skips them once the context is not
+  ok), so nothing would wake that sleep and ``executor.shutdown`` would wait for it forever (a
+  master_robot in a move outlived its killed launcher so). The cleanup runs them first.
+
+A node started by the cell's launcher gets SIGTERM from the kernel when the launcher dies (even
+by SIGKILL); should it still be alive ``ORPHAN_GRACE_S`` later (seen once: a spindle_drive that
+went on spinning), it ends itself with ``os._exit``, so that no node outlives its launcher.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -26,6 +37,12 @@ import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Task
+
+# The launcher's pid in a node it started (set by cell_bringup.process, which names it alike).
+PARENT_PID_VARIABLE = 'CELL_LAUNCHER_PID'
+# How long an orphaned node may take to end cleanly before it ends itself, s.
+ORPHAN_GRACE_S = 10.0
+EXIT_ORPHANED = 70
 
 # How long the executor's thread waits for a worker to start the callback it was handed, s.
 HAND_OVER_S = 0.002
@@ -62,6 +79,7 @@ def threaded_executor(num_threads: int | None = None) -> MultiThreadedExecutor:
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              make_executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
     """``rclpy.init``, build the node, spin it with a new executor, and always clean up."""
+    _watch_launcher()
     rclpy.init(args=args)
     node: Node | None = None
     executor: Executor | None = None
@@ -80,9 +98,31 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         _clean_up(executor, node)
 
 
+def _watch_launcher() -> None:
+    """If the cell's launcher started this node, end it once orphaned and not gone after the grace."""
+    launcher = os.environ.get(PARENT_PID_VARIABLE, '')
+    if not launcher.isdigit() or os.getppid() != int(launcher):
+        return
+
+    def watch() -> None:
+        while os.getppid() == int(launcher):
+            time.sleep(1.0)
+        time.sleep(ORPHAN_GRACE_S)
+        os._exit(EXIT_ORPHANED)
+
+    threading.Thread(target=watch, name='orphan_watch', daemon=True).start()
+
+
+def _wake_sleepers() -> None:
+    """Run the default context's on-shutdown callbacks if its rcl context was shut down without them."""
+    context = rclpy.get_default_context()
+    if not context.ok():
+        context._call_on_shutdown_callbacks()  # private: rclpy has no public way (see the module doc)
+
+
 def _clean_up(executor: Executor | None, node: Node | None) -> None:
     """Shut down executor, node and context; each step is idempotent, so an interrupted one is redone."""
-    for step in (executor.shutdown if executor is not None else None,
+    for step in (_wake_sleepers, executor.shutdown if executor is not None else None,
                  node.destroy_node if node is not None else None,
                  rclpy.try_shutdown):
         while step is not None:
