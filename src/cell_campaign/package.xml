@@ -17,6 +17,7 @@
   <exec_depend>gpr_service</exec_depend>
   <exec_depend>orchestrator</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
 

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import pathlib
 import signal
 import sys
 import threading
 from typing import Any
 
-from cell_bringup.ament import find_executable, package_executables
-from cell_bringup.config import GraphConfig, load_config
+from cell_bringup.ament import find_executable, package_executables, resolve_path
+from cell_bringup.config import GraphConfig, load_config, with_parameter_files
 from cell_bringup.errors import ConfigError, NodeNotReadyError, RequiredNodeExitedError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
@@ -102,7 +103,10 @@ def launch(config: GraphConfig, *, check: bool, ready_timeout_s: float | None) -
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    return launch(load_config(args.config), check=args.check, ready_timeout_s=args.ready_timeout)
+    config = load_config(args.config)
+    if args.params_file:
+        config = with_parameter_files(config, [resolve_path(f, pathlib.Path.cwd()) for f in args.params_file])
+    return launch(config, check=args.check, ready_timeout_s=args.ready_timeout)
 
 
 def positive_seconds(text: str) -> float:
@@ -130,4 +134,7 @@ def add_verbs(verbs: Any) -> None:
     launch.add_argument('--check', action='store_true', help='bring the graph up, show every node, then shut it down')
     launch.add_argument('--ready-timeout', type=positive_seconds, metavar='S',
                         help="seconds for every node to appear (default: the config's ready_timeout_s)")
+    launch.add_argument('--params-file', action='append', default=[], metavar='FILE',
+                        help='a ROS 2 parameter file given to every node after its own (as ros2 launch '
+                             'passes one): e.g. the node_parameters.yaml of a `cell run` on another host')
     launch.set_defaults(func=cmd_launch)

@@ -19,9 +19,10 @@ A config is a YAML mapping (every key but ``nodes`` optional)::
         remappings: {image: camera/image}
         arguments: []            # extra command-line arguments before --ros-args
         env: {}                  # extra environment variables
-        required: false          # its exit ends the launch with an error
+        required: false          # its exit (with respawn: its last) ends the launch with an error
         respawn: false           # restart it when it exits, with back-off
         respawn_delay_s: 1.0
+        respawn_limit: 5         # restarts within a minute before the launcher gives up on it
         ready: true              # wait for it in the ROS graph
 
 Parameter files are ROS 2 YAML (``node_name: {ros__parameters: {...}}``) and
@@ -49,7 +50,7 @@ GRAPH_KEYS = {
     'namespace', 'ready_timeout_s', 'sigint_timeout_s', 'sigterm_timeout_s', 'parameters', 'nodes'}
 NODE_KEYS = {
     'package', 'executable', 'name', 'namespace', 'parameters', 'remappings', 'arguments', 'env',
-    'required', 'respawn', 'respawn_delay_s', 'ready'}
+    'required', 'respawn', 'respawn_delay_s', 'respawn_limit', 'ready'}
 ParameterValue = bool | int | float | str | list[bool] | list[int] | list[float] | list[str]
 # A parameter file, or parameters given inline.
 ParameterEntry = pathlib.Path | dict[str, ParameterValue]
@@ -72,6 +73,7 @@ class NodeSpec:
     required: bool = False
     respawn: bool = False
     respawn_delay_s: float = 1.0
+    respawn_limit: int = 5
     ready: bool = True
 
     @property
@@ -229,9 +231,9 @@ def _node(entry: Any, index: int, graph_namespace: str, shared: list[Any], base:
         raise ConfigError(f'{where}: "env" must be a mapping of variable names to values')
     required = _flag(entry.get('required', False), f'{where}: required')
     respawn = _flag(entry.get('respawn', False), f'{where}: respawn')
-    if required and respawn:
-        raise ConfigError(f'{where}: a node is either required (its exit ends the launch) or '
-                          'respawned, not both')
+    respawn_limit = entry.get('respawn_limit', 5)
+    if isinstance(respawn_limit, bool) or not isinstance(respawn_limit, int) or not 1 <= respawn_limit <= 1000:
+        raise ConfigError(f'{where}: respawn_limit must be an integer in [1, 1000], got {respawn_limit!r}')
     try:
         executable_path = find_executable(package, executable)
     except CellError as error:
@@ -249,6 +251,7 @@ def _node(entry: Any, index: int, graph_namespace: str, shared: list[Any], base:
         required=required,
         respawn=respawn,
         respawn_delay_s=_number(entry.get('respawn_delay_s', 1.0), f'{where}: respawn_delay_s', 0.0, 600.0),
+        respawn_limit=respawn_limit,
         ready=_flag(entry.get('ready', True), f'{where}: ready'),
     )
 
@@ -294,6 +297,15 @@ def load_config(reference: str | pathlib.Path) -> GraphConfig:
         return parse_config(content, base=path.parent, source=path)
     except ConfigError as error:
         raise ConfigError(f'{path}: {error}') from error
+
+
+def with_parameter_files(config: GraphConfig, files: list[pathlib.Path]) -> GraphConfig:
+    """``config`` with these parameter files given to every node after its own; ConfigError if one is missing."""
+    for file in files:
+        if not file.is_file():
+            raise ConfigError(f'parameter file {str(file)!r} does not exist')
+    return dataclasses.replace(config, nodes=tuple(
+        dataclasses.replace(spec, parameters=(*spec.parameters, *files)) for spec in config.nodes))
 
 
 def make_node_spec(

@@ -3,9 +3,12 @@
 - every node of the config runs as its own process (``process.NodeProcess``);
 - readiness is judged from the ROS graph: each node (``ready: true``) must be
   visible within ``ready_timeout_s``, else ``NodeNotReadyError`` names it;
-- a ``required`` node that exits ends the launch (``RequiredNodeExitedError``);
-  a ``respawn`` node is restarted with a doubling back-off, reset once it has
-  run for ``STABLE_RUN_S``;
+- a ``respawn`` node is restarted with a doubling back-off, reset once it has
+  run for ``STABLE_RUN_S``; after ``respawn_limit`` restarts within
+  ``RESPAWN_WINDOW_S`` the launcher gives up on it. Every restart is kept in
+  ``restarts`` (which node, when, its exit code, how long it was down);
+- a ``required`` node that exits for good (at once, or given up on) ends the
+  launch (``RequiredNodeExitedError``, naming it);
 - shutdown stops the nodes in reverse order: SIGINT, SIGTERM, SIGKILL after
   the config's bounded waits.
 
@@ -30,6 +33,7 @@ from cell_bringup.process import NodeProcess, OutputSink, StopResult
 
 MAX_RESPAWN_DELAY_S = 30.0
 STABLE_RUN_S = 10.0
+RESPAWN_WINDOW_S = 60.0
 POLL_PERIOD_S = 0.05
 
 
@@ -42,11 +46,27 @@ class NodeNamesProbe(Protocol):
 
 
 @dataclasses.dataclass
+class Restart:
+    """One restart of a node: when it exited (wall clock, s since the epoch) and came back."""
+
+    name: str
+    exit_code: int
+    exited_at: float
+    restarted_at: float | None = None  # None while it waits for its back-off
+    pid: int | None = None  # of the new process
+
+    @property
+    def down_s(self) -> float | None:
+        return None if self.restarted_at is None else self.restarted_at - self.exited_at
+
+
+@dataclasses.dataclass
 class _Supervised:
     process: NodeProcess
     failures: int = 0
     respawn_at: float | None = None
     finished: bool = False
+    exits: list[float] = dataclasses.field(default_factory=list)  # monotonic times of its recent exits
 
 
 def _print(line: str) -> None:
@@ -68,6 +88,7 @@ class Launcher:
         self._lock = threading.Lock()
         self._shutting_down = False
         self.stop_results: list[StopResult] = []
+        self.restarts: list[Restart] = []
 
     @property
     def processes(self) -> list[NodeProcess]:
@@ -138,6 +159,8 @@ class Launcher:
                     if now >= node.respawn_at:
                         node.respawn_at = None
                         process.start()
+                        restart = next(r for r in reversed(self.restarts) if r.name == process.name)
+                        restart.restarted_at, restart.pid = time.time(), process.pid
                         self._log(f'[cell launch] respawned {process.name} (pid {process.pid})')
                     alive = True
                     continue
@@ -153,12 +176,18 @@ class Launcher:
 
     def _on_exit(self, node: _Supervised, spec: NodeSpec, code: int, now: float) -> None:
         process = node.process
-        if spec.required:
+        node.exits = [t for t in node.exits if now - t < RESPAWN_WINDOW_S] + [now]
+        given_up = spec.respawn and len(node.exits) > spec.respawn_limit
+        if spec.required and (given_up or not spec.respawn):
             node.finished = True
+            why = (f'exited {len(node.exits)} times within {RESPAWN_WINDOW_S:g} s (respawn_limit '
+                   f'{spec.respawn_limit}), the last time with code {code}; giving up' if given_up
+                   else f'exited with code {code}')
             raise RequiredNodeExitedError(
-                f'required node {process.name} exited with code {code}; its last output:\n'
+                f'required node {process.name} {why}; its last output:\n'
                 + '\n'.join(process.output().splitlines()[-15:]))
-        if spec.respawn:
+        if spec.respawn and not given_up:
+            self.restarts.append(Restart(process.name, code, time.time()))
             ran_s = now - process.started_at
             node.failures = 0 if ran_s >= STABLE_RUN_S else node.failures + 1
             delay_s = min(spec.respawn_delay_s * 2 ** max(node.failures - 1, 0), MAX_RESPAWN_DELAY_S)
@@ -167,7 +196,8 @@ class Launcher:
                       f'respawning in {delay_s:.1f} s')
             return
         node.finished = True
-        self._log(f'[cell launch] {process.name} exited with code {code}')
+        self._log(f'[cell launch] {process.name} exited with code {code}'
+                  + (f', {len(node.exits)} times within {RESPAWN_WINDOW_S:g} s: giving up' if given_up else ''))
 
     def run(self, stop: threading.Event) -> None:
         """Supervise until ``stop`` is set or every node has ended for good."""
@@ -182,8 +212,8 @@ class Launcher:
             self._shutting_down = True
         results = []
         for node in reversed(self._nodes):
-            if node.process.starts == 0:
-                continue
+            if node.process.starts == 0 or node.respawn_at is not None:
+                continue  # never started, or dead and waiting for its respawn: nothing to stop
             result = node.process.stop(
                 sigint_timeout_s=self.config.sigint_timeout_s,
                 sigterm_timeout_s=self.config.sigterm_timeout_s)

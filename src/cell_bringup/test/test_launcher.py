@@ -103,6 +103,39 @@ def test_respawn_restarts_with_doubling_back_off(fake_prefix: pathlib.Path) -> N
     assert delays[:3] == [0.2, 0.4, 0.8]
 
 
+def test_a_required_node_is_respawned_until_its_limit_then_ends_the_launch(fake_prefix: pathlib.Path) -> None:
+    launcher, _, _ = launcher_with_probe(graph(
+        {'name': 'keeper'},
+        {'name': 'vital', 'required': True, 'respawn': True, 'respawn_delay_s': 0.05, 'respawn_limit': 2,
+         'arguments': ['--exit-after', '0.1', '--code', '3']}))
+    began = time.time()
+    with launcher, pytest.raises(RequiredNodeExitedError) as raised:
+        launcher.run(threading.Event())
+    message = str(raised.value)
+    assert '/t/vital exited 3 times within 60 s (respawn_limit 2)' in message and 'giving up' in message
+    assert 'fake node exits with 3' in message  # its last output
+    restarts = launcher.restarts
+    assert [(r.name, r.exit_code) for r in restarts] == [('/t/vital', 3)] * 2
+    assert all(began <= r.exited_at <= r.restarted_at and r.down_s >= 0.05 and r.pid  # type: ignore[operator]
+               for r in restarts)
+    assert launcher.process('/t/vital').starts == 3
+    assert not any(p.running for p in launcher.processes)
+
+
+def test_a_node_waiting_for_its_respawn_is_not_counted_unclean(fake_prefix: pathlib.Path) -> None:
+    launcher, _, _ = launcher_with_probe(graph(
+        {'name': 'keeper'},
+        {'name': 'flaky', 'respawn': True, 'respawn_delay_s': 30.0, 'arguments': ['--exit-after', '0.1']}))
+    with launcher:
+        deadline = time.monotonic() + 10.0
+        while not launcher.restarts and time.monotonic() < deadline:
+            launcher.poll()
+            time.sleep(0.05)
+        assert launcher.restarts and launcher.restarts[0].restarted_at is None
+    assert [r.name for r in launcher.stop_results] == ['/t/keeper']
+    assert all(r.clean for r in launcher.stop_results)
+
+
 def test_non_required_node_exit_is_reported_and_launch_ends_when_all_are_gone(
         fake_prefix: pathlib.Path) -> None:
     launcher, _, log = launcher_with_probe(graph({'name': 'once', 'arguments': ['--exit-after', '0.1']}))

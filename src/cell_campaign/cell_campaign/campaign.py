@@ -20,8 +20,10 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
+import re
 import signal
 import threading
 import time
@@ -29,11 +31,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
+import yaml
+
+from cell_bag.reader import read_metadata
 from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, make_node_spec
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
-from cell_bringup.launcher import Launcher
+from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
-from cell_campaign.run_records import read_run_bag
+from cell_campaign.run_records import latest_per_hole, read_run_bag
+from orchestrator.errors import JournalError
+from orchestrator.journal import Journal
 from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS, State, Verdict
 
 VERDICTS = {int(v): v.label for v in Verdict}
@@ -92,17 +99,36 @@ STATE_RATE_WALL_HZ = 20.0
 DAQ_BLOCK_SIZE = 4096
 
 
-def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
-    """The default graph with the campaign's parameters and a recorder writing ``run_dir/bag``."""
+def campaign_config(options: CampaignOptions, run_dir: Path, *, bag: str = 'bag',
+                    start_time_s: float = 0.0) -> GraphConfig:
+    """The default graph with the campaign's parameters and a recorder writing ``run_dir/<bag>``.
+
+    A resumed run records into a new bag of the run folder, its clock starting where the last ended.
+    """
     base = load_config(options.config)
+    per_node = node_parameters(options, run_dir, start_time_s=start_time_s)
+    nodes = [_with_parameters(spec, per_node[spec.executable]) if per_node.get(spec.executable) else spec
+             for spec in base.nodes]
+    return _recorder_and(base, nodes, options, run_dir, bag)
+
+
+# The simulator's nodes that draw from the campaign's scenario and seed.
+SIMULATED_NODES = ('master_robot', 'slave_robot', 'spindle_drive', 'daq', 'camera')
+
+
+def node_parameters(options: CampaignOptions, run_dir: Path, *, start_time_s: float = 0.0
+                    ) -> dict[str, dict[str, Any]]:
+    """The parameters the campaign gives each node of the cell, by executable."""
     simulated = {'seed': options.seed, 'scenario_file': str(Path(options.scenario_file).resolve())
                  if options.scenario_file else ''}
     per_node: dict[str, dict[str, Any]] = {
-        'sim_clock': {'real_time_factor': options.real_time_factor},
+        'sim_clock': {'real_time_factor': options.real_time_factor, 'start_time_s': start_time_s},
         # Blocks of 4096 samples (160 ms of vibration at 25.6 kHz, 4 ms of wall time at RTF 40):
         # a quarter of the messages, the same samples.
         'daq': {'block_size': DAQ_BLOCK_SIZE},
         'gpr': {'data_dir': str(run_dir / 'gpr')},
+        # What a restarted simulator node needs to go on in the same world (cell_sim's README).
+        'spindle_drive': {'world_file': str(run_dir / 'sim' / 'world.jsonl')},
         'orchestrator': {
             'theta1_mm': options.theta1_mm, 'theta2_mm': options.theta2_mm,
             'initial_dataset_size': options.initial_dataset_size, 'seed': options.seed,
@@ -114,18 +140,28 @@ def campaign_config(options: CampaignOptions, run_dir: Path) -> GraphConfig:
     # (more only loads a CPU that the campaign already fills).
     state_rate_hz = min(50.0, max(0.1, STATE_RATE_WALL_HZ / options.real_time_factor))
     for robot in ('master_robot', 'slave_robot'):
-        per_node[robot] = {'state_rate_hz': state_rate_hz}
-    nodes = []
-    for spec in base.nodes:
-        extra = dict(per_node.get(spec.executable, {}))
-        if spec.package == 'cell_sim' and spec.executable != 'sim_clock':
-            extra |= simulated
-        nodes.append(_with_parameters(spec, extra) if extra else spec)
+        per_node[robot] = {'state_rate_hz': state_rate_hz, 'state_file': str(run_dir / 'sim' / f'{robot}.json')}
+    for node in SIMULATED_NODES:
+        per_node.setdefault(node, {}).update(simulated)
+    return per_node
+
+
+def write_node_parameters(path: Path, namespace: str, per_node: dict[str, dict[str, Any]]) -> None:
+    """The campaign's parameters of every node as a ROS 2 parameter file, for nodes started elsewhere
+    (``cell launch CONFIG --params-file``, e.g. on another host)."""
+    document = {f'{namespace.rstrip("/")}/{node}': {'ros__parameters': values} for node, values in per_node.items()}
+    path.write_text('# The parameters `cell run` gives each node of this campaign.\n'
+                    + yaml.safe_dump(document, sort_keys=True), encoding='utf-8')
+
+
+def _recorder_and(base: GraphConfig, nodes: list[NodeSpec], options: CampaignOptions, run_dir: Path,
+                  bag: str) -> GraphConfig:
+    """``base`` with ``nodes`` and, first, a recorder of the whole graph into ``run_dir/<bag>``."""
     # Hidden topics too: the actions' goal status, as the interlocks saw it; not their feedback
     # (progress nobody reads back, and load on a campaign timed to the second).
     exclude = [r'.*/_action/feedback'] + [pattern for wanted, pattern in (
         (options.bag_images, r'.*/camera/image'), (options.bag_raw_signals, r'.*/daq/.*')) if not wanted]
-    arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / 'bag'), '--queue-depth', '2000',
+    arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / bag), '--queue-depth', '2000',
                  '-x', '|'.join(exclude)]
     recorder = make_node_spec({'package': 'cell_bag', 'executable': 'bag_record', 'name': 'recorder',
                                'arguments': arguments, 'required': True, 'parameters': [{'use_sim_time': True}]},
@@ -152,7 +188,9 @@ def _cut_columns(n: int, cut: Any) -> dict[str, Any]:
 
 def hole_rows(records: list[Any], truths: list[Any]) -> list[dict[str, Any]]:
     """holes.csv rows from HoleRecord messages and (evaluation only) the simulator's HoleTruth."""
-    depth = {(t.panel, t.hole, t.cut): t.depth_mm for t in truths if not t.aborted}
+    # By the cut's record id: the drive counts a hole's cuts itself, and a cut the orchestrator
+    # died before sending never reached it. An interrupted cut's truth is where the tool stopped.
+    depth = {t.record_id: t.depth_mm for t in truths}
     rows = []
     for record in records:
         row: dict[str, Any] = {
@@ -163,8 +201,9 @@ def hole_rows(records: list[Any], truths: list[Any]) -> list[dict[str, Any]]:
         for cut in record.cuts:
             row |= _cut_columns(cut.cut, cut)
         for n in (1, 2, 3):
-            row[f'true_depth{n}_mm'] = depth.get((record.panel, record.hole, n), math.nan) if any(
-                c.cut == n for c in record.cuts) else math.nan
+            row[f'true_depth{n}_mm'] = math.nan
+        for cut in record.cuts:
+            row[f'true_depth{cut.cut}_mm'] = depth.get(cut.record_id, math.nan)
         rows.append(row)
     return rows
 
@@ -221,7 +260,82 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
         seed=options.seed, panels=options.panels, campaign_id=campaign_id, holes_per_panel=options.holes_per_panel,
         protocol=options.protocol)
     report.write_run_json(run_dir / 'run.json', parameters)
-    return campaign_id, run_dir, campaign_config(options, run_dir), parameters
+    recorded = {**dataclasses.asdict(options), 'campaign_id': campaign_id, 'output': str(run_dir),
+                'started_at': time.time()}
+    (run_dir / OPTIONS_FILE).write_text(json.dumps(recorded, indent=2) + '\n', encoding='utf-8')
+    config = campaign_config(options, run_dir)
+    write_node_parameters(run_dir / NODE_PARAMETERS_FILE, config.namespace, node_parameters(options, run_dir))
+    return campaign_id, run_dir, config, parameters
+
+
+# What `cell run` was started with, for `cell run --resume`.
+OPTIONS_FILE = 'options.json'
+# The parameters it gives each node, for nodes started on another host.
+NODE_PARAMETERS_FILE = 'node_parameters.yaml'
+
+
+def resume_options(run_dir: Path) -> tuple[CampaignOptions, float]:
+    """The options a run folder's campaign was started with, and when (s since the epoch)."""
+    file = run_dir / OPTIONS_FILE
+    if not file.is_file():
+        raise ConfigError(f'{run_dir}: not a run folder of `cell run` (no {OPTIONS_FILE})')
+    journal = run_dir / 'journal.jsonl'
+    if not journal.is_file():
+        raise ConfigError(f'{run_dir}: no journal.jsonl: the campaign never started, run it again instead')
+    try:
+        entries = Journal(journal).read()
+    except JournalError as error:
+        raise ConfigError(f'{run_dir}: {error}') from error
+    started = [e for e in entries if e.get('event') == 'campaign']
+    if started and sum(e.get('event') == 'hole_done' for e in entries) >= len(started[-1].get('holes', [])):
+        raise ConfigError(f'{run_dir}: its campaign has finished (cell report {run_dir} redraws its report)')
+    try:
+        recorded = json.loads(file.read_text(encoding='utf-8'))
+        started_at = float(recorded.pop('started_at'))
+        fields = {f.name for f in dataclasses.fields(CampaignOptions)}
+        options = CampaignOptions(**{k: v for k, v in recorded.items() if k in fields})
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ConfigError(f'{file}: unreadable ({error})') from error
+    return options, started_at
+
+
+def run_bags(run_dir: Path) -> list[Path]:
+    """The run's bags in recorded order: ``bag``, then one more per resume (``bag_2``, ...)."""
+    def number(path: Path) -> int:
+        return 1 if path.name == 'bag' else int(path.name.split('_', 1)[1])
+    return sorted((p for p in run_dir.glob('bag*') if p.is_dir() and re.fullmatch(r'bag(_\d+)?', p.name)),
+                  key=number)
+
+
+def _prepare_resume(run_dir: Path, options: CampaignOptions, out: Callable[[str], None]
+                    ) -> tuple[GraphConfig, report.ReportParameters]:
+    """Mend the run's bags (a recorder killed with its launcher), and the graph that goes on."""
+    from cell_bag.recover import recover  # noqa: PLC0415
+    end_s = 0.0
+    bags = run_bags(run_dir)
+    for bag in bags:
+        if not (bag / 'metadata.yaml').exists():
+            out(f'[cell run] {bag.name} was not closed: recovering it')
+            out(recover(bag).summary())
+        metadata = read_metadata(bag)
+        end_ns = int(metadata['starting_time']['nanoseconds_since_epoch']) + int(metadata['duration']['nanoseconds'])
+        end_s = max(end_s, end_ns / 1e9)
+    # A report of the campaign so far (the run that stopped wrote one) is kept aside, never overwritten.
+    partial = [p for p in run_dir.iterdir() if p.name in ('holes.csv', 'summary.json', 'report.html')
+               or (p.name.startswith('fig') and p.suffix == '.png')]
+    if partial:
+        aside = run_dir / f'report_before_resume_{len(bags)}'
+        aside.mkdir(exist_ok=True)
+        for path in partial:
+            path.replace(aside / path.name)
+        out(f'[cell run] the report of the campaign so far moved to {aside.name}/')
+    parameters = report.read_run_json(run_dir / 'run.json')
+    # Simulated time goes on from the end of the last bag, so the log times of the run only grow.
+    start_time_s = float(math.ceil(end_s + 1.0))
+    config = campaign_config(options, run_dir, bag=f'bag_{len(bags) + 1}', start_time_s=start_time_s)
+    write_node_parameters(run_dir / NODE_PARAMETERS_FILE, config.namespace,
+                          node_parameters(options, run_dir, start_time_s=start_time_s))
+    return config, parameters
 
 
 # How long the end of a campaign waits for its last hole records before the graph is stopped, s.
@@ -240,8 +354,47 @@ def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Ca
     time.sleep(1.0)
 
 
+def restarts_text(restarts: list[Restart], began_wall: float) -> str:
+    """'gpr at 120 s (down 4.2 s, exit -9); ...': which node, when in the run, how long it was down."""
+    parts = []
+    for restart in restarts:
+        down = 'not back' if restart.down_s is None else f'down {restart.down_s:.1f} s'
+        parts.append(f'{restart.name.rsplit("/", 1)[-1]} at {restart.exited_at - began_wall:.0f} s ({down}, '
+                     f'exit {restart.exit_code})')
+    return '; '.join(parts)
+
+
+# How long `cell run --resume` waits for the nodes of the stopped run to leave the graph, s.
+RESUME_GRAPH_GONE_S = 30.0
+
+
+def _start(probe: Any, namespace: str, request: Any, progress: _Progress) -> None:
+    """Start (or resume) the campaign; CellError if the orchestrator refuses it."""
+    from cell_msgs.srv import StartCampaign  # noqa: PLC0415
+
+    for attempt in range(4):
+        # A fresh client's first request can go unanswered while discovery settles: ask again
+        # unless the orchestrator's state shows that the first request got through.
+        try:
+            response = probe.call(StartCampaign, f'{namespace}/orchestrator/start', request, timeout_s=15.0)
+        except GraphTimeoutError:
+            if attempt == 3:
+                raise
+            time.sleep(2.0)
+            state = progress.state
+            if state is not None and state.campaign_id == request.campaign_id and state.state_name != 'IDLE':
+                return
+            continue
+        if not response.success:
+            if 'a campaign is running' in response.message and request.resume:
+                return  # an earlier, unanswered attempt got through
+            raise CellError(f'the orchestrator refused the campaign: {response.message}')
+        return
+
+
 def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launcher: Launcher, probe: Any,
-           progress: _Progress, stop: threading.Event, out: Callable[[str], None]) -> Any:
+           progress: _Progress, stop: threading.Event, out: Callable[[str], None], resume: bool = False,
+           known_holes: set[tuple[int, int]] | None = None) -> Any:
     """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
     from cell_msgs.msg import CellState, HoleRecord  # noqa: PLC0415
     from cell_msgs.srv import StartCampaign  # noqa: PLC0415
@@ -251,7 +404,14 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
 
     began = time.monotonic()
     time.sleep(2.0)  # discovery: let a graph already running in this domain show itself
-    running = sorted(name for name in probe.node_names() if name.startswith(f'{namespace}/'))
+    # A resumed run may follow a graph that is still going down (its launcher was killed): a while
+    # for its nodes to end, and for the graph to forget them.
+    give_up = time.monotonic() + (RESUME_GRAPH_GONE_S if resume else 0.0)
+    ours = {process.name for process in launcher.processes}  # a split cell's other host may be up already
+    while running := sorted(name for name in probe.node_names() if name in ours):
+        if time.monotonic() >= give_up:
+            break
+        time.sleep(0.5)
     if running:
         raise ConfigError(f'a cell is already running in ROS domain {os.environ.get("ROS_DOMAIN_ID", "0")} '
                           f'({", ".join(running[:4])}{", ..." if len(running) > 4 else ""}): stop it, or give this '
@@ -260,32 +420,25 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     launcher.wait_ready(probe, stop=stop)
     _wait_recorder(probe, namespace, 60.0)
     probe.node.create_subscription(CellState, f'{namespace}/orchestrator/state', progress.update, LATCHED_QOS)
-    holes_recorded: set[tuple[int, int]] = set()
+    holes_recorded: set[tuple[int, int]] = set(known_holes or ())  # a resumed run's earlier bags hold those
     probe.node.create_subscription(
         HoleRecord, f'{namespace}/orchestrator/hole_records',
         lambda record: holes_recorded.add((record.panel, record.hole)) if record.campaign_id == campaign_id else None,
         RECORD_QOS)
-    for attempt in range(3):
-        # A fresh client's first request can go unanswered while discovery settles: ask again
-        # unless the orchestrator's state shows that the first request got through.
-        try:
-            response = probe.call(StartCampaign, f'{namespace}/orchestrator/start',
-                                  StartCampaign.Request(campaign_id=campaign_id), timeout_s=15.0)
-        except GraphTimeoutError:
-            if attempt == 2:
-                raise
-            time.sleep(2.0)
-            if progress.state is not None and progress.state.campaign_id == campaign_id:
-                break
-            continue
-        if not response.success:
-            raise CellError(f'the orchestrator refused the campaign: {response.message}')
-        break
+    _start(probe, namespace, StartCampaign.Request(campaign_id=campaign_id, resume=resume), progress)
+    orchestrator, resumed = f'{namespace}/orchestrator', 0
     aborting = False
     while True:
         progress.changed.wait(0.5)
         progress.changed.clear()
-        launcher.poll()  # a required node that died ends the run (RequiredNodeExitedError)
+        launcher.poll()  # restarts the nodes that died; one given up on ends the run
+        comebacks = [r for r in launcher.restarts if r.name == orchestrator and r.restarted_at is not None]
+        if len(comebacks) > resumed and not aborting:
+            # A new orchestrator knows nothing: it goes on from the journal when told to.
+            resumed = len(comebacks)
+            out(f'\n[cell run] the orchestrator was restarted: resuming {campaign_id} from its journal')
+            progress.state = None
+            _start(probe, namespace, StartCampaign.Request(campaign_id=campaign_id, resume=True), progress)
         state = progress.state
         if state is not None and state.campaign_id == campaign_id and state.state_name in FINAL_STATES:
             _wait_records(holes_recorded, state.holes_done, out)
@@ -298,16 +451,36 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
             probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request(), timeout_s=30.0)
 
 
-def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print, stream: TextIO | None = None) -> int:
-    """The main job; 0 when the campaign completed, every node stopped cleanly and the report is written."""
+def _setup(options: CampaignOptions, resume: Path | None, out: Callable[[str], None]) -> tuple[
+        CampaignOptions, str, Path, GraphConfig, report.ReportParameters, float, set[tuple[int, int]]]:
+    """(options, campaign id, run folder, graph, report parameters, first start, holes already recorded)."""
+    if resume is None:
+        campaign_id, run_dir, config, parameters = _prepare(options)
+        out(f'[cell run] campaign {campaign_id}: {options.panels} panels, seed {options.seed}, '
+            f'RTF {options.real_time_factor:g}, run folder {run_dir}')
+        return options, campaign_id, run_dir, config, parameters, time.time(), set()
+    run_dir = resume.resolve()
+    options, started_at = resume_options(run_dir)
+    config, parameters = _prepare_resume(run_dir, options, out)
+    known = {(r.panel, r.hole) for bag in run_bags(run_dir) for r in read_run_bag(bag, config.namespace)[0]}
+    out(f'[cell run] resuming campaign {options.campaign_id} in {run_dir} from its journal '
+        f'({len(known)} holes recorded)')
+    return options, options.campaign_id, run_dir, config, parameters, started_at, known
+
+
+def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print, stream: TextIO | None = None,
+                 resume: Path | None = None) -> int:
+    """The main job; 0 when the campaign completed, every node stopped cleanly and the report is written.
+
+    With ``resume`` (a run folder), ``options`` are ignored: the campaign recorded there goes on
+    from its journal, its models and its simulated world, into a new bag of the same folder.
+    """
     import sys  # noqa: PLC0415
 
     from cell_bringup.graph import GraphProbe  # noqa: PLC0415
 
-    began = time.monotonic()
-    campaign_id, run_dir, config, parameters = _prepare(options)
-    out(f'[cell run] campaign {campaign_id}: {options.panels} panels, seed {options.seed}, '
-        f'RTF {options.real_time_factor:g}, run folder {run_dir}')
+    began_wall = time.time()
+    options, campaign_id, run_dir, config, parameters, started_at, known = _setup(options, resume, out)
     stop = threading.Event()
     previous = {signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)}
     log = (run_dir / 'cell.log').open('a', encoding='utf-8')
@@ -324,7 +497,7 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
     final: Any = None
     try:
         final = _drive(options, campaign_id, config.namespace, launcher=launcher, probe=probe, progress=progress,
-                       stop=stop, out=out)
+                       stop=stop, out=out, resume=resume is not None, known_holes=known)
     except CellError as error:
         out(f'\n[cell run] error: {error}')
     finally:
@@ -342,17 +515,29 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
             code = 1
             out(f'[cell run] {result.name} did not stop cleanly ({result.signal}, exit {result.returncode}); '
                 'see cell.log')
-    if (run_dir / 'bag' / 'metadata.yaml').exists():
-        _write_record(run_dir, config.namespace, parameters, time.monotonic() - began, out)
-    else:
-        out(f'[cell run] no bag was closed in {run_dir / "bag"}: nothing to report (see cell.log)')
-        code = 1
+    if launcher.restarts:
+        parameters = dataclasses.replace(parameters, restarts=len(launcher.restarts),
+                                         restarts_detail=restarts_text(launcher.restarts, began_wall))
+        out(f'[cell run] node restarts: {parameters.restarts_detail}')
+    bags = run_bags(run_dir)
+    unclosed = [bag.name for bag in bags if not (bag / 'metadata.yaml').exists()]
+    if unclosed or not bags:
+        out(f'[cell run] {", ".join(unclosed) or "no bag"} in {run_dir}: not closed, nothing to report '
+            '(see cell.log)')
+        return 1
+    # A resumed campaign's wall time runs from its first start, the time it was down included.
+    _write_record(run_dir, config.namespace, parameters, time.time() - started_at, out)
     return code
 
 
 def _write_record(run_dir: Path, namespace: str, parameters: report.ReportParameters, wall_s: float,
                   out: Callable[[str], None]) -> None:
-    records, truths = read_run_bag(run_dir / 'bag', namespace)
+    records, truths = [], []
+    for bag in run_bags(run_dir):  # one per start of the campaign; a hole's last record wins
+        bag_records, bag_truths = read_run_bag(bag, namespace)
+        records += bag_records
+        truths += bag_truths
+    records = latest_per_hole(records)
     rows = hole_rows(records, truths)
     report.write_holes_csv(run_dir / 'holes.csv', rows)
     parameters = dataclasses.replace(parameters, wall_time_s=wall_s)

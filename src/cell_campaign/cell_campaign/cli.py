@@ -35,7 +35,12 @@ from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from pathlib import Path  # noqa: PLC0415
+
     from cell_campaign.campaign import CampaignOptions, run_campaign  # noqa: PLC0415 (pulls in matplotlib)
+
+    if args.resume:
+        return run_campaign(CampaignOptions(), resume=Path(args.resume))
 
     options = CampaignOptions(
         panels=args.panels, first_panel=args.first_panel, holes_per_panel=args.holes, seed=args.seed,
@@ -92,6 +97,10 @@ def _add_run(verbs: Any) -> None:
     run.add_argument('--config', default=CELL_GRAPH, help='graph config (default: %(default)s)')
     run.add_argument('--timeout', type=bringup_cli.positive_seconds, default=7200.0, metavar='S',
                      help='abort the campaign after this long (wall time, default 7200 s)')
+    run.add_argument('--resume', metavar='RUN_DIR',
+                     help='continue the campaign of this run folder that stopped (Ctrl-C, a killed launcher, a power '
+                          'loss) from its journal, models and simulated world, into a new bag of the folder; the '
+                          'other options are those it was started with')
     run.set_defaults(func=cmd_run)
 
 

@@ -74,21 +74,29 @@ def test_holes_csv_rows_join_the_records_with_the_truth(tmp_path: Path) -> None:
     records = [
         SimpleNamespace(panel=1, hole=1, x_mm=0.0, y_mm=0.0, perturbation_mm=0.1, third_cut=False,
                         final_error_mm=0.01, final_error_estimated=False, verdict=0, verdict_detail='E2',
-                        cuts=[cut(1), cut(2, predicted=True, inspected=False, predicted_depth_mm=2.75,
-                                      measured_depth_mm=math.nan, evaluated=False)]),
+                        cuts=[cut(1, record_id='h1c1'), cut(2, record_id='h1c2', predicted=True, inspected=False,
+                                                            predicted_depth_mm=2.75, measured_depth_mm=math.nan,
+                                                            evaluated=False)]),
         SimpleNamespace(panel=1, hole=2, x_mm=25.0, y_mm=0.0, perturbation_mm=-0.2, third_cut=False,
                         final_error_mm=math.nan, final_error_estimated=False, verdict=3, verdict_detail='blurred',
-                        cuts=[cut(1, inspection_valid=False)]),
+                        cuts=[cut(1, record_id='h2c1', inspection_valid=False)]),
+        # Its cut 1 never reached the drive (the orchestrator died first): the drive counts cut 2 as
+        # the hole's first, and the truth is found by the record id.
+        SimpleNamespace(panel=1, hole=3, x_mm=50.0, y_mm=0.0, perturbation_mm=0.0, third_cut=False,
+                        final_error_mm=0.0, final_error_estimated=False, verdict=0, verdict_detail='E2',
+                        cuts=[cut(1, record_id='h3c1'), cut(2, record_id='h3c2')]),
     ]
-    truths = [SimpleNamespace(panel=1, hole=1, cut=1, depth_mm=2.15, aborted=False),
-              SimpleNamespace(panel=1, hole=1, cut=2, depth_mm=2.74, aborted=False),
-              SimpleNamespace(panel=1, hole=2, cut=1, depth_mm=1.8, aborted=False)]
+    truths = [SimpleNamespace(record_id='h1c1', panel=1, hole=1, cut=1, depth_mm=2.15, aborted=False),
+              SimpleNamespace(record_id='h1c2', panel=1, hole=1, cut=2, depth_mm=2.74, aborted=False),
+              SimpleNamespace(record_id='h2c1', panel=1, hole=2, cut=1, depth_mm=1.8, aborted=False),
+              SimpleNamespace(record_id='h3c2', panel=1, hole=3, cut=1, depth_mm=2.70, aborted=False)]
     rows = hole_rows(records, truths)
     assert set().union(*rows) <= set(report.HOLE_COLUMNS)
     assert rows[0]['true_depth1_mm'] == 2.15 and rows[0]['true_depth2_mm'] == 2.74
     assert math.isnan(rows[0]['true_depth3_mm'])
     assert rows[0]['pred2_mm'] == 2.75 and math.isnan(rows[0]['evaluation2_mm'])  # not evaluated
     assert rows[1]['verdict'] == 'manual_inspection' and math.isnan(rows[1]['true_depth2_mm'])
+    assert math.isnan(rows[2]['true_depth1_mm']) and rows[2]['true_depth2_mm'] == 2.70
     report.write_holes_csv(tmp_path / 'holes.csv', rows)
     again = report.read_holes_csv(tmp_path / 'holes.csv')
     assert again[0]['true_depth2_mm'] == 2.74 and again[1]['verdict'] == 'manual_inspection'

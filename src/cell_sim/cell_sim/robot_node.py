@@ -1,8 +1,17 @@
-"""What the master and slave robots' nodes share: state streams, status, the move to a hole."""
+"""What the master and slave robots' nodes share: state streams, status, the move to a hole.
+
+With ``state_file`` a robot keeps its status and TCP position in that file (JSON, replaced
+atomically at every change), and a restarted controller starts from it: a real arm's absolute
+encoders and the pressure foot do not forget where they are when the controller software dies.
+A move the controller died in ends where it began (it is repeated by the orchestrator).
+"""
 
 from __future__ import annotations
 
+import json
+import os
 import threading
+from pathlib import Path
 from typing import Any
 
 from cell_msgs.action import Clamp, MoveToHole, SetPivot
@@ -43,9 +52,15 @@ class RobotBase(Node):
         self.declare_parameter(
             'settle_time_s', 0.8,
             descriptor('Settling time added to every move, s.', (0.0, 10.0)))
+        self.declare_parameter('state_file', '', descriptor(
+            'File the robot keeps its status and position in, for a restarted controller (empty: none).',
+            read_only=True))
         self.lock = threading.Lock()
         self.status = RobotStatus(robot=name, pivot=RobotStatus.PIVOT_TOOL)
         self.position_mm = tcp_position_mm(self.scenario.layout, None, slave=slave)
+        configured = str(self.get_parameter('state_file').value)
+        self._state_file = Path(configured) if configured else None
+        self._restore_state()
         self.group = ReentrantCallbackGroup()
         self._joint_states = self.create_publisher(JointState, '~/joint_states', 10)
         self._tcp_pose = self.create_publisher(PoseStamped, '~/tcp_pose', 10)
@@ -57,12 +72,43 @@ class RobotBase(Node):
         self.publish_status()
 
     def publish_status(self, **changes: Any) -> None:
-        """Change the status fields given and publish it."""
+        """Change the status fields given, keep them in the state file and publish them."""
         with self.lock:
             for key, value in changes.items():
                 setattr(self.status, key, value)
+            self._save_state()
             self.status.header.stamp = self.get_clock().now().to_msg()
             self._status.publish(self.status)
+
+    def _status_fields(self) -> list[str]:
+        # clamp_stamp (a time on the simulated clock) is not kept: the seating it dates is over.
+        return [name for name in RobotStatus.get_fields_and_field_types()
+                if name not in ('header', 'robot', 'clamp_stamp')]
+
+    def _save_state(self) -> None:
+        if self._state_file is None:
+            return
+        state = {name: getattr(self.status, name) for name in self._status_fields()}
+        state['position_mm'] = list(self.position_mm)
+        temporary = self._state_file.with_name(self._state_file.name + '.tmp')
+        self._state_file.parent.mkdir(parents=True, exist_ok=True)
+        temporary.write_text(json.dumps(state), encoding='utf-8')
+        os.replace(temporary, self._state_file)
+
+    def _restore_state(self) -> None:
+        if self._state_file is None or not self._state_file.exists():
+            return
+        try:
+            state = json.loads(self._state_file.read_text(encoding='utf-8'))
+            x, y, z = (float(c) for c in state.pop('position_mm'))
+            for name in self._status_fields():
+                setattr(self.status, name, state[name])
+        except (OSError, ValueError, KeyError, TypeError, AssertionError) as error:
+            raise SystemExit(f'{self.get_name()}: cannot restore from {self._state_file}: {error}') from error
+        self.status.moving = False  # the move it died in is over
+        self.position_mm = (x, y, z)
+        self.get_logger().info(f'restored from {self._state_file}: panel {self.status.panel} hole '
+                               f'{self.status.hole}, clamped {self.status.clamped}')
 
     def _publish_state(self) -> None:
         stamp = self.get_clock().now().to_msg()

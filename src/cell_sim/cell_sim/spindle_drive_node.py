@@ -16,7 +16,11 @@ Simulator side (``sim/``, never read by the system under test):
 - ``sim/hole_truth`` (cell_msgs/HoleTruth, latched) after every cut: the hole's
   real geometry and error terms, for the camera and for evaluation.
 
-The node owns the state of every hole (``process_model.CellWorld``).
+The node owns the state of every hole (``process_model.CellWorld``); with the
+``world_file`` parameter it journals every cut there and a restarted node
+carries on in the same world (``world_journal``): the holes keep their depths,
+a cut the drive died in ends where the tool stopped, and every hole's last
+truth is latched again.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.time import Time
 
+from cell_common.journal import Journal
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
@@ -40,6 +45,7 @@ from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.signals import Timeline, cutting_state, stroke_mm, timeline
+from cell_sim.world_journal import InterruptedCut, interruption_fraction, restore
 
 
 class SpindleDrive(Node):
@@ -65,10 +71,48 @@ class SpindleDrive(Node):
         self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
         self._physics = self.create_publisher(SimCutPhysics, 'sim/cut_physics', 10)
         self._truth = self.create_publisher(HoleTruth, 'sim/hole_truth', TRUTH_QOS)
+        self.declare_parameter('world_file', '', descriptor(
+            'Journal of the cuts (JSON lines) a restarted drive rebuilds its world from (empty: none).',
+            read_only=True))
+        self._journal = Journal(str(self.get_parameter('world_file').value) or None)
+        self._restore_world()
         self._countersink = ActionServer(
             self, Countersink, '~/countersink', self._execute, callback_group=group,
             goal_callback=lambda _: GoalResponse.ACCEPT, cancel_callback=lambda _: CancelResponse.ACCEPT)
         self._publish_status()
+
+    def _restore_world(self) -> None:
+        """Rebuild the world from the journal; end the cuts the drive died in; latch the truths again."""
+        interrupted, truths = restore(self.world, self._journal.read())
+        for cut in interrupted:
+            truths[(cut.panel, cut.hole)] = self._end_interrupted(cut)
+        fields = set(HoleTruth.get_fields_and_field_types()) - {'header'}
+        for values in truths.values():
+            truth = HoleTruth(**{k: v for k, v in values.items() if k in fields})
+            truth.header.stamp = self.get_clock().now().to_msg()
+            truth.header.frame_id = 'panel'
+            self._truth.publish(truth)
+        if truths:
+            self.get_logger().info(f'world restored from {self._journal.path}: {len(truths)} holes, '
+                                   f'{len(interrupted)} cut(s) interrupted by the restart')
+
+    def _end_interrupted(self, cut: InterruptedCut) -> dict[str, object]:
+        model = self.world.model
+        outcome = model.cut(model.site(cut.panel, cut.hole), cut.cut, cut.target_mm,
+                            engage_depth_mm=cut.engage_depth_mm, tool_cuts_before=cut.tool_cuts_before)
+        phases = timeline(self.scenario, cut.target_mm)
+        at_s = phases.clamp_end_s + interruption_fraction(self.scenario.seed, cut) * (
+            phases.retract_end_s - phases.clamp_end_s)
+        outcome = self._abort_cut(outcome, at_s)
+        goal = Countersink.Goal(panel=cut.panel, hole=cut.hole, target_depth_mm=cut.target_mm,
+                                record_id=cut.record_id)
+        return self._journal_done(outcome, self._truth_message(goal, outcome, aborted=True))
+
+    def _journal_done(self, outcome: CutOutcome, truth: HoleTruth) -> dict[str, object]:
+        values = {name: getattr(truth, name) for name in HoleTruth.get_fields_and_field_types() if name != 'header'}
+        self._journal.append({'event': 'cut_done', 'panel': outcome.site.panel, 'hole': outcome.site.hole,
+                              'cut': outcome.cut, 'depth_mm': outcome.depth_mm, 'truth': values})
+        return values
 
     def _on_master(self, status: RobotStatus) -> None:
         self._master = status
@@ -107,6 +151,10 @@ class SpindleDrive(Node):
         self._publish_status()
         assert self._master is not None
         started = self.get_clock().now()
+        state = self.world.state(goal.panel, goal.hole)
+        self._journal.append({'event': 'cut_start', 'panel': goal.panel, 'hole': goal.hole, 'cut': state.cuts + 1,
+                              'target_mm': goal.target_depth_mm, 'engage_depth_mm': state.depth_mm,
+                              'tool_cuts_before': self.world.tool_cuts, 'record_id': goal.record_id})
         outcome = self.world.cut(goal.panel, goal.hole, goal.target_depth_mm)
         phases = timeline(self.scenario, goal.target_depth_mm)
         # The record's time base puts the stroke where it really starts (now): its clamp segment
@@ -132,7 +180,9 @@ class SpindleDrive(Node):
             physics.abort_after_s = phases.clamp_end_s + elapsed
             physics.depth_mm = outcome.depth_mm
             self._physics.publish(physics)
-        self._truth.publish(self._truth_message(goal, outcome, aborted))
+        truth = self._truth_message(goal, outcome, aborted)
+        self._journal_done(outcome, truth)
+        self._truth.publish(truth)
         duration_s = (self.get_clock().now() - started).nanoseconds / 1e9
         if aborted:
             message = f'cut {result_of_wait}: the drive retracted at {outcome.depth_mm:.3f} mm'

@@ -481,7 +481,11 @@ class GprModel:
 
         A refused request (GprError before anything changed) leaves the model as it was. If the
         rows were good but the fit fails, the rows stay and the previous fit keeps answering.
+        A request repeating rows the model already holds, id for id and value for value (a client
+        retrying after a lost answer), changes nothing and returns the last fit's report.
         """
+        if not replace and self._holds(ids, x, y):
+            return None if defer_fit else self.last_report
         after = len(ids) + (0 if replace else self.size)
         if not defer_fit and after < self.config.min_fit_samples:
             raise GprError(f'too few samples to fit: {after} < min_fit_samples {self.config.min_fit_samples} '
@@ -498,6 +502,18 @@ class GprModel:
             raise GprError(f'the {len(ids)} rows were added (dataset {self.size}) but the fit failed: {error}; '
                            f'predictions still come from version {self.fitted.version if self.fitted else "none"}'
                            ) from error
+
+    def _holds(self, ids: Sequence[str], x: Any, y: Any) -> bool:
+        where = {sample: i for i, sample in enumerate(self.ids)}
+        if not ids or any(sample not in where for sample in ids):
+            return False
+        rows = [where[sample] for sample in ids]
+        try:
+            x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.asarray(y, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            return False
+        return (x.shape == (len(ids), self.num_features) and y.shape == (len(ids),)
+                and bool(np.array_equal(self.x[rows], x)) and bool(np.array_equal(self.y[rows], y)))
 
     def _score_prequentially(self, previous: FittedGp, added: slice) -> None:
         try:

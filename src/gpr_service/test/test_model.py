@@ -209,6 +209,20 @@ def test_prequential_calibration_pools_each_new_row_scored_before_it_was_learnt(
         plain.state.cv_squares / plain.state.cv_count)
 
 
+def test_a_repeated_train_is_answered_without_change_and_a_conflicting_one_refused() -> None:
+    model = fitted_model()
+    x, y = sparse_problem(61, 30, (3, 11, 17))
+    first = model.train(['s60'], x[60], y[60:], names(30))
+    state = model.to_state()
+    again = model.train(['s60'], x[60], y[60:], names(30))  # the client lost the first answer
+    assert again == first and model.size == 61 and model.version == first.version  # type: ignore[union-attr]
+    np.testing.assert_array_equal(model.to_state()[1]['y'], state[1]['y'])
+    with pytest.raises(GprError, match="duplicate sample id 's60'"):
+        model.train(['s60'], x[60], y[60:] + 0.01, names(30))  # the same id with another label
+    with pytest.raises(GprError, match='duplicate sample id'):
+        model.train(['s60', 'new'], x[59:61], y[59:61], names(30))
+
+
 def test_defer_fit_collects_rows_and_predictions_stay_with_the_last_fit() -> None:
     model = fitted_model()
     before = model.predict(np.zeros(30))

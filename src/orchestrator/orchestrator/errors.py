@@ -23,6 +23,17 @@ class StepError(OrchestratorError):
         self.step, self.reason, self.retryable = step, reason, retryable
 
 
+class CutLostError(StepError):
+    """The drive died during a cut: the tool stopped somewhere in the hole, nobody knows where.
+
+    Never repeated (the cut may have gone deep); the hole is measured instead and its signals,
+    cut short, are not learnt.
+    """
+
+    def __init__(self, reason: str) -> None:
+        super().__init__('cut', reason, retryable=False)
+
+
 class AbortRequestedError(OrchestratorError):
     """The operator asked to abort the campaign."""
 

@@ -37,12 +37,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from cell_common.calls import BlockingCalls, CallInterruptedError
+from cell_common.calls import BlockingCalls, CallInterruptedError, PeerLostError
 from cell_common.errors import GraphTimeoutError
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS, RECORD_QOS
-from orchestrator.errors import AbortRequestedError, StepError
+from orchestrator.errors import AbortRequestedError, CutLostError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
     DECISION_STDS,
@@ -95,6 +95,10 @@ TIMEOUT_PARAMETERS = (
 )
 
 
+# After a peer's restart: time for its first latched status to reach the others, s.
+RESTART_SETTLE_S = 1.0
+
+
 class RosCellPort:
     """The cell through its ROS interfaces, for the procedure's worker thread (see CellPort)."""
 
@@ -122,6 +126,14 @@ class RosCellPort:
         except CallInterruptedError as error:
             self._cancel(handle)
             raise AbortRequestedError(f'{step}: canceled by the abort') from error
+        except PeerLostError as error:
+            if action_type is Countersink:
+                # The panel is released next, which the master refuses while the drive it last
+                # heard of was cutting: wait (bounded) for the new drive and its first status.
+                back = self.calls.wait_for_action_server(Countersink, name, self._timeout(timeout))
+                time.sleep(RESTART_SETTLE_S)
+                raise CutLostError(f'{error}' + ('' if back else '; the drive is not back')) from error
+            raise StepError(step, f'{error}; trying again once it is back', retryable=True) from error
         except GraphTimeoutError as error:
             # A goal that ran out of time was canceled; moves, clamps and pivots can be repeated.
             raise StepError(step, str(error), retryable=action_type is not Countersink) from error

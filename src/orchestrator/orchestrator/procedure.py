@@ -64,7 +64,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from orchestrator.errors import AbortRequestedError, FaultError, JournalError, StepError
+from orchestrator.errors import AbortRequestedError, CutLostError, FaultError, JournalError, StepError
 from orchestrator.journal import Journal
 
 
@@ -279,6 +279,9 @@ class CutRecord:
     evaluation_depth_mm: float = math.nan
     error_mm: float = math.nan
     error_estimated: bool = False
+    # The cut stopped at an unknown moment (its drive, or the orchestrator, died during it): its
+    # measured error is no estimate of the systematic error that a later cut's target corrects.
+    interrupted: bool = False
 
 
 @dataclasses.dataclass
@@ -600,14 +603,18 @@ class Procedure:
 
             first = self._cut(result, progress, 1, config.d1_mm + perturbation, config.d1_mm, model=1)
             self._enter(State.CORRECT_TARGET, cut=2)
-            target2 = config.d2_mm - first.error_mm + perturbation
+            # An interrupted cut 1 says nothing of the systematic error: it is taken as none (E1 = P).
+            error1 = first.target_mm - first.nominal_mm if first.interrupted else first.error_mm
+            target2 = config.d2_mm - error1 + perturbation
             second = self._cut(result, progress, 2, target2, config.d2_mm, model=2)
             self._enter(State.TOLERANCE_CHECK)
             final = second
             if second.error_mm < -config.delta_mm and config.third_cut:
                 self._enter(State.THIRD_CUT, cut=3)
                 result.third_cut = True
-                final = self._cut(result, progress, 3, second.target_mm - second.error_mm, config.d2_mm, model=0)
+                # An interrupted cut 2 is finished by cutting to its own target again.
+                target3 = second.target_mm - (0.0 if second.interrupted else second.error_mm)
+                final = self._cut(result, progress, 3, target3, config.d2_mm, model=0)
             result.final_error_mm, result.final_error_estimated = final.error_mm, final.error_estimated
             if abs(final.error_mm) <= config.delta_mm:
                 result.verdict = Verdict.IN_TOLERANCE
@@ -633,22 +640,17 @@ class Procedure:
         rid = record_id(self.campaign_id, result.panel, result.hole, n)
         record = CutRecord(cut=n, target_mm=target_mm, nominal_mm=nominal_mm, record_id=rid)
         result.cuts.append(record)
+        lost: str | None = None
         if n in progress.started and n not in progress.done:
-            raise _ManualInspectionError(
-                f'cut {n} was started before a restart and its end is unknown: it is not repeated')
-        if n in progress.done:  # cut before a restart: its features went out while nobody listened
-            features = Features(rid, (), (), False, ('features lost in a restart',))
-        else:
-            self._machine(result, record)
-            self._enter(State.FEATURES)
-            began = time.monotonic()
-            try:
-                features = self.port.features(rid)
-            except StepError as error:  # the extractor is late or down: the cut is inspected instead
-                features = Features(rid, (), (), False, (str(error),))
-            finally:
-                self._account('features', began)
-        record.features_valid = features.valid
+            # The tool may have gone in: the cut is never repeated; the camera says how deep it got.
+            lost = f'cut {n} was under way when the orchestrator restarted: its end is unknown, it is not repeated'
+            self._log(f'{rid}: {lost}')
+            self.journal.append({'event': 'cut_done', 'panel': result.panel, 'hole': result.hole, 'cut': n,
+                                 'lost': lost})
+        elif n not in progress.done:
+            lost = self._machine(result, record)
+        features = self._features(rid, lost, done_before=n in progress.done)
+        record.features_valid, record.interrupted = features.valid, lost is not None
         if not features.valid:
             self._log(f'{rid}: signals not valid ({"; ".join(features.issues)}): inspected, not learnt')
         if self._confident(record, features, model):
@@ -666,8 +668,27 @@ class Procedure:
                              'outcome': _finite(dataclasses.asdict(record)), 'dataset_size': self.dataset_size})
         return record
 
-    def _machine(self, result: HoleResult, record: CutRecord) -> None:
-        """CLAMP, CUT, UNCLAMP; the journal says a cut started before it does."""
+    def _features(self, rid: str, lost: str | None, *, done_before: bool) -> Features:
+        """FEATURES: the cut's features, or invalid ones saying why they cannot be learnt."""
+        if done_before:  # cut before a restart: its features went out while nobody listened
+            return Features(rid, (), (), False, ('features lost in a restart',))
+        if lost is not None:
+            return Features(rid, (), (), False, (lost,))
+        self._enter(State.FEATURES)
+        began = time.monotonic()
+        try:
+            return self.port.features(rid)
+        except StepError as error:  # the extractor is late or down: the cut is inspected instead
+            return Features(rid, (), (), False, (str(error),))
+        finally:
+            self._account('features', began)
+
+    def _machine(self, result: HoleResult, record: CutRecord) -> str | None:
+        """CLAMP, CUT, UNCLAMP; the journal says a cut started before it does.
+
+        Returns None, or why the cut's end is unknown (the drive died during it: the hole is then
+        measured, never cut again by this cut, and its signals are not learnt).
+        """
         config, n = self.config, record.cut
         if not (config.min_target_mm <= record.target_mm <= config.max_target_mm):
             raise _ManualInspectionError(
@@ -679,10 +700,18 @@ class Procedure:
         place = {'panel': result.panel, 'hole': result.hole, 'cut': n}
         self.journal.append({'event': 'cut_start', **place, 'target_mm': record.target_mm,
                              'record_id': record.record_id})
-        self._call(f'cut {n}', self.port.cut, record.record_id, result.panel, result.hole, n, record.target_mm)
-        self.journal.append({'event': 'cut_done', **place})
+        lost = None
+        try:
+            self._call(f'cut {n}', self.port.cut, record.record_id, result.panel, result.hole, n, record.target_mm)
+        except FaultError as error:
+            if not isinstance(error.__cause__, CutLostError):
+                raise
+            lost = f'the drive died during cut {n}, its depth is unknown: {error.__cause__.reason}'
+            self._log(f'{record.record_id}: {lost}')
+        self.journal.append({'event': 'cut_done', **place, **({'lost': lost} if lost else {})})
         self._enter(State.UNCLAMP)
         self._call('release the panel', self.port.clamp, False)
+        return lost
 
     def _confident(self, record: CutRecord, features: Features, model: int) -> bool:
         """PREDICT (table 2 line 15-16): True when the model is sure enough to skip the inspection."""

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from cell_msgs.msg import HoleRecord
 
-from orchestrator.errors import AbortRequestedError, StepError
+from orchestrator.errors import AbortRequestedError, CutLostError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
     CellPort,
@@ -449,23 +449,57 @@ def crash_at(cell: FakeCell, name: str, occurrence: int) -> None:
     cell.on_call = on_call
 
 
+class CutThenCrash(FakeCell):
+    """The orchestrator dies while ``crash_in`` cuts: the tool went in, nobody heard the result."""
+
+    crash_in = 'c1_p01_h02_c1'
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        super().cut(record_id, panel, hole, cut, target_mm)
+        if record_id == self.crash_in:
+            self.crash_in = ''
+            raise CrashError('cut')
+
+
 def test_a_restart_during_a_cut_never_cuts_that_hole_again(tmp_path: Path) -> None:
     journal = Journal(tmp_path / 'journal.jsonl')
-    cell = FakeCell()
-    crash_at(cell, 'cut', 3)  # hole 2's first cut: the process dies while it runs
+    cell = CutThenCrash()
     with pytest.raises(CrashError):
         Procedure(config(), cell, journal=journal).run('c1', holes(4))
-    cell.on_call = lambda name: None
     resumed_records: list[HoleResult] = []
     procedure = Procedure(config(), cell, journal=journal, on_hole=resumed_records.append)
     assert procedure.run('c1', holes(4), resume=True) == 'done'
     cuts = [c[1] for c in cell.calls if c[0] == 'cut']
     assert len(cuts) == len(set(cuts))  # no cut of any hole twice
-    assert 'c1_p01_h02_c2' not in cuts
     assert [r.hole for r in procedure.results] == [1, 2, 3, 4]
-    assert procedure.results[1].verdict == Verdict.MANUAL_INSPECTION
-    assert 'not repeated' in procedure.results[1].verdict_detail
+    # Its depth is unknown to the cell: measured, not learnt, and the hole goes on from there.
+    interrupted = procedure.results[1].cuts[0]
+    assert interrupted.inspected and not interrupted.features_valid and not interrupted.added_to_dataset
+    assert procedure.results[1].verdict == Verdict.IN_TOLERANCE and 'c1_p01_h02_c2' in cuts
     assert [r.hole for r in resumed_records] == [2, 3, 4]  # hole 1 came back from the journal
+
+
+class DriveDiesInCut(FakeCell):
+    """The feed drive dies during one cut: the port says so with CutLostError."""
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        super().cut(record_id, panel, hole, cut, target_mm)
+        if record_id == 'c1_p01_h02_c1':
+            self.depth[panel, hole] -= 0.3  # the tool stopped short
+            self.lost_depth = self.depth[panel, hole]
+            raise CutLostError('the server of spindle_drive/countersink died during the call')
+
+
+def test_a_cut_the_drive_died_in_is_measured_not_learnt_nor_repeated() -> None:
+    cell = DriveDiesInCut()
+    procedure = Procedure(config(), cell)
+    assert procedure.run('c1', holes(3)) == 'done'
+    cuts = [c[1] for c in cell.calls if c[0] == 'cut']
+    assert len(cuts) == len(set(cuts)) and cuts.count('c1_p01_h02_c1') == 1
+    lost = procedure.results[1].cuts[0]
+    assert lost.inspected and not lost.features_valid and not lost.added_to_dataset
+    assert lost.error_mm == pytest.approx(cell.lost_depth - D1)  # the camera's reading of where it stopped
+    assert 'c1_p01_h02_c1' not in cell.datasets[1] and procedure.results[1].verdict == Verdict.IN_TOLERANCE
 
 
 def test_a_restart_after_the_first_cut_goes_on_with_the_second(tmp_path: Path) -> None:

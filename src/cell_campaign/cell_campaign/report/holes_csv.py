@@ -77,6 +77,9 @@ class ReportParameters:
     protocol: str = ''  # the procedure's protocol (cell run --protocol); '' when not recorded
     drifted_panel: int = 5  # the scenario's different material batch (the paper's panel 5)
     decision_std: str = 'y'  # the predictive std the threshold rule compared with theta ('y' or 'f')
+    # Nodes the launcher restarted during the run, and which, when and for how long they were down.
+    restarts: int = 0
+    restarts_detail: str = ''
 
     def __post_init__(self) -> None:
         if self.rows < 1 or self.columns < 1 or self.holes_per_panel < 1:

@@ -276,6 +276,8 @@ def _summary(campaign: _Campaign) -> dict[str, Any]:
         'wall_time_s': _number(parameters.wall_time_s, 3),
         'wall_time_per_hole_s': _number(parameters.wall_time_s / holes, 3)
         if parameters.wall_time_s is not None and holes else None,
+        'node_restarts': parameters.restarts,
+        'node_restarts_detail': parameters.restarts_detail,
     }
     for model in MODELS:
         summary.update(_model_summary(campaign, model))
@@ -327,6 +329,10 @@ def _comparison(summary: Mapping[str, Any]) -> list[tuple[str, str, str]]:
     lines = [('protocol', s['protocol'] or 'not recorded', 'paper (every cut measured, section 5)'),
              ('holes usable of machined (panels)', f'{s["holes_usable"]} of {s["holes"]} ({s["panels"]})',
               f'{s["paper_holes"]} of {s["paper_holes_machined"]} ({s["paper_panels"]})')]
+    if s.get('node_restarts'):  # each with its time and downtime in summary.json and the log
+        nodes = Counter(part.split(' at ', 1)[0] for part in s['node_restarts_detail'].split('; '))
+        lines.append(('node restarts', f'{s["node_restarts"]} (' + ', '.join(
+            f'{name}{f" x{count}" if count > 1 else ""}' for name, count in nodes.items()) + ')', 'n/a'))
     for m in MODELS:
         lines += [
             (f'inspections, Model {m}', f'{s[f"inspections_model{m}"]} (dataset {s[f"final_dataset_model{m}"]})',
