@@ -133,12 +133,17 @@ class BlockingCalls:
         if fresh:
             time.sleep(self.settle_s)
         on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
+        status_topic = self.node.resolve_topic_name(name) + '/_action/status'
+        alive = self._same_server(client.server_is_ready, status_topic, name)
         sent = self.in_executor(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), deadline)
-        handle = self.wait_future(sent, deadline, f'action {name} did not answer the goal', interrupted)
+        try:
+            handle = self.wait_future(sent, deadline, f'action {name} did not answer the goal', interrupted, alive)
+        except PeerLostError:
+            self._unsettled.add(key)  # its successor must discover this client first
+            raise
         if not handle.accepted:
             raise GraphTimeoutError(f'action {name} rejected the goal')
-        self._goal_servers[id(handle)] = (key, self._same_server(
-            client.server_is_ready, self.node.resolve_topic_name(name) + '/_action/status', name))
+        self._goal_servers[id(handle)] = (key, self._same_server(client.server_is_ready, status_topic, name))
         return handle
 
     def wait_for_action_server(self, action_type: Any, name: str, timeout_s: float) -> bool:

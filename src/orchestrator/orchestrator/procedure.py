@@ -142,7 +142,9 @@ class ProcedureConfig:
     min_target_mm: float = 0.5
     max_target_mm: float = 4.0
     # How often a retryable failure is retried before the campaign faults.
-    retries: int = 2
+    # Four, 0.5-2 s apart: time for a respawned peer to learn the others' latched status (a new
+    # master_robot refused the clamp three times in 1.5 s, not knowing the slave was in contact).
+    retries: int = 4
     retry_delay_s: float = 0.5
     # How often an invalid inspection is repeated before the hole goes to manual inspection.
     inspection_retries: int = 1

@@ -265,18 +265,18 @@ def test_a_retryable_failure_is_retried_and_the_campaign_goes_on() -> None:
 
 
 @pytest.mark.parametrize(('method', 'error', 'named'), [
-    ('move_to_hole', StepError('move', 'timed out after 60 s'), 'move to panel 1 hole 1 after 3 attempts'),
+    ('move_to_hole', StepError('move', 'timed out after 60 s'), 'move to panel 1 hole 1 after 5 attempts'),
     ('clamp', StepError('clamp', 'FORCE_NOT_REACHED', retryable=False), 'clamp the panel: clamp: FORCE_NOT_REACHED'),
     ('cut', StepError('cut', 'TARGET_OUT_OF_LIMITS', retryable=False), 'cut 1: cut: TARGET_OUT_OF_LIMITS'),
-    ('pivot', StepError('pivot', 'no answer', retryable=True), 'pivot to the camera after 3 attempts'),
+    ('pivot', StepError('pivot', 'no answer', retryable=True), 'pivot to the camera after 5 attempts'),
     ('train', StepError('train', 'duplicate sample id', retryable=False), 'train model 1'),
-    ('inspect', StepError('inspect', 'action timed out'), 'inspect after 3 attempts'),
-    ('reset_models', StepError('reset', 'gpr not available'), 'reset the models after 3 attempts'),
+    ('inspect', StepError('inspect', 'action timed out'), 'inspect after 5 attempts'),
+    ('reset_models', StepError('reset', 'gpr not available'), 'reset the models after 5 attempts'),
 ])
 def test_a_failure_that_persists_faults_the_campaign_naming_it_and_leaves_the_cell_safe(
         method: str, error: StepError, named: str) -> None:
     cell = FakeCell()
-    cell.failures[method] = [error] * 3
+    cell.failures[method] = [error] * 5
     procedure, statuses, records = run(cell, count=2)
     assert procedure.outcome == 'fault'
     assert named in procedure.fault_reason
@@ -288,9 +288,9 @@ def test_a_failure_that_persists_faults_the_campaign_naming_it_and_leaves_the_ce
 
 def test_the_predict_failure_after_the_initial_phase_faults() -> None:
     cell = FakeCell()
-    cell.failures['predict'] = [StepError('predict', 'timed out after 10 s')] * 3
+    cell.failures['predict'] = [StepError('predict', 'timed out after 10 s')] * 5
     procedure, _, records = run(cell, count=5)
-    assert procedure.outcome == 'fault' and 'predict with model 1 after 3 attempts' in procedure.fault_reason
+    assert procedure.outcome == 'fault' and 'predict with model 1 after 5 attempts' in procedure.fault_reason
     assert len(records) == 4 and records[-1].verdict == Verdict.FAULT
 
 
