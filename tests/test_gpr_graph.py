@@ -19,6 +19,7 @@ from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import NodeProcess
 from cell_bringup.testing import GraphHarness
+from cell_common.calls import PeerLostError
 
 NAMESPACES = itertools.count(1)
 D = 30
@@ -50,12 +51,13 @@ class Gpr:
         return self.graph.probe
 
     def call(self, service: Any, verb: str, timeout_s: float = 30.0, **fields: Any) -> Any:
-        # Retried once: the first request to a restarted server can be lost in discovery.
+        # Retried once: the first request to a restarted server can be lost in discovery, or be
+        # taken while the dead one is still listed (PeerLostError once the new one shows).
         for attempt in range(2):
             try:
                 return self.probe.call(service, f'{self.namespace}/gpr/{verb}', service.Request(**fields),
                                        timeout_s=timeout_s if attempt else min(timeout_s, 10.0))
-            except GraphTimeoutError:
+            except (GraphTimeoutError, PeerLostError):
                 if attempt:
                     raise
         raise AssertionError('unreachable')

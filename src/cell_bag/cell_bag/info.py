@@ -6,6 +6,7 @@ import os
 import time
 from pathlib import Path
 
+from cell_bag.errors import BagError
 from cell_bag.reader import read_metadata
 
 
@@ -28,7 +29,11 @@ def info_text(path: str | os.PathLike[str]) -> str:
     """What ``ros2 bag info`` prints for the bag."""
     metadata = read_metadata(path)
     bag = Path(path)
-    size = sum((bag / f).stat().st_size for f in metadata['relative_file_paths'] if (bag / f).is_file())
+    missing = [f for f in metadata['relative_file_paths'] if not (bag / f).is_file()]
+    if missing:
+        raise BagError(f'{bag}: data file(s) {", ".join(missing)} missing (`cell bag recover` rebuilds the '
+                       'metadata from the files present)')
+    size = sum((bag / f).stat().st_size for f in metadata['relative_file_paths'])
     start = int(metadata['starting_time']['nanoseconds_since_epoch'])
     duration = int(metadata['duration']['nanoseconds'])
     topics = metadata.get('topics_with_message_count', [])

@@ -61,12 +61,13 @@ class BagReader:
         for file in self.files:
             try:
                 with file.open('rb') as stream:
-                    reader = make_reader(stream)
+                    reader = make_reader(stream, validate_crcs=True)  # a corrupt chunk is named, not played
                     for _, channel, message in reader.iter_messages(
                             topics=sorted(topics) if topics is not None else None, log_time_order=True):
                         yield BagMessage(channel.topic, bytes(message.data), message.log_time, message.publish_time)
             except (McapError, OSError, ValueError) as error:
-                raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error})') from error
+                raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error}); '
+                               '`cell bag recover` keeps every intact chunk') from error
 
     def decoded(self, topics: Iterable[str]) -> dict[str, list[Any]]:
         """The messages of ``topics`` deserialized (rclpy), per topic as ``messages`` orders them; a

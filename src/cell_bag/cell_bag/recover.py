@@ -22,7 +22,8 @@ from cell_bag.writer import BagWriter
 class Recovery:
     """What ``recover`` rebuilt, per data file: messages kept, chunks, and bytes cut off."""
 
-    files: list[tuple[str, int, int, int]] = field(default_factory=list)  # name, messages, chunks, lost bytes
+    # name, messages, chunks kept, bytes lost at the end, corrupt chunks dropped
+    files: list[tuple[str, int, int, int, int]] = field(default_factory=list)
     kept: list[str] = field(default_factory=list)  # the original files, renamed aside
 
     @property
@@ -31,8 +32,9 @@ class Recovery:
 
     def summary(self) -> str:
         lines = [f'{name}: {count} messages from {chunks} complete chunks'
+                 + (f', {corrupt} corrupt chunk(s) (CRC mismatch) dropped' if corrupt else '')
                  + (f', {lost} bytes after the last complete record dropped' if lost else ', complete')
-                 for name, count, chunks, lost in self.files]
+                 for name, count, chunks, lost, corrupt in self.files]
         lines.append(f'recovered {self.messages} messages; the originals are kept as {", ".join(self.kept)}')
         return '\n'.join(lines)
 
@@ -44,25 +46,31 @@ def _data_files(bag: Path) -> list[Path]:
     return sorted(bag.glob('*.mcap'), key=index)
 
 
-def _salvage(file: Path) -> tuple[list[Any], int, int]:
-    """The records of ``file`` up to the first incomplete or corrupt one: (records, chunks, lost bytes)."""
+def _salvage(file: Path) -> tuple[list[Any], int, int, int]:
+    """The records of ``file`` up to the first incomplete one, without the chunks whose content fails
+    its CRC: (records, chunks, lost bytes, corrupt chunks)."""
     records: list[Any] = []
-    chunks = 0
+    chunks = corrupt = 0
     good_end = 0
     with file.open('rb') as stream:
-        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True)
+        # Chunks are checked one by one below: a corrupt one is dropped and the next record read,
+        # since its length prefix still frames it (the data section's own CRC would fail at the end).
+        reader = StreamReader(stream, emit_chunks=True, validate_crcs=False)
         try:
             for record in reader.records:
                 if isinstance(record, Chunk):
-                    records.extend(breakup_chunk(record, validate_crc=True))  # whole, or raises
-                    chunks += 1
+                    try:
+                        records.extend(breakup_chunk(record, validate_crc=True))  # whole, or raises
+                        chunks += 1
+                    except (McapError, ValueError, struct.error):
+                        corrupt += 1
                 else:
                     records.append(record)
                 good_end = stream.tell()
             good_end = stream.tell()  # the closing magic after the footer
         except (EndOfFile, McapError, ValueError, struct.error):
             pass
-    return records, chunks, max(0, file.stat().st_size - good_end)
+    return records, chunks, max(0, file.stat().st_size - good_end), corrupt
 
 
 def _yaml_or(text: str, default: Any) -> Any:
@@ -131,10 +139,10 @@ def recover(path: str | os.PathLike[str]) -> Recovery:
     report = Recovery()
     writer = BagWriter(work, file_prefix=bag.name)
     for file in files:
-        records, chunks, lost = _salvage(file)
+        records, chunks, lost, corrupt = _salvage(file)
         count, custom = _rewrite(writer, records)
         writer.custom_data.update(custom)
-        report.files.append((file.name, count, chunks, lost))
+        report.files.append((file.name, count, chunks, lost, corrupt))
     writer.close()
     report.kept = [_set_aside(file).name for file in files]
     for produced in sorted(work.iterdir()):

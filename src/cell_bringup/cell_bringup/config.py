@@ -302,8 +302,7 @@ def load_config(reference: str | pathlib.Path) -> GraphConfig:
 def with_parameter_files(config: GraphConfig, files: list[pathlib.Path]) -> GraphConfig:
     """``config`` with these parameter files given to every node after its own; ConfigError if one is missing."""
     for file in files:
-        if not file.is_file():
-            raise ConfigError(f'parameter file {str(file)!r} does not exist')
+        load_parameter_file(file, '--params-file')  # a broken file is named here, not by every node dying of it
     return dataclasses.replace(config, nodes=tuple(
         dataclasses.replace(spec, parameters=(*spec.parameters, *files)) for spec in config.nodes))
 

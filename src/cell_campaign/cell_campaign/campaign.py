@@ -39,6 +39,7 @@ from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag
+from cell_sim.scenario import ScenarioError, load_scenario
 from orchestrator.errors import JournalError
 from orchestrator.journal import Journal
 from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS, State, Verdict
@@ -79,8 +80,9 @@ class CampaignOptions:
             raise ConfigError(f'--rtf must be in [0.1, 1000], got {self.real_time_factor}')
         if self.initial_dataset_size < 2:
             raise ConfigError(f'--initial-dataset-size must be >= 2, got {self.initial_dataset_size}')
-        if self.theta1_mm < 0 or self.theta2_mm < 0:
-            raise ConfigError('--theta1 and --theta2 must be >= 0')
+        if not (0 <= self.theta1_mm < math.inf and 0 <= self.theta2_mm < math.inf):
+            raise ConfigError(f'--theta1 and --theta2 must be finite and >= 0, got {self.theta1_mm:g} and '
+                              f'{self.theta2_mm:g}')
         if self.seed < 0:
             raise ConfigError(f'--seed must be >= 0, got {self.seed}')
         if self.protocol not in PROTOCOLS:
@@ -89,6 +91,11 @@ class CampaignOptions:
             raise ConfigError(f'--campaign-id {self.campaign_id!r}: letters, digits, "_" and "-" only')
         if self.scenario_file and not Path(self.scenario_file).is_file():
             raise ConfigError(f'--scenario {self.scenario_file!r} does not exist')
+        if self.scenario_file:
+            try:  # here, not in seven nodes that would each die of it
+                load_scenario(self.scenario_file)
+            except ScenarioError as error:
+                raise ConfigError(f'--scenario: {error}') from error
 
 
 def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:

@@ -34,6 +34,7 @@ class Journal:
 
     def __init__(self, path: str | os.PathLike[str] | None) -> None:
         self.path = Path(path) if path else None
+        self.cut_short = ''  # the last line a crash cut short, as the last read found it
 
     def append(self, entry: dict[str, Any]) -> None:
         if self.path is None:
@@ -41,12 +42,32 @@ class Journal:
         line = json.dumps(entry, sort_keys=True, allow_nan=False)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._drop_cut_short_line()
             with self.path.open('a', encoding='utf-8') as stream:
                 stream.write(line + '\n')
                 stream.flush()
                 os.fsync(stream.fileno())
         except OSError as error:
             raise self.error(f'cannot write the journal {self.path}: {error.strerror}') from error
+
+    def _drop_cut_short_line(self) -> None:
+        """End the file at a line boundary before appending: a last line without its newline (a
+        write a crash interrupted) is cut off, or closed if it is a whole entry. Appended to, it
+        would become a corrupt line in the middle of the journal."""
+        assert self.path is not None
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            return
+        with self.path.open('rb+') as stream:
+            data = stream.read()
+            if data.endswith(b'\n'):
+                return
+            start = data.rfind(b'\n') + 1
+            try:
+                json.loads(data[start:])
+            except ValueError:
+                stream.truncate(start)
+            else:
+                stream.write(b'\n')
 
     def read(self) -> list[dict[str, Any]]:
         """Every complete entry; a last line cut short by a crash is ignored, any other bad line is an error."""
@@ -57,12 +78,14 @@ class Journal:
         except OSError as error:
             raise self.error(f'cannot read the journal {self.path}: {error.strerror}') from error
         entries = []
+        self.cut_short = ''
         for number, line in enumerate(lines, start=1):
             try:
                 entry = json.loads(line)
             except json.JSONDecodeError:
                 if number == len(lines):
-                    break  # the write that a crash interrupted
+                    self.cut_short = line  # the write that a crash interrupted
+                    break
                 raise self.error(f'{self.path}, line {number}: not a JSON journal entry') from None
             if not isinstance(entry, dict) or 'event' not in entry:
                 raise self.error(f'{self.path}, line {number}: an entry without "event"')

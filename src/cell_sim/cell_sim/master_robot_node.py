@@ -21,6 +21,9 @@ Every action has feedback and honours cancel.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 from cell_msgs.action import Clamp, MoveToHole, SetPivot
 from cell_msgs.msg import RobotStatus
 from rclpy.action import ActionServer, CancelResponse
@@ -31,6 +34,11 @@ from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
 from cell_sim.devices import WaitOutcome, timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
+from cell_sim.scenario import Process
+
+# What the pressure foot's cylinder can press, N (the scenario's bounds of its clamp force).
+FOOT_FORCE_RANGE_N: tuple[float, float] = next(
+    f.metadata['range'] for f in dataclasses.fields(Process) if f.name == 'clamp_force_newton')
 
 
 class MasterRobot(RobotBase):
@@ -81,7 +89,12 @@ class MasterRobot(RobotBase):
         if self.status.moving:
             return self.end_goal(goal_handle, codes.BUSY, 'the robot is moving')
         if goal.clamp:
-            return self._clamp_panel(goal_handle, goal.force_newton or self.scenario.process.clamp_force_newton)
+            force = goal.force_newton or self.scenario.process.clamp_force_newton
+            low, high = FOOT_FORCE_RANGE_N
+            if not (math.isfinite(force) and low <= force <= high):
+                return self.end_goal(goal_handle, codes.FORCE_NOT_REACHED,
+                                     f'clamp force {force!r} N is outside the foot\'s {low:g}-{high:g} N')
+            return self._clamp_panel(goal_handle, force)
         spindle = self._spindle_status
         if spindle is not None and spindle.cutting:
             return self.end_goal(goal_handle, codes.CUT_RUNNING, 'a cut is running: the foot stays clamped')

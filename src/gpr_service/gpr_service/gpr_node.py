@@ -67,6 +67,9 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
     ('cold_refit_growth', 'Fit cold again when the dataset has grown by this fraction since the last cold fit.',
      (0.01, 100.0)),
     ('seed', 'Seed of the cold fits\' jittered starts.', (0, 2**31 - 1)),
+    ('max_dataset_rows', 'Most rows a model\'s dataset may hold; a Train beyond is refused.', (2, 1000000)),
+    ('max_predict_rows', 'Most rows one Predict may ask.', (1, 10000000)),
+    ('max_abs_target_mm', 'Largest |target| a Train may label, mm.', (1e-3, 1e6)),
 ]
 
 

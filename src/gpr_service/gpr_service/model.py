@@ -120,6 +120,12 @@ class GprConfig:
     restarts: int = 2
     cold_refit_growth: float = 0.25
     seed: int = 0
+    # Bounds of what a request may ask: an exact GP costs N^3 to fit and N x d to predict, so a
+    # dataset past a few thousand rows (or one request of 10^6) is refused before it is built.
+    max_dataset_rows: int = 5000
+    max_predict_rows: int = 10000
+    # A label is a depth (or a depth error) in mm: one beyond this is a unit or sign mistake.
+    max_abs_target_mm: float = 100.0
 
     def __post_init__(self) -> None:
         checks = [
@@ -134,6 +140,9 @@ class GprConfig:
             (self.noise_prior_mm > 0.0, 'noise_prior_mm must be > 0'),
             (self.working_kernel in ('se', 'ard'), "working_kernel must be 'se' or 'ard'"),
             (self.calibration_folds == 0 or self.calibration_folds >= 2, 'calibration_folds must be 0 or >= 2'),
+            (self.max_dataset_rows >= self.min_fit_samples, 'max_dataset_rows must be >= min_fit_samples'),
+            (self.max_predict_rows >= 1, 'max_predict_rows must be >= 1'),
+            (self.max_abs_target_mm > 0.0, 'max_abs_target_mm must be > 0'),
         ]
         for ok, message in checks:
             if not ok:
@@ -450,6 +459,9 @@ class GprModel:
         ids, names = list(ids), list(names)
         if not ids:
             raise GprError('no sample ids in the request')
+        if len(ids) + (0 if replace else self.size) > self.config.max_dataset_rows:
+            raise GprError(f'{len(ids)} rows would make the dataset {len(ids) + (0 if replace else self.size)} '
+                           f'rows, beyond max_dataset_rows {self.config.max_dataset_rows}')
         if (replace or not self.feature_names) and not names:
             raise GprError('feature_names are required on the first Train of a model and with replace')
         if len(set(names)) != len(names):
@@ -460,6 +472,10 @@ class GprModel:
             raise GprError(f'{y.size} targets for {len(ids)} sample ids')
         if not np.all(np.isfinite(y)):
             raise GprError(f'non-finite target for sample {ids[int(np.argmin(np.isfinite(y)))]!r}')
+        if np.any(np.abs(y) > self.config.max_abs_target_mm):
+            worst = int(np.argmax(np.abs(y)))
+            raise GprError(f'target {y[worst]:g} mm of sample {ids[worst]!r} is beyond max_abs_target_mm '
+                           f'{self.config.max_abs_target_mm:g}')
         if any(not i for i in ids):
             raise GprError('an empty sample id')
         seen = set() if replace else set(self.ids)
@@ -536,7 +552,11 @@ class GprModel:
         if fitted is None:
             raise GprError(f'model {self.name!r} has not been fitted yet (dataset {self.size} rows, '
                            f'a fit needs {self.config.min_fit_samples})')
-        mean, std_f, std_y = fitted.predict(self.check_rows(x, names))
+        rows = self.check_rows(x, names)
+        if rows.shape[0] > self.config.max_predict_rows:
+            raise GprError(f'{rows.shape[0]} rows in one Predict, beyond max_predict_rows '
+                           f'{self.config.max_predict_rows}')
+        mean, std_f, std_y = fitted.predict(rows)
         return Prediction(mean, std_f, std_y, fitted.dataset_size, fitted.version)
 
     # ----- fitting

@@ -304,3 +304,19 @@ def test_replace_starts_a_new_dataset_with_its_own_names() -> None:
 def test_config_is_checked() -> None:
     with pytest.raises(GprError, match='max_feature_subset'):
         GprConfig(min_feature_subset=30, max_feature_subset=20)
+
+
+def test_requests_beyond_the_bounds_are_refused_and_change_nothing() -> None:
+    model = GprModel('m', GprConfig(min_feature_subset=2, max_feature_subset=3, max_dataset_rows=30,
+                                    max_predict_rows=5, max_abs_target_mm=50.0))
+    x, y = sparse_problem(20, 4, (0,))
+    model.train([f's{i}' for i in range(20)], x, y, names(4))
+    with pytest.raises(GprError, match='make the dataset 31 rows, beyond max_dataset_rows 30'):
+        model.train([f'n{i}' for i in range(11)], *sparse_problem(11, 4, (0,), seed=1))
+    with pytest.raises(GprError, match="target -60 mm of sample 'n1' is beyond max_abs_target_mm 50"):
+        model.train(['n0', 'n1'], x[:2], np.array([2.0, -60.0]))
+    with pytest.raises(GprError, match='6 rows in one Predict, beyond max_predict_rows 5'):
+        model.predict(x[:6])
+    assert model.size == 20 and model.predict(x[:5]).mean.shape == (5,)
+    with pytest.raises(GprError, match='max_dataset_rows must be >= min_fit_samples'):
+        GprConfig(max_dataset_rows=5)

@@ -40,6 +40,8 @@ from cell_common.parameters import descriptor
 from inspection.measure import MeasureConfig, Measurement, Reason, decode_mono8, measure_countersink
 from inspection.measure import scale_from_camera_info as scale_of
 
+MAX_INSPECT_TIMEOUT_S = 600.0  # an Inspect goal waits on a camera at most this long
+
 INFO_KEPT = 32
 
 
@@ -92,6 +94,10 @@ class Inspector(Node):
             'inspect_timeout_s', 10.0,
             descriptor('Default time limit of an Inspect goal, s (wall time).', (0.1, 120.0)))
         self.declare_parameter(
+            'max_image_bytes', 32 * 1024 * 1024,
+            descriptor('Largest image measured, bytes (the camera\'s are 2.56 MB); a larger one is refused.',
+                       (1024, 2**31 - 1), integer=True))
+        self.declare_parameter(
             'camera_info_timeout_s', 1.0,
             descriptor('How long an image waits for its CameraInfo, s (wall time).', (0.01, 10.0)))
         self.add_on_set_parameters_callback(self._validate)
@@ -130,7 +136,8 @@ class Inspector(Node):
 
     def measure(self, image: Image, camera_info: CameraInfo | None) -> CountersinkMeasurement:
         """Measure one image with the scale of its CameraInfo (None: no scale)."""
-        pixels = decode_mono8(image.encoding, image.width, image.height, image.step, bytes(image.data))
+        pixels = decode_mono8(image.encoding, image.width, image.height, image.step, bytes(image.data),
+                              max_bytes=int(self.get_parameter('max_image_bytes').value))
         if isinstance(pixels, Measurement):
             result = pixels
         elif camera_info is None:
@@ -179,6 +186,12 @@ class Inspector(Node):
 
     async def _execute_inspect(self, goal_handle: ServerGoalHandle) -> Inspect.Result:
         goal = goal_handle.request
+        if not (math.isfinite(goal.timeout_s) and 0.0 <= goal.timeout_s <= MAX_INSPECT_TIMEOUT_S):
+            refused = CountersinkMeasurement(valid=False, reason_code=CountersinkMeasurement.REASON_CAPTURE_FAILED,
+                                             reason=f'timeout_s {goal.timeout_s!r}: give 0 (the node\'s default) '
+                                                    f'or up to {MAX_INSPECT_TIMEOUT_S:g} s')
+            goal_handle.abort()
+            return Inspect.Result(success=False, message=refused.reason, measurement=refused)
         timeout_s = goal.timeout_s if goal.timeout_s > 0 else float(self.get_parameter('inspect_timeout_s').value)
         deadline = time.monotonic() + timeout_s
         failure = CountersinkMeasurement(valid=False, reason_code=CountersinkMeasurement.REASON_TIMEOUT)

@@ -134,6 +134,14 @@ def _coarse(image: Image, config: MeasureConfig, scale: float) -> tuple[float, f
     if darker > 0.7 * brighter:
         raise _RefusedError(Reason.NO_HOLE, f'nothing in view is much darker than the surface '
                                        f'({darker:.0f} vs {brighter:.0f} grey levels)')
+    # The backlit view this inspector reads has a bright panel round a dark cone. Under a ring
+    # light the cone shines on a dark panel: the frame of the image is then mostly dark.
+    frame = np.concatenate([dark[0], dark[-1], dark[:, 0], dark[:, -1]])
+    if np.mean(frame > 0) > 0.5:
+        raise _RefusedError(Reason.NO_HOLE, 'inverted contrast: the surface round the image is darker than '
+                                            'what it frames (a bright countersink on a dark panel, as a ring '
+                                            'light shows it); this inspector measures a dark countersink '
+                                            'on a bright panel')
     dark = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     count, labels, stats, centroids = cv2.connectedComponentsWithStats(dark, connectivity=8)
     low, high = config.top_diameter_range_mm
@@ -283,10 +291,14 @@ def _judge(top: _Circle, bore: _Circle, top_mm: float, bore_mm: float,
     return None
 
 
-def decode_mono8(encoding: str, width: int, height: int, step: int, data: bytes) -> Image | Measurement:
+def decode_mono8(encoding: str, width: int, height: int, step: int, data: bytes, *,
+                 max_bytes: int | None = None) -> Image | Measurement:
     """The pixels of a sensor_msgs/Image's fields as a 2-D array, or the Measurement that refuses them."""
     if encoding != 'mono8':
         return Measurement(False, Reason.BAD_ENCODING, f'encoding {encoding!r} is not mono8')
+    if max_bytes is not None and len(data) > max_bytes:
+        return Measurement(False, Reason.SIZE_MISMATCH, f'{len(data)} bytes of image, more than max_image_bytes '
+                                                        f'{max_bytes}')
     if width <= 0 or height <= 0 or step < width or len(data) != step * height:
         return Measurement(False, Reason.SIZE_MISMATCH,
                            f'{width} x {height} with step {step} needs {step * height} bytes, got {len(data)}')

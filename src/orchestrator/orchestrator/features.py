@@ -195,6 +195,7 @@ class Record:
     channels: dict[str, ChannelData]
     complete: bool = True
     incomplete_reason: str = ''
+    refused_blocks: tuple[str, ...] = ()  # blocks not assembled, and why (the record is not valid)
 
 
 @dataclasses.dataclass
@@ -204,6 +205,7 @@ class _OpenRecord:
     blocks: dict[str, dict[int, Block]] = dataclasses.field(
         default_factory=lambda: {channel: {} for channel in CHANNELS})
     ended: set[str] = dataclasses.field(default_factory=set)
+    refused: list[str] = dataclasses.field(default_factory=list)
 
 
 def _assemble_channel(blocks: dict[int, Block], ended: bool) -> ChannelData:
@@ -249,10 +251,12 @@ class RecordAssembler:
     [True, True, True, True, False]
     """
 
-    def __init__(self, *, max_open_records: int = 4, remembered_records: int = 256) -> None:
+    def __init__(self, *, max_open_records: int = 4, remembered_records: int = 256,
+                 max_record_s: float = 120.0) -> None:
         if max_open_records < 1:
             raise ValueError('max_open_records must be at least 1')
         self.max_open_records = max_open_records
+        self.max_record_s = max_record_s
         self._open: collections.OrderedDict[str, _OpenRecord] = collections.OrderedDict()
         self._closed: collections.deque[str] = collections.deque(maxlen=remembered_records)
         self._evicted: list[Record] = []
@@ -278,12 +282,32 @@ class RecordAssembler:
                     oldest, f'closed when more than {self.max_open_records} records were open'))
             record = self._open[block.record_id] = _OpenRecord(block, now_s)
         record.last_activity_s = now_s
-        record.blocks[block.channel].setdefault(block.first_sample_index, block)
+        problem = self._block_problem(block, record.blocks[block.channel])
+        if problem:
+            # Kept out of the samples (a NaN or a wild index would poison them) but named: the
+            # record's signals cannot be trusted, so its features are published as not valid.
+            record.refused.append(f'{block.channel}: block at sample {block.first_sample_index} refused: {problem}')
+        else:
+            record.blocks[block.channel].setdefault(block.first_sample_index, block)
         if block.end_of_record:
             record.ended.add(block.channel)
         if len(record.ended) == len(CHANNELS):
             return self._close(block.record_id, '')
         return None
+
+    def _block_problem(self, block: Block, earlier: dict[int, Block]) -> str:
+        """Why a block cannot be assembled ('' if it can)."""
+        rate = block.sample_rate_hz
+        if not (math.isfinite(rate) and 0.0 < rate <= 1e7):
+            return f'sample rate {rate!r} Hz'
+        if earlier and (other := next(iter(earlier.values())).sample_rate_hz) != rate:
+            return f'sample rate {rate:g} Hz, the channel\'s earlier blocks {other:g} Hz'
+        if block.first_sample_index + block.data.size > self.max_record_s * rate:
+            return (f'{block.first_sample_index + block.data.size} samples reach beyond the longest record '
+                    f'({self.max_record_s:g} s)')
+        if not np.all(np.isfinite(block.data)):
+            return f'{int(np.count_nonzero(~np.isfinite(block.data)))} non-finite samples'
+        return ''
 
     def close(self, record_id: str, reason: str = 'closed before its end') -> Record | None:
         """Force-close an open record as incomplete (None if it is not open)."""
@@ -310,14 +334,16 @@ class RecordAssembler:
         self._closed.append(record_id)
         channels = {c: _assemble_channel(record.blocks[c], c in record.ended) for c in CHANNELS}
         starts = [min(bs.values(), key=lambda b: b.first_sample_index) for bs in record.blocks.values() if bs]
-        start_ns = min(b.stamp_ns - round(b.first_sample_index * 1e9 / b.sample_rate_hz) for b in starts)
+        start_ns = min((b.stamp_ns - round(b.first_sample_index * 1e9 / b.sample_rate_hz) for b in starts),
+                       default=record.first.stamp_ns)
         complete = len(record.ended) == len(CHANNELS)
         if not complete:
             unended = ', '.join(c for c in CHANNELS if c not in record.ended)
             reason = f'{reason}; no end of record on {unended}'
         first = record.first
         return Record(record_id, first.panel, first.hole, first.cut, start_ns, channels,
-                      complete=complete, incomplete_reason='' if complete else reason)
+                      complete=complete, incomplete_reason='' if complete else reason,
+                      refused_blocks=tuple(record.refused))
 
 
 # -- descriptors
@@ -653,7 +679,8 @@ def channel_issues(name: str, channel: ChannelData, config: FeatureConfig = DEFA
 def check_quality(record: Record, config: FeatureConfig = DEFAULT_CONFIG) -> dict[str, list[str]]:
     """Issues per channel of a record, plus ``''`` for the record's own (incomplete)."""
     issues = {name: channel_issues(name, record.channels[name], config) for name in CHANNELS}
-    issues[''] = [] if record.complete else [f'record incomplete ({record.incomplete_reason})']
+    issues[''] = ([] if record.complete else [f'record incomplete ({record.incomplete_reason})']) + list(
+        record.refused_blocks)
     return issues
 
 

@@ -497,6 +497,9 @@ class Orchestrator(Node):
         response.success, response.campaign_id = True, campaign_id
         response.message = (f'{"resumed" if request.resume else "started"} campaign {campaign_id}: '
                             f'{len(holes)} holes')
+        if request.resume and journal.cut_short:
+            response.message += (f'; the journal\'s last line, cut short by a crash, was ignored '
+                                 f'({len(journal.cut_short)} bytes)')
         self.get_logger().info(response.message)
         return response
 

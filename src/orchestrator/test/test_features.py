@@ -460,3 +460,23 @@ def test_blocks_received_before_the_clock_started_are_timed_from_its_first_readi
     assembler.add(blocks_of(scenario, simulated(scenario, cut), cut, record_id='again')[0], now_s=900.0)
     assert assembler.close_stale(now_s=10.0, timeout_s=5.0) == []
     assert len(assembler.close_stale(now_s=15.1, timeout_s=5.0)) == 1
+
+
+@pytest.mark.parametrize(('spoil', 'issue'), [
+    ({'data': np.full(BLOCK, np.nan, np.float32)}, f'refused: {BLOCK} non-finite samples'),
+    ({'sample_rate_hz': 0.0}, 'refused: sample rate 0.0 Hz'),
+    ({'sample_rate_hz': math.inf}, 'refused: sample rate inf Hz'),
+    ({'sample_rate_hz': 2 * RATES['ae_rms']}, "the channel's earlier blocks 10000 Hz"),
+    ({'first_sample_index': 10**15}, 'beyond the longest record (120 s)'),
+])
+def test_a_spoilt_block_is_kept_out_and_named_and_the_record_not_valid(
+        scenario: Scenario, spoil: dict[str, object], issue: str) -> None:
+    cut = CellWorld(ProcessModel(scenario)).cut(3, 11, 2.0)
+    blocks = blocks_of(scenario, simulated(scenario, cut), cut)
+    where = next(i for i, b in enumerate(blocks) if b.channel == 'ae_rms' and b.first_sample_index > 0)
+    blocks[where] = dataclasses.replace(blocks[where], **spoil)  # type: ignore[arg-type]
+    record = assemble(blocks)
+    assert record.complete and len(record.refused_blocks) == 1 and issue in record.refused_blocks[0]
+    features = extract_features(record)
+    assert not features.signal_valid and any(issue in i for i in features.quality_issues)
+    assert np.all(np.isfinite(features.values))
