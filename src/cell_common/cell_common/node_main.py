@@ -120,11 +120,20 @@ def _wake_sleepers() -> None:
         context._call_on_shutdown_callbacks()  # private: rclpy has no public way (see the module doc)
 
 
+def _destroy_context() -> None:
+    """Finalise the default context now, not at the interpreter's exit (which may never collect it):
+    its DDS participant then says goodbye, and the other processes drop this node at once instead of
+    at the end of its lease (20 s; a test saw a SIGTERMed node listed 10 s after its exit)."""
+    context = rclpy.get_default_context()
+    if context.handle is not None and not context.ok():
+        context.destroy()
+
+
 def _clean_up(executor: Executor | None, node: Node | None) -> None:
     """Shut down executor, node and context; each step is idempotent, so an interrupted one is redone."""
     for step in (_wake_sleepers, executor.shutdown if executor is not None else None,
                  node.destroy_node if node is not None else None,
-                 rclpy.try_shutdown):
+                 rclpy.try_shutdown, _destroy_context):
         while step is not None:
             try:
                 step()
