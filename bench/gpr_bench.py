@@ -7,8 +7,12 @@ stream is 300 usable holes of the campaign of seed 0, in order; the 200 held out
 usable holes of seed 1's campaign (another scenario seed: other panel offsets and random draws).
 
 - ours (gpr_service.model, one thread as the node runs): the dataset grown one labelled row at a
-  time from 43 to 300, a refit after each (table 2, lines 12-13) -> refit time per row; held-out
-  RMSE and NLPD (with std_y) at 300 rows; in-process predict time of one row;
+  time from 43 to 300, a Train after each (table 2, lines 12-13), twice: with the fast schedule
+  (``FAST``: features re-selected every 25 rows, the working model's hyperparameters every 4, the
+  posterior of every row in between) and with the baseline (GprConfig's defaults: everything at
+  every row) -> time of the warm refits (p50, p95, max), of the cold fits and of one cold fit of all
+  300 rows; held-out RMSE, NLPD
+  (with std_y) and +-2 std_y coverage at 300 rows, of both; in-process predict time of one row;
 - the ROS service: a ``gpr`` node in its own ROS domain, trained with the same 300 rows, then
   200 Predict calls of one row each -> round trip time;
 - scikit-learn's GaussianProcessRegressor (ConstantKernel x RBF with one lengthscale per feature + WhiteKernel,
@@ -17,9 +21,10 @@ usable holes of seed 1's campaign (another scenario seed: other panel offsets an
   rows some 20 minutes) in a second process while ours
   grows, on the other core. Both models' held-out figures are printed at every one of those sizes.
 
-JSON: refit_ms_p50, refit_ms_p95, refit_ms_max, cold_fits, predict_ms_p50, predict_rtt_ms_p50,
-predict_rtt_ms_p95, heldout_rmse, heldout_rmse_constant (the training labels' mean, a model that
-learns nothing), heldout_nlpd, heldout_coverage_2sigma, sklearn_fit_ms_p50,
+JSON: refit_ms_p50, refit_ms_p95, refit_ms_max (warm refits), cold_fits, cold_fit_s_max, cold_fit_s_at_300 (the fast
+schedule; the same with a baseline_ prefix for the baseline, and baseline_heldout_*), predict_ms_p50,
+predict_rtt_ms_p50, predict_rtt_ms_p95, heldout_rmse, heldout_rmse_constant (the training labels'
+mean, a model that learns nothing), heldout_nlpd, heldout_coverage_2sigma, sklearn_fit_ms_p50,
 sklearn_heldout_rmse, sklearn_heldout_nlpd (at the largest sklearn size) with ours at that size
 (heldout_rmse_at_sklearn_size, heldout_nlpd_at_sklearn_size), sklearn_sizes,
 speedup_vs_sklearn (sklearn fit p50 / our refit p50).
@@ -126,27 +131,50 @@ def arrays(prediction: Prediction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return prediction.mean, prediction.std_f, prediction.std_y
 
 
-def grow_beside_sklearn(x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, sizes: list[int]) -> tuple[
-        GprModel, list[tuple[int, float, bool]], dict[int, tuple[np.ndarray, ...]], list[dict[str, Any]]]:
-    """Our model grown row by row (refit per row) while scikit-learn fits in a second process."""
-    context = multiprocessing.get_context('spawn')
-    with context.Pool(1) as pool:
-        sklearn_job = pool.apply_async(sklearn_fits, (x_train, y_train, x_test, sizes))
-        model = GprModel('model1', GprConfig())
-        names = [f'f{i:03d}' for i in range(FEATURES)]
-        model.train([f's{i}' for i in range(INITIAL)], x_train[:INITIAL], y_train[:INITIAL], names)
-        refits: list[tuple[int, float, bool]] = []
-        ours_at: dict[int, tuple[np.ndarray, ...]] = {}
-        if INITIAL in sizes:
-            ours_at[INITIAL] = arrays(model.predict(x_test))
-        for i in tqdm(range(INITIAL, ROWS), desc='grow 43 -> 300, refit per row', unit='row'):
-            report = model.train([f's{i}'], x_train[i], y_train[i:i + 1])
-            assert report is not None
-            refits.append((i + 1, report.fit_time_s, report.cold))
-            if i + 1 in sizes:
-                ours_at[i + 1] = arrays(model.predict(x_test))
-        print('waiting for scikit-learn ...', flush=True)
-        return model, refits, ours_at, sklearn_job.get()
+# The fit schedule measured against the baseline (GprConfig's defaults: selection, hyperparameters
+# and posterior at every row, stage A's optimiser to scipy's default tolerance).
+FAST: dict[str, Any] = {'selection_every': 25, 'hyper_every': 4, 'selection_ftol': 1e-5}
+
+
+def grow(config: GprConfig, x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, sizes: list[int], *,
+         label: str) -> tuple[GprModel, list[tuple[int, float, bool]], dict[int, tuple[np.ndarray, ...]]]:
+    """Our model grown row by row from 43 to 300, a Train (refit) per row."""
+    model = GprModel('model1', config)
+    names = [f'f{i:03d}' for i in range(FEATURES)]
+    model.train([f's{i}' for i in range(INITIAL)], x_train[:INITIAL], y_train[:INITIAL], names)
+    refits: list[tuple[int, float, bool]] = []
+    ours_at: dict[int, tuple[np.ndarray, ...]] = {}
+    if INITIAL in sizes:
+        ours_at[INITIAL] = arrays(model.predict(x_test))
+    for i in tqdm(range(INITIAL, ROWS), desc=f'{label}: grow 43 -> 300, a Train per row', unit='row'):
+        report = model.train([f's{i}'], x_train[i], y_train[i:i + 1])
+        assert report is not None
+        refits.append((i + 1, report.fit_time_s, report.cold))
+        if i + 1 in sizes:
+            ours_at[i + 1] = arrays(model.predict(x_test))
+    return model, refits, ours_at
+
+
+def refit_figures(refits: list[tuple[int, float, bool]]) -> dict[str, float]:
+    warm = np.array([t for _, t, cold in refits if not cold]) * 1e3
+    cold = np.array([t for _, t, c in refits if c] or [math.nan])
+    return {'refit_ms_p50': float(np.percentile(warm, 50)), 'refit_ms_p95': float(np.percentile(warm, 95)),
+            'refit_ms_max': float(warm.max()), 'cold_fits': int(sum(c for *_, c in refits)),
+            'cold_fit_s_max': float(cold.max())}
+
+
+def cold_fit_s(config: GprConfig, x_train: np.ndarray, y_train: np.ndarray) -> float:
+    """Seconds of one cold fit of all the training rows (its cross-validation included)."""
+    model = GprModel('model1', config)
+    began = time.perf_counter()
+    model.train([f's{i}' for i in range(len(y_train))], x_train, y_train, [f'f{i:03d}' for i in range(FEATURES)])
+    return time.perf_counter() - began
+
+
+def heldout_figures(model: GprModel, x_test: np.ndarray, y_test: np.ndarray) -> dict[str, float]:
+    mean, _, std_y = arrays(model.predict(x_test))
+    return {'heldout_rmse': float(np.sqrt(np.mean((mean - y_test) ** 2))), 'heldout_nlpd': nlpd(y_test, mean, std_y),
+            'heldout_coverage_2sigma': float(np.mean(np.abs(mean - y_test) <= 2 * std_y))}
 
 
 def main() -> None:
@@ -162,22 +190,42 @@ def main() -> None:
     x, y = make_data()
     x_train, y_train, x_test, y_test = x[:ROWS], y[:ROWS], x[ROWS:], y[ROWS:]
 
-    model, refits, ours_at, sklearn = grow_beside_sklearn(x_train, y_train, x_test, sizes)
+    # scikit-learn fits in a second process, on the other core, while both schedules grow.
+    with multiprocessing.get_context('spawn').Pool(1) as pool:
+        sklearn_job = pool.apply_async(sklearn_fits, (x_train, y_train, x_test, sizes))
+        model, refits, ours_at = grow(GprConfig(**FAST), x_train, y_train, x_test, sizes, label='fast schedule')
+        base_model, base_refits, _ = grow(GprConfig(), x_train, y_train, x_test, sizes, label='baseline')
+        cold_s = {'fast': cold_fit_s(GprConfig(**FAST), x_train, y_train), 'baseline': cold_fit_s(GprConfig(), x_train,
+                                                                                                      y_train)}
+        print('waiting for scikit-learn ...', flush=True)
+        sklearn: list[dict[str, Any]] = sklearn_job.get()
+    fast, base = refit_figures(refits), refit_figures(base_refits)
+    fast['cold_fit_s_at_300'], base['cold_fit_s_at_300'] = cold_s['fast'], cold_s['baseline']
+    fast_heldout, base_heldout = heldout_figures(model, x_test, y_test), heldout_figures(base_model, x_test, y_test)
 
     predict_times = []
     for row in x_test[:200]:
         began = time.perf_counter()
         model.predict(row)
         predict_times.append(time.perf_counter() - began)
-    mean, _, std_y = arrays(model.predict(x_test))
     rtt = [] if args.no_ros else ros_round_trip(x_train, y_train)
 
-    refit_ms = np.array([t for _, t, _ in refits]) * 1e3
-    print(f'\nrefits 44..300 rows: p50 {np.percentile(refit_ms, 50):.0f} ms, p95 {np.percentile(refit_ms, 95):.0f} ms, '
-          f'max {refit_ms.max():.0f} ms, {sum(c for *_, c in refits)} cold')
+    print(f'\nTrain of one new row, 44..300 rows, {FEATURES} features; warm (not cold) refits, and cold fits:')
+    print(f'{"schedule":>9} {"warm p50":>9} {"p95":>6} {"max":>6} {"cold":>5} {"cold max":>9} {"cold@300":>9} '
+          f'{"rmse":>7} {"nlpd":>7} {"cover":>6}')
+    for label, timing, held in (('fast', fast, fast_heldout), ('baseline', base, base_heldout)):
+        print(f'{label:>9} {timing["refit_ms_p50"]:7.1f}ms {timing["refit_ms_p95"]:4.0f}ms '
+              f'{timing["refit_ms_max"]:4.0f}ms {timing["cold_fits"]:5d} {timing["cold_fit_s_max"]:8.2f}s '
+              f'{timing["cold_fit_s_at_300"]:8.2f}s '
+              f'{held["heldout_rmse"]:7.4f} '
+              f'{held["heldout_nlpd"]:7.3f} {held["heldout_coverage_2sigma"]:6.3f}')
+    print(f'fast schedule: {FAST}; ratios to the baseline: warm p50 '
+          f'{fast["refit_ms_p50"] / base["refit_ms_p50"]:.3f}, held-out rmse '
+          f'{fast_heldout["heldout_rmse"] / base_heldout["heldout_rmse"]:.3f}, nlpd difference '
+          f'{fast_heldout["heldout_nlpd"] - base_heldout["heldout_nlpd"]:+.3f}')
     for lo, hi in ((44, 100), (101, 200), (201, 300)):
-        chunk = [t * 1e3 for n, t, c in refits if lo <= n <= hi and not c]
-        print(f'  warm refits at {lo}-{hi} rows: p50 {np.median(chunk):.0f} ms')
+        chunk = [t * 1e3 for n, t, c in base_refits if lo <= n <= hi and not c]
+        print(f'  baseline warm refits at {lo}-{hi} rows: p50 {np.median(chunk):.0f} ms')
     print(f'selected features: {len(model.state.selected)}; noise std {model.fitted.noise_std_mm:.4f} mm'
           if model.fitted else '')
     print(f'{"rows":>5} {"ours rmse":>10} {"ours nlpd":>10} {"sk fit s":>9} {"sk rmse":>8} {"sk nlpd":>8}')
@@ -193,16 +241,12 @@ def main() -> None:
     sk_mean, sk_std = np.array(last['predicted']), np.array(last['std'])
     sklearn_fit_p50 = float(np.median([r['fit_ms'] for r in sklearn]))
     figures: dict[str, Any] = {
-        'refit_ms_p50': float(np.percentile(refit_ms, 50)),
-        'refit_ms_p95': float(np.percentile(refit_ms, 95)),
-        'refit_ms_max': float(refit_ms.max()),
-        'cold_fits': int(sum(c for *_, c in refits)),
+        **fast, **{f'baseline_{key}': value for key, value in base.items()},
+        'fast_schedule': FAST,
         'predict_ms_p50': float(np.median(predict_times) * 1e3),
         'predict_rtt_ms_p50': float(np.median(rtt) * 1e3) if rtt else None,
         'predict_rtt_ms_p95': float(np.percentile(rtt, 95) * 1e3) if rtt else None,
-        'heldout_rmse': float(np.sqrt(np.mean((mean - y_test) ** 2))),
-        'heldout_nlpd': nlpd(y_test, mean, std_y),
-        'heldout_coverage_2sigma': float(np.mean(np.abs(mean - y_test) <= 2 * std_y)),
+        **fast_heldout, **{f'baseline_{key}': value for key, value in base_heldout.items()},
         # What a model that learns nothing from the features would do: the training labels' mean.
         'heldout_rmse_constant': float(np.sqrt(np.mean((y_train.mean() - y_test) ** 2))),
         'sklearn_fit_ms_p50': sklearn_fit_p50,
@@ -211,7 +255,7 @@ def main() -> None:
         'heldout_rmse_at_sklearn_size': float(np.sqrt(np.mean((ours_at[last['size']][0] - y_test) ** 2))),
         'heldout_nlpd_at_sklearn_size': nlpd(y_test, ours_at[last['size']][0], ours_at[last['size']][2]),
         'sklearn_sizes': sizes,
-        'speedup_vs_sklearn': sklearn_fit_p50 / float(np.percentile(refit_ms, 50)),
+        'speedup_vs_sklearn': sklearn_fit_p50 / fast['refit_ms_p50'],
         'rows': ROWS, 'features': FEATURES, 'heldout_rows': HELD_OUT,
     }
     print(f'held out at {ROWS} rows: ours rmse {figures["heldout_rmse"]:.4f} (the training mean '

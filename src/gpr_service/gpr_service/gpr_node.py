@@ -66,6 +66,10 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
     ('restarts', 'Starts of a cold fit (the best is kept).', (1, 100)),
     ('cold_refit_growth', 'Fit cold again when the dataset has grown by this fraction since the last cold fit.',
      (0.01, 100.0)),
+    ('selection_every', 'Rows between feature selections (stage A) on warm refits.', (1, 100000)),
+    ('hyper_every', 'Rows between fits of the working model\'s hyperparameters; the rows between get the '
+     'posterior under the kept ones.', (1, 100000)),
+    ('selection_ftol', 'Relative reduction of the objective at which the selection\'s optimiser stops.', (1e-15, 0.5)),
     ('seed', 'Seed of the cold fits\' jittered starts.', (0, 2**31 - 1)),
     ('max_dataset_rows', 'Most rows a model\'s dataset may hold; a Train beyond is refused.', (2, 1000000)),
     ('max_predict_rows', 'Most rows one Predict may ask.', (1, 10000000)),
@@ -283,7 +287,10 @@ class Gpr(Node):
             response.selected_features = [model.feature_names[i] for i in report.selected]
             response.fit_time_s = report.fit_time_s
             response.log_marginal_likelihood = report.log_marginal_likelihood
-            hosted.message = (f'{"cold" if report.cold else "warm"} fit of {report.dataset_size} rows in '
+            kind = report.kind or ('cold' if report.cold else 'warm')
+            what = {'working': 'warm fit of the working model (selection kept)',
+                    'posterior': 'posterior update (hyperparameters kept)'}.get(kind, f'{kind} fit')
+            hosted.message = (f'{what} of {report.dataset_size} rows in '
                               f'{report.fit_time_s:.2f} s, {len(report.selected)} features '
                               f'(overlap with the previous subset {report.selection_overlap:.2f})')
         response.model_version = model.fitted.version if model.fitted else 0

@@ -119,6 +119,16 @@ class GprConfig:
     cold_maxiter: int = 300
     restarts: int = 2
     cold_refit_growth: float = 0.25
+    # A warm refit re-selects the features (stage A, an ARD over every feature: most of a refit's
+    # cost) only once this many rows came since the last selection, and fits the working model's
+    # hyperparameters only every ``hyper_every`` rows; the rows between get the posterior of the
+    # new data under the hyperparameters kept (an exact GP conditioned on every row). 1 and 1:
+    # everything at every row.
+    selection_every: int = 1
+    hyper_every: int = 1
+    # Relative reduction of the objective at which stage A's optimiser stops (scipy's L-BFGS-B
+    # ftol; its default 2.2e-9 spends half of a cold fit's iterations below 1e-6).
+    selection_ftol: float = 2.2e-9
     seed: int = 0
     # Bounds of what a request may ask: an exact GP costs N^3 to fit and N x d to predict, so a
     # dataset past a few thousand rows (or one request of 10^6) is refused before it is built.
@@ -137,6 +147,8 @@ class GprConfig:
             (min(self.warm_maxiter, self.working_warm_maxiter, self.cold_maxiter) >= 1, 'maxiter must be >= 1'),
             (self.restarts >= 1, 'restarts must be >= 1'),
             (self.cold_refit_growth > 0.0, 'cold_refit_growth must be > 0'),
+            (min(self.selection_every, self.hyper_every) >= 1, 'selection_every and hyper_every must be >= 1'),
+            (0.0 < self.selection_ftol < 1.0, 'selection_ftol must be in (0, 1)'),
             (self.noise_prior_mm > 0.0, 'noise_prior_mm must be > 0'),
             (self.working_kernel in ('se', 'ard'), "working_kernel must be 'se' or 'ard'"),
             (self.calibration_folds == 0 or self.calibration_folds >= 2, 'calibration_folds must be 0 or >= 2'),
@@ -243,7 +255,7 @@ def negative_objective(kernel: ScaleKernel, likelihood: GaussianLikelihood, x: t
 
 
 def fit_hyper(x: torch.Tensor, y: torch.Tensor, starts: list[Hyper], noise_floor: float,
-              maxiter: int, *, noise_prior_loc: float = -4.0) -> tuple[Hyper, float]:
+              maxiter: int, *, noise_prior_loc: float = -4.0, ftol: float | None = None) -> tuple[Hyper, float]:
     """Maximise the objective from each start; return the best hyperparameters and objective.
 
     Starts with a single lengthscale fit an isotropic kernel.
@@ -278,7 +290,7 @@ def fit_hyper(x: torch.Tensor, y: torch.Tensor, starts: list[Hyper], noise_floor
         vector = np.concatenate([raw.detach().reshape(-1).numpy() for raw in raws])
         vector = np.clip(vector, [b[0] for b in bounds], [b[1] for b in bounds])
         result = minimize(evaluate, vector, jac=True, method='L-BFGS-B', bounds=bounds,
-                          options={'maxiter': maxiter})
+                          options={'maxiter': maxiter} | ({'ftol': ftol} if ftol else {}))
         value, _ = evaluate(result.x)
         if math.isfinite(value) and value < 1e10 and (best is None or value < best[1]):
             best = (get_hyper(kernel, likelihood), value)
@@ -359,6 +371,9 @@ class FitReport:
     log_marginal_likelihood: float  # of the working model, in mm units
     noise_std_mm: float
     variance_scale: float = 1.0  # the cross-validated calibration of the predictive variance
+    # 'cold', 'warm' (selection and hyperparameters refitted), 'working' (hyperparameters of the
+    # working model only) or 'posterior' (the hyperparameters kept, the posterior of every row)
+    kind: str = ''
 
 
 @dataclass(frozen=True)
@@ -380,6 +395,8 @@ class _FitState:
     hyper_working: Hyper | None = None
     selected: list[int] = field(default_factory=list)
     cold_size: int = 0
+    selection_size: int = 0  # dataset size at the last feature selection (stage A)
+    hyper_size: int = 0  # ... and at the last fit of the working model's hyperparameters
     variance_scale: float = 1.0
     # Sums of squared z-scores (unit variance scale) and their counts: the last cold fit's
     # cross-validation, and the rows scored before they were learnt.
@@ -583,8 +600,18 @@ class GprModel:
         scaling = _Scaling(state.x_mean, state.x_std, y_mean, y_std, config)
         x, y = scaling.tensors(self.x, self.y)
         rng = np.random.default_rng([config.seed, self.size])
-        hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling, rng=rng,
-                                                              restarts=config.restarts)
+        select = cold or state.hyper_working is None or self.size - state.selection_size >= config.selection_every
+        if select or self.size - state.hyper_size >= config.hyper_every:
+            kind = 'cold' if cold else 'warm' if select else 'working'
+            hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling, rng=rng,
+                                                                  restarts=config.restarts, select=select)
+            state.hyper_size = self.size
+            if select:
+                state.selection_size = self.size
+        else:
+            assert state.hyper_working is not None
+            kind, hyper_all, newly, selected, hyper_working = ('posterior', state.hyper_all, [], state.selected,
+                                                               state.hyper_working)
         if cold:
             state.cv_squares, state.cv_count = self._calibrate(scaling)
         count = state.cv_count + state.prequential_count
@@ -603,7 +630,8 @@ class GprModel:
         self.version += 1
         self.fitted = fitted
         self.last_report = FitReport(self.version, cold, time.perf_counter() - began, self.size, selected, newly,
-                                     overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm, variance_scale)
+                                     overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm, variance_scale,
+                                     kind)
         return self.last_report
 
     def _calibrate(self, scaling: _Scaling) -> tuple[float, int]:
@@ -636,6 +664,7 @@ class GprModel:
         meta: dict[str, Any] = {'name': self.name, 'config': asdict(self.config), 'version': self.version,
                                 'feature_names': self.feature_names, 'selected': self.state.selected,
                                 'cold_size': self.state.cold_size, 'variance_scale': self.state.variance_scale,
+                                'selection_size': self.state.selection_size, 'hyper_size': self.state.hyper_size,
                                 'calibration': [self.state.cv_squares, self.state.cv_count,
                                                 self.state.prequential_squares, self.state.prequential_count]}
         arrays = {'ids': np.array(self.ids, dtype=str), 'x': self.x, 'y': self.y}
@@ -667,6 +696,9 @@ class GprModel:
         model.version = int(meta['version'])
         state = model.state
         state.selected, state.cold_size = [int(i) for i in meta['selected']], int(meta['cold_size'])
+        # Files written before these sizes were kept: as if selected and fitted at the last cold fit.
+        state.selection_size = int(meta.get('selection_size', state.cold_size))
+        state.hyper_size = int(meta.get('hyper_size', state.cold_size))
         state.variance_scale = float(meta.get('variance_scale', 1.0))
         cv_squares, cv_count, prequential_squares, prequential_count = meta.get('calibration', [0.0, 0, 0.0, 0])
         state.cv_squares, state.cv_count = float(cv_squares), int(cv_count)
@@ -714,12 +746,16 @@ class _Scaling:
 
 
 def _stages(x: torch.Tensor, y: torch.Tensor, state: _FitState, *, cold: bool, scaling: _Scaling,
-            rng: np.random.Generator, restarts: int) -> tuple[Hyper | None, list[int], list[int], Hyper]:
-    """Stage A (ARD on every feature, selection grown from ``state.selected``) and stage B (the
-    working model on the selection), from ``state``'s hyperparameters unless ``cold``."""
+            rng: np.random.Generator, restarts: int,
+            select: bool = True) -> tuple[Hyper | None, list[int], list[int], Hyper]:
+    """Stage A (ARD on every feature, selection grown from ``state.selected``; skipped unless
+    ``select``) and stage B (the working model on the selection), from ``state``'s
+    hyperparameters unless ``cold``."""
     config, floor, noise_loc = scaling.config, scaling.floor, scaling.noise_loc
     d = x.shape[1]
-    if d <= config.min_feature_subset:
+    if not select and not cold and state.selected:
+        selected, newly, hyper_all = list(state.selected), [], state.hyper_all
+    elif d <= config.min_feature_subset:
         selected, newly, hyper_all = list(range(d)), list(range(d)), None
     else:
         default = Hyper(np.full(d, math.sqrt(d)), 1.0, max(0.1, 2 * floor))
@@ -728,10 +764,12 @@ def _stages(x: torch.Tensor, y: torch.Tensor, state: _FitState, *, cold: bool, s
                                   for _ in range(restarts - 1)]
             if state.hyper_all is not None:
                 starts.append(state.hyper_all)
-            hyper_all, _ = fit_hyper(x, y, starts, floor, config.cold_maxiter, noise_prior_loc=noise_loc)
+            hyper_all, _ = fit_hyper(x, y, starts, floor, config.cold_maxiter, noise_prior_loc=noise_loc,
+                                     ftol=config.selection_ftol)
         else:
             assert state.hyper_all is not None
-            hyper_all, _ = fit_hyper(x, y, [state.hyper_all], floor, config.warm_maxiter, noise_prior_loc=noise_loc)
+            hyper_all, _ = fit_hyper(x, y, [state.hyper_all], floor, config.warm_maxiter, noise_prior_loc=noise_loc,
+                                     ftol=config.selection_ftol)
         newly = select_features(hyper_all.lengthscale, config)
         selected = grow_subset(state.selected, newly, hyper_all.lengthscale, config.max_feature_subset)
 

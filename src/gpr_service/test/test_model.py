@@ -320,3 +320,32 @@ def test_requests_beyond_the_bounds_are_refused_and_change_nothing() -> None:
     assert model.size == 20 and model.predict(x[:5]).mean.shape == (5,)
     with pytest.raises(GprError, match='max_dataset_rows must be >= min_fit_samples'):
         GprConfig(max_dataset_rows=5)
+
+
+def test_the_fit_schedule_selects_and_refits_hyperparameters_every_k_rows() -> None:
+    config = GprConfig(min_feature_subset=2, max_feature_subset=3, selection_every=4, hyper_every=2, restarts=1,
+                       cold_refit_growth=10.0)
+    model = GprModel('m', config)
+    x, y = sparse_problem(30, 6, (1, 4))
+    model.train([f's{i}' for i in range(20)], x[:20], y[:20], names(6))
+    assert model.last_report is not None and model.last_report.kind == 'cold'
+    kinds = []
+    for i in range(20, 28):
+        before = model.state.hyper_working
+        report = model.train([f's{i}'], x[i], y[i:i + 1])
+        assert report is not None
+        kinds.append(report.kind)
+        if report.kind == 'posterior':  # the kept hyperparameters, the posterior of every row
+            assert model.state.hyper_working is before and model.fitted is not None
+            assert model.fitted.dataset_size == i + 1
+    assert kinds == ['posterior', 'working', 'posterior', 'warm', 'posterior', 'working', 'posterior', 'warm']
+    # The posterior-only fit is the exact GP of every row under the kept hyperparameters.
+    fitted = model.fitted
+    assert fitted is not None and model.state.x_mean is not None and model.state.x_std is not None
+    again = FittedGp(features=fitted.features, x_mean=model.state.x_mean, x_std=model.state.x_std,
+                     y_mean=fitted.y_mean, y_std=fitted.y_std, hyper=fitted.hyper, x_train=model.x,
+                     y_train=model.y, noise_floor=fitted.noise_floor, version=0,
+                     variance_scale=fitted.variance_scale)
+    assert np.allclose(again.predict(x[28:])[0], fitted.predict(x[28:])[0], rtol=0, atol=1e-12)
+    with pytest.raises(GprError, match='selection_every and hyper_every must be >= 1'):
+        GprConfig(hyper_every=0)

@@ -83,3 +83,18 @@ def test_set_aside_keeps_the_file(tmp_path: Path) -> None:
     path = store.save(trained(), tmp_path)
     moved = store.set_aside(path, '20261214T000000')
     assert not path.exists() and moved.exists() and moved.name == 'model1.gpr.npz.unusable-20261214T000000'
+
+
+def test_a_reloaded_model_keeps_its_fit_schedule(tmp_path: Path) -> None:
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=(30, 12))
+    y = 2.0 + 0.1 * np.sin(x[:, 2]) + 0.003 * rng.normal(size=30)
+    model = GprModel('model1', GprConfig(min_feature_subset=4, max_feature_subset=6, selection_every=5,
+                                         hyper_every=3, cold_refit_growth=10.0))
+    model.train([f's{i}' for i in range(20)], x[:20], y[:20], [f'c{i}' for i in range(12)])
+    model.train(['s20'], x[20], y[20:21])
+    again = store.load(store.save(model, tmp_path), 'model1')
+    kinds = [[m.train([f's{i}'], x[i], y[i:i + 1]).kind for i in range(21, 26)] for m in (model, again)]  # type: ignore[union-attr]
+    assert kinds[0] == kinds[1] == ['posterior', 'working', 'posterior', 'warm', 'posterior']
+    rows = rng.normal(size=(4, 12))
+    assert_same(model.predict(rows), again.predict(rows))
