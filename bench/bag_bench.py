@@ -11,10 +11,13 @@
   lateness of each publication against its schedule, p50 and p99; and a bag of 20 000 small
   messages at rate 10 000 -> the most messages per second it publishes.
 - writers side by side, offline, the same messages: ours (BagWriter) and the ``rosbags`` package's
-  rosbag2 writer with MCAP storage -> MB per second.
+  rosbag2 writer with MCAP storage, trials taken in turn, into /dev/shm where there is one -> median
+  MB per second of each, and their ratio; and ours without chunk CRCs (``writer_nocrc_mb_per_s``:
+  ours writes each chunk's CRC, as rosbag2's C++ writer does, which rosbags leaves 0).
 
 JSON: record_msgs_per_s, record_mb_per_s, record_lost, record_sent, play_timing_error_ms_p50,
-play_timing_error_ms_p99, play_max_msgs_per_s, writer_mb_per_s, rosbags_writer_mb_per_s.
+play_timing_error_ms_p99, play_max_msgs_per_s, writer_mb_per_s, rosbags_writer_mb_per_s, writer_ratio,
+writer_nocrc_mb_per_s.
 
 Run: tools/in_workspace.sh python bench/bag_bench.py [--rtf 40] [--seconds 10]
 """
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -63,7 +67,7 @@ def record_campaign_mix(probe: GraphProbe, work: Path, rtf: float, seconds: floa
     camera = probe.node.create_publisher(Image, f'{namespace}/camera/image', qos_profile_sensor_data)
     clock = probe.node.create_publisher(Clock, f'{namespace}/clock', QoSProfile(depth=10))
     output = work / 'recorded'
-    command = [str(find_executable('cell_bringup', 'cell')), 'bag', 'record', '-e', f'{namespace}/.*',
+    command = [str(find_executable('cell_campaign', 'cell')), 'bag', 'record', '-e', f'{namespace}/.*',
                '-o', str(output)]
     recorder = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE,  # noqa: S603 (our tool)
                                 stderr=subprocess.STDOUT, text=True)
@@ -140,26 +144,51 @@ def play_figures(probe: GraphProbe, work: Path) -> dict[str, float]:
             'play_max_msgs_per_s': fast.published / (time.perf_counter() - began)}
 
 
+WRITER_TRIALS = 5
+
+
 def writer_figures(work: Path) -> dict[str, float]:
+    """MB/s of ours and of rosbags' writer on the same 4000 blocks (65 MB): the median of
+    ``WRITER_TRIALS`` trials of each, taken in turn (ours, theirs, ours, ...) so that neither gets
+    the warmer page cache or the quieter moment."""
     data = [serialize_message(SensorBlock(channel='accel_z', first_sample_index=i * BLOCK,
                                           data=np.random.default_rng(i).normal(size=BLOCK).astype(np.float32).tolist()))
             for i in range(4000)]
     size = sum(len(d) for d in data)
-    began = time.perf_counter()
-    with BagWriter(work / 'ours') as bag:
-        bag.add_topic(TopicInfo('/daq/accel_z', 'cell_msgs/msg/SensorBlock', [qos_to_dict(qos_profile_sensor_data)]))
-        for i, payload in enumerate(data):
-            bag.write('/daq/accel_z', payload, i * 40_000_000)
-    ours = size / 1e6 / (time.perf_counter() - began)
-    began = time.perf_counter()
-    with RosbagsWriter(work / 'rosbags', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connection = writer.add_connection('/daq/accel_z', 'cell_msgs/msg/SensorBlock',
-                                           msgdef=message_definition('cell_msgs/msg/SensorBlock'),
-                                           rihs01=type_hash('cell_msgs/msg/SensorBlock'))
-        for i, payload in enumerate(data):
-            writer.write(connection, i * 40_000_000, payload)
-    theirs = size / 1e6 / (time.perf_counter() - began)
-    return {'writer_mb_per_s': ours, 'rosbags_writer_mb_per_s': theirs}
+
+    def ours(path: Path, crcs: bool = True) -> float:
+        began = time.perf_counter()
+        with BagWriter(path, chunk_crcs=crcs) as bag:
+            bag.add_topic(TopicInfo('/daq/accel_z', 'cell_msgs/msg/SensorBlock',
+                                    [qos_to_dict(qos_profile_sensor_data)]))
+            for i, payload in enumerate(data):
+                bag.write('/daq/accel_z', payload, i * 40_000_000)
+        return size / 1e6 / (time.perf_counter() - began)
+
+    def theirs(path: Path) -> float:
+        began = time.perf_counter()
+        with RosbagsWriter(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            connection = writer.add_connection('/daq/accel_z', 'cell_msgs/msg/SensorBlock',
+                                               msgdef=message_definition('cell_msgs/msg/SensorBlock'),
+                                               rihs01=type_hash('cell_msgs/msg/SensorBlock'))
+            for i, payload in enumerate(data):
+                writer.write(connection, i * 40_000_000, payload)
+        return size / 1e6 / (time.perf_counter() - began)
+
+    # In memory where the machine has a tmpfs: the writers' own cost, not the disk's writeback
+    # (on disk both writers' trials scatter by a factor of 2).
+    memory = Path('/dev/shm')  # noqa: S108 (only a private mkdtemp directory inside it)
+    with tempfile.TemporaryDirectory(prefix='bag-bench-writers-', dir=memory if memory.is_dir() else work) as where:
+        trials: dict[str, list[float]] = {'ours': [], 'theirs': [], 'ours_nocrc': []}
+        for trial in range(WRITER_TRIALS):
+            for name, write in (('ours', ours), ('theirs', theirs),
+                                ('ours_nocrc', lambda path: ours(path, crcs=False))):
+                trials[name].append(write(Path(where) / f'{name}_{trial}'))
+                shutil.rmtree(Path(where) / f'{name}_{trial}')
+    return {'writer_mb_per_s': float(np.median(trials['ours'])),
+            'rosbags_writer_mb_per_s': float(np.median(trials['theirs'])),
+            'writer_ratio': float(np.median(trials['ours']) / np.median(trials['theirs'])),
+            'writer_nocrc_mb_per_s': float(np.median(trials['ours_nocrc']))}
 
 
 def main() -> None:
@@ -180,8 +209,10 @@ def main() -> None:
         print(f'play at rate 1: lateness p50 {figures["play_timing_error_ms_p50"]:.3f} ms, '
               f'p99 {figures["play_timing_error_ms_p99"]:.3f} ms; at most {figures["play_max_msgs_per_s"]:.0f} msgs/s')
         figures.update(writer_figures(work))
-        print(f'writers, same 4000 SensorBlocks of {BLOCK} samples: ours {figures["writer_mb_per_s"]:.0f} MB/s, '
-              f'rosbags {figures["rosbags_writer_mb_per_s"]:.0f} MB/s')
+        print(f'writers, same 4000 SensorBlocks of {BLOCK} samples, median of {WRITER_TRIALS} trials each: ours '
+              f'{figures["writer_mb_per_s"]:.0f} MB/s, rosbags {figures["rosbags_writer_mb_per_s"]:.0f} MB/s '
+              f'(ours / rosbags {figures["writer_ratio"]:.2f}); ours without chunk CRCs '
+              f'{figures["writer_nocrc_mb_per_s"]:.0f} MB/s')
     print(json.dumps(figures))
 
 

@@ -35,6 +35,11 @@ def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['holes'] == 12 and summary['final_in_tol_pct'] == 100.0
     assert summary['inspections_model1'] >= 10 and summary['campaign_id'] == 'smoke'
+    # Where the time went: the orchestrator's steps (12 holes, 2 cuts each) and every process's CPU.
+    assert summary['step_calls']['cut'] >= 24 and summary['step_wall_s']['cut'] > 0, summary['step_calls']
+    assert {'gpr', 'orchestrator', 'recorder', 'cell run'} <= set(summary['node_cpu_s'])
+    assert all(seconds > 0 for seconds in summary['node_cpu_s'].values()), summary['node_cpu_s']
+    assert 'wall time per hole:' in out and 'Where the time goes' in (run_dir / 'report.html').read_text()
     html = (run_dir / 'report.html').read_text()
     for figure in sorted(run_dir.glob('fig*.png')):
         assert figure.name in html and figure.stat().st_size > 5000

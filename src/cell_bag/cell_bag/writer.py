@@ -28,6 +28,15 @@ class _FileStats:
         self.count += 1
 
 
+# libyaml's emitter where PyYAML has it: the same YAML, ten times faster (the metadata is written
+# three times per file, 13 ms of a 65 MB bag's 85 ms in bench/bag_bench.py with the Python one).
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+def _dump(data: Any) -> str:
+    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False)
+
+
 class BagWriter:
     """Writes one bag directory; refuses to overwrite an existing path.
 
@@ -37,7 +46,8 @@ class BagWriter:
 
     def __init__(self, path: str | os.PathLike[str], *, compression: str = 'none',
                  chunk_size: int = DEFAULT_CHUNK_SIZE, max_bagfile_size: int = 0, max_bagfile_duration_s: float = 0.0,
-                 custom_data: dict[str, str] | None = None, file_prefix: str | None = None) -> None:
+                 custom_data: dict[str, str] | None = None, file_prefix: str | None = None,
+                 chunk_crcs: bool = True) -> None:
         self.path = Path(path)
         self.file_prefix = file_prefix or self.path.name
         if compression not in ('none', 'zstd'):
@@ -52,6 +62,7 @@ class BagWriter:
             raise BagError(f'cannot create {self.path}: {error}') from error
         self.compression = compression
         self.chunk_size = chunk_size
+        self.chunk_crcs = chunk_crcs  # each chunk's CRC32, as rosbag2's writer sets it (0: not computed)
         self.max_size = max_bagfile_size
         self.max_duration_ns = int(max_bagfile_duration_s * 1e9)
         self.custom_data = dict(custom_data or {})
@@ -71,7 +82,7 @@ class BagWriter:
     def _open_file(self) -> None:
         name = f'{self.file_prefix}_{len(self.files)}.mcap'
         self._stream = (self.path / name).open('wb')
-        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size, enable_crcs=self.chunk_crcs,
                               compression=CompressionType.ZSTD if self.compression == 'zstd' else CompressionType.NONE)
         self._writer.start(profile='ros2', library=LIBRARY)
         self.files.append(_FileStats(name))
@@ -96,12 +107,12 @@ class BagWriter:
                 name=topic.type, encoding='ros2msg', data=self._definitions[topic.type].encode())
         self._channels[topic.name] = self._writer.register_channel(
             topic=topic.name, message_encoding=topic.serialization_format, schema_id=self._schemas[topic.type],
-            metadata={'offered_qos_profiles': yaml.safe_dump(topic.offered_qos_profiles, sort_keys=False),
+            metadata={'offered_qos_profiles': _dump(topic.offered_qos_profiles),
                       'topic_type_hash': topic.type_description_hash})
 
     def _write_metadata_record(self) -> None:
         assert self._writer is not None
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(self.metadata(), sort_keys=False)})
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump(self.metadata())})
 
     # -- API
 
@@ -178,7 +189,7 @@ class BagWriter:
         self._close_file()
         self._closed = True
         temporary = self.path / f'.{METADATA_FILE}.tmp'
-        temporary.write_text(yaml.safe_dump({ROOT_KEY: self.metadata()}, sort_keys=False))
+        temporary.write_text(_dump({ROOT_KEY: self.metadata()}))
         os.replace(temporary, self.path / METADATA_FILE)
 
     def __enter__(self) -> BagWriter:

@@ -38,7 +38,7 @@ from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, 
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
-from cell_campaign.run_records import latest_per_hole, read_run_bag
+from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
 from cell_sim.scenario import ScenarioError, load_scenario
 from orchestrator.errors import JournalError
 from orchestrator.journal import Journal
@@ -361,6 +361,32 @@ def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Ca
     time.sleep(1.0)
 
 
+class CpuMeter:
+    """CPU seconds (user + system) of each process of a launch, summed over a node's restarts:
+    each pid's latest reading from /proc (a process's last second before it ends is not seen)."""
+
+    TICKS = os.sysconf('SC_CLK_TCK')
+
+    def __init__(self) -> None:
+        self._seen: dict[tuple[str, int], float] = {}
+        self._began = time.process_time()
+
+    def sample(self, launcher: Launcher) -> None:
+        for process in launcher.processes:
+            try:
+                pid = process.pid
+                fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+            except (OSError, RuntimeError, IndexError):  # not started, or gone meanwhile
+                continue
+            self._seen[(process.name.rsplit('/', 1)[-1], pid)] = (int(fields[11]) + int(fields[12])) / self.TICKS
+
+    def per_node(self) -> dict[str, float]:
+        totals: dict[str, float] = {'cell run': time.process_time() - self._began}
+        for (name, _), seconds in self._seen.items():
+            totals[name] = totals.get(name, 0.0) + seconds
+        return totals
+
+
 def restarts_text(restarts: list[Restart], began_wall: float) -> str:
     """'gpr at 120 s (down 4.2 s, exit -9); ...': which node, when in the run, how long it was down."""
     parts = []
@@ -401,7 +427,7 @@ def _start(probe: Any, namespace: str, request: Any, progress: _Progress) -> Non
 
 def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launcher: Launcher, probe: Any,
            progress: _Progress, stop: threading.Event, out: Callable[[str], None], resume: bool = False,
-           known_holes: set[tuple[int, int]] | None = None) -> Any:
+           known_holes: set[tuple[int, int]] | None = None, cpu: CpuMeter | None = None) -> Any:
     """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
     from cell_msgs.msg import CellState, HoleRecord  # noqa: PLC0415
     from cell_msgs.srv import StartCampaign  # noqa: PLC0415
@@ -439,6 +465,8 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
         progress.changed.wait(0.5)
         progress.changed.clear()
         launcher.poll()  # restarts the nodes that died; one given up on ends the run
+        if cpu is not None:
+            cpu.sample(launcher)
         comebacks = [r for r in launcher.restarts if r.name == orchestrator and r.restarted_at is not None]
         if len(comebacks) > resumed and not aborting:
             # A new orchestrator knows nothing: it goes on from the journal when told to.
@@ -502,13 +530,15 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
     probe = GraphProbe(name='cell_run')
     progress = _Progress(stream or sys.stderr)
     final: Any = None
+    cpu = CpuMeter()
     try:
         final = _drive(options, campaign_id, config.namespace, launcher=launcher, probe=probe, progress=progress,
-                       stop=stop, out=out, resume=resume is not None, known_holes=known)
+                       stop=stop, out=out, resume=resume is not None, known_holes=known, cpu=cpu)
     except CellError as error:
         out(f'\n[cell run] error: {error}')
     finally:
         progress.close()
+        cpu.sample(launcher)
         results = launcher.shutdown()
         probe.close()
         for signum, handler in previous.items():
@@ -532,6 +562,10 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
         out(f'[cell run] {", ".join(unclosed) or "no bag"} in {run_dir}: not closed, nothing to report '
             '(see cell.log)')
         return 1
+    # A resumed run adds this start's CPU to that of the starts before (their run.json).
+    now = cpu.per_node()
+    parameters = dataclasses.replace(parameters, node_cpu_s={
+        name: parameters.node_cpu_s.get(name, 0.0) + now.get(name, 0.0) for name in {*parameters.node_cpu_s, *now}})
     # A resumed campaign's wall time runs from its first start, the time it was down included.
     _write_record(run_dir, config.namespace, parameters, time.time() - started_at, out)
     return code
@@ -546,10 +580,23 @@ def _write_record(run_dir: Path, namespace: str, parameters: report.ReportParame
         truths += bag_truths
     records = latest_per_hole(records)
     rows = hole_rows(records, truths)
+    steps: dict[str, tuple[int, float]] = {}
+    for bag in run_bags(run_dir):  # each start's orchestrator accounts for its own steps
+        for step, (calls, seconds) in read_step_times(bag, namespace).items():
+            before = steps.get(step, (0, 0.0))
+            steps[step] = (before[0] + calls, before[1] + seconds)
+    parameters = dataclasses.replace(
+        parameters, step_wall_s={k: v[1] for k, v in steps.items()}, step_calls={k: v[0] for k, v in steps.items()})
     report.write_holes_csv(run_dir / 'holes.csv', rows)
     parameters = dataclasses.replace(parameters, wall_time_s=wall_s)
     report.write_run_json(run_dir / 'run.json', parameters)
     summary = report.write_report(run_dir, rows, parameters)
     out(report.summary_text(summary))
+    steps_rows, node_rows = report.time_rows(summary)
+    if steps_rows:
+        out('[cell run] wall time per hole: ' + ', '.join(f'{step} {ms:.0f} ms' for step, _, _, ms in steps_rows[:6]))
+    if node_rows:
+        out('[cell run] CPU over the run: '
+            + ', '.join(f'{name} {seconds:.0f} s' for name, seconds, _ in node_rows[:6]))
     out(f'[cell run] {len(rows)} holes in {wall_s:.0f} s wall time ({wall_s / 60:.1f} min); '
         f'report: {run_dir / "report.html"}')

@@ -26,9 +26,11 @@ from cell_campaign.report import (
     read_holes_csv,
     summarize,
     summary_text,
+    time_rows,
     write_holes_csv,
     write_report,
 )
+from cell_campaign.report.summary import TIME_ACCOUNTS
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 HOLE_PITCH_MM = (30.0, 21.0)  # x between columns, y between rows
@@ -428,7 +430,9 @@ def test_report_main_reads_the_run_directory_and_prints_the_table(
     out = capsys.readouterr().out
     assert 'reduction of inspections (usable holes), Model 1' in out and '49.3 %' in out and '55.9 %' in out
     summary = strict_json((tmp_path / 'summary.json').read_text())
-    assert summary['parameters'] == json.loads((tmp_path / 'run.json').read_text())
+    run_json = json.loads((tmp_path / 'run.json').read_text())
+    assert summary['parameters'] == {k: v for k, v in run_json.items() if k not in TIME_ACCOUNTS}
+    assert all(summary[k] == run_json[k] for k in TIME_ACCOUNTS)  # the time accounts stand on their own
     assert summary['wall_time_s'] == parameters.wall_time_s
     check_written_report(tmp_path, summary)
 
@@ -490,3 +494,21 @@ def test_a_full_campaign_of_308_holes_is_reported_within_seconds(tmp_path: pathl
     elapsed_s = time.process_time() - start
     assert summary['holes'] == 308
     assert elapsed_s < 6.0, f'report of 308 holes took {elapsed_s:.2f} s of CPU (target about 3 s)'
+
+
+def test_where_the_time_goes_per_step_and_per_process(tmp_path: pathlib.Path) -> None:
+    rows, parameters = toy_campaign(1)
+    parameters = dataclasses.replace(parameters, wall_time_s=100.0, node_cpu_s={'gpr': 12.0, 'daq': 30.0},
+                                     step_wall_s={'cut': 8.8, 'pivot': 17.6}, step_calls={'cut': 88, 'pivot': 176})
+    summary = write_report(tmp_path / 'run', rows, parameters)
+    assert list(summary['node_cpu_s']) == ['daq', 'gpr'] and list(summary['step_wall_s']) == ['pivot', 'cut']
+    steps, nodes = time_rows(summary)
+    assert steps[0] == ('pivot', 176, 17.6, pytest.approx(1000 * 17.6 / summary['holes']))
+    assert nodes == [('daq', 30.0, 30.0), ('gpr', 12.0, 12.0)]
+    page = (tmp_path / 'run' / 'report.html').read_text()
+    assert 'Where the time goes' in page and '<td>pivot</td><td>176</td>' in page and '30.0 %' in page
+    assert 'node_cpu_s' not in summary['parameters']
+    again = ReportParameters.from_mapping(json.loads(json.dumps(dataclasses.asdict(parameters))))
+    assert again.node_cpu_s == {'gpr': 12.0, 'daq': 30.0} and again.step_calls['cut'] == 88.0
+    with pytest.raises(ReportError, match='node_cpu_s must map names to numbers'):
+        ReportParameters.from_mapping({'node_cpu_s': {'gpr': 'much'}})

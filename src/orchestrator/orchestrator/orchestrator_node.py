@@ -407,6 +407,10 @@ class Orchestrator(Node):
                   'inspections_model1': str(status.inspections_model1),
                   'inspections_model2': str(status.inspections_model2),
                   'features_not_received': str(self._late_features)}
+        # Where the campaign's wall time went, per step: "<calls> <seconds>" (read into the report).
+        procedure = self._procedure
+        for step, (count, total) in sorted(dict(procedure.timings if procedure else {}).items()):
+            values[f'step {step}'] = f'{count} {total:.3f}'
         array = DiagnosticArray(status=[DiagnosticStatus(
             level=level, name=self.get_fully_qualified_name(), message=message, hardware_id='cell',
             values=[KeyValue(key=k, value=v) for k, v in values.items()])])

@@ -46,12 +46,12 @@ from cell_campaign.report.holes_csv import (
     write_run_json,
 )
 from cell_campaign.report.html import STUDIES_DIR
-from cell_campaign.report.summary import PAPER, summarize, summary_text
+from cell_campaign.report.summary import PAPER, summarize, summary_text, time_rows
 from cell_campaign.report.writer import report_main, write_report
 
 __all__ = [
     'COLUMN_TYPES', 'CUTS', 'FIGURES', 'FIGURE_FILES', 'HOLE_COLUMNS', 'MODELS', 'PAPER', 'STUDIES_DIR',
     'ReportError', 'ReportParameters', 'format_value', 'normalize_rows', 'parse_value', 'read_holes_csv',
-    'read_run_json', 'report_main', 'summarize', 'summary_text', 'write_holes_csv', 'write_report',
+    'read_run_json', 'report_main', 'summarize', 'summary_text', 'time_rows', 'write_holes_csv', 'write_report',
     'write_run_json',
 ]

@@ -80,6 +80,11 @@ class ReportParameters:
     # Nodes the launcher restarted during the run, and which, when and for how long they were down.
     restarts: int = 0
     restarts_detail: str = ''
+    # Where the time went: CPU seconds of each process of the graph over the run (the launcher's
+    # node names, and 'cell run' itself), and the orchestrator's wall seconds and calls per step.
+    node_cpu_s: dict[str, float] = dataclasses.field(default_factory=dict)
+    step_wall_s: dict[str, float] = dataclasses.field(default_factory=dict)
+    step_calls: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.rows < 1 or self.columns < 1 or self.holes_per_panel < 1:
@@ -105,6 +110,12 @@ class ReportParameters:
             if field.name not in data:
                 continue
             value, hint = data[field.name], hints[field.name]
+            if typing.get_origin(hint) is dict:  # a mapping of names to numbers
+                if not (isinstance(value, dict) and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                                        for v in value.values())):
+                    raise ReportError(f'{where}: {field.name} must map names to numbers, got {value!r}')
+                values[field.name] = {str(k): float(v) for k, v in value.items()}
+                continue
             optional = type(None) in typing.get_args(hint)
             kind = next((k for k in typing.get_args(hint) if k is not type(None)), hint)
             if value is None and optional:

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from cell_campaign.report.figures import FIGURES
-from cell_campaign.report.summary import _comparison
+from cell_campaign.report.summary import _comparison, time_rows
 from orchestrator.procedure import PAPER as PAPER_PARAMETERS
 
 STUDIES_DIR = 'studies'  # cell report --studies: redecide.csv and redecide_tradeoff.png
@@ -54,6 +54,18 @@ def _html(summary: Mapping[str, Any], studies: str = '') -> str:
         for h in summary['excluded_holes']) or '<li>none</li>'
     verdicts = ', '.join(f'{e(str(k))}: {v}' for k, v in summary['verdicts'].items()) or 'none'
     parameter_text = ', '.join(f'{e(k)} = {e(str(v))}' for k, v in parameters.items())
+    steps, nodes = time_rows(summary)
+    timing = ''
+    if steps or nodes:
+        step_rows = ''.join(f'<tr><td>{e(step)}</td><td>{c}</td><td>{t:.1f}</td><td>{m:.0f}</td></tr>'
+                            for step, c, t, m in steps)
+        node_rows = ''.join(f'<tr><td>{e(n)}</td><td>{c:.1f}</td><td>{p:.1f} %</td></tr>' for n, c, p in nodes)
+        timing = f'''<h2>Where the time goes</h2>
+<table><tr><td>
+<table><tr><th>step (the orchestrator's wall time)</th><th>calls</th><th>s</th><th>ms per hole</th></tr>
+{step_rows}</table></td><td>
+<table><tr><th>process</th><th>CPU s</th><th>of one core</th></tr>
+{node_rows}</table></td></tr></table>'''
     return f'''<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>Countersinking campaign {e(summary["campaign_id"])}</title>
@@ -78,5 +90,6 @@ Holes with verdict fault or aborted are left out of depth and error statistics.<
 <table><tr><th>ours</th><th>the paper's</th></tr>
 {figures}
 </table>
+{timing}
 {studies}</body></html>
 '''

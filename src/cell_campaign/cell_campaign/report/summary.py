@@ -278,6 +278,10 @@ def _summary(campaign: _Campaign) -> dict[str, Any]:
         if parameters.wall_time_s is not None and holes else None,
         'node_restarts': parameters.restarts,
         'node_restarts_detail': parameters.restarts_detail,
+        # Where the time went (see ReportParameters): CPU s per process, wall s and calls per step.
+        'node_cpu_s': {k: round(v, 2) for k, v in sorted(parameters.node_cpu_s.items(), key=lambda kv: -kv[1])},
+        'step_wall_s': {k: round(v, 3) for k, v in sorted(parameters.step_wall_s.items(), key=lambda kv: -kv[1])},
+        'step_calls': {k: int(v) for k, v in parameters.step_calls.items()},
     }
     for model in MODELS:
         summary.update(_model_summary(campaign, model))
@@ -306,9 +310,23 @@ def _summary(campaign: _Campaign) -> dict[str, Any]:
             for i in np.flatnonzero(campaign.excluded)],
         **PAPER,
         'parameters': {k: _number(v) if isinstance(v, float) else v
-                       for k, v in dataclasses.asdict(parameters).items()},
+                       for k, v in dataclasses.asdict(parameters).items() if k not in TIME_ACCOUNTS},
     })
     return summary
+
+
+TIME_ACCOUNTS = ('node_cpu_s', 'step_wall_s', 'step_calls')  # in the summary on their own, not as parameters
+
+
+def time_rows(summary: Mapping[str, Any]) -> tuple[list[tuple[str, int, float, float]], list[tuple[str, float, float]]]:
+    """(step, calls, wall s, ms per hole) the slowest first, and (process, CPU s, % of one core over
+    the run's wall time) the busiest first; empty where the run did not record them."""
+    holes, wall = summary['holes'] or 1, summary['wall_time_s']
+    steps = [(step, summary['step_calls'].get(step, 0), seconds, 1000.0 * seconds / holes)
+             for step, seconds in summary.get('step_wall_s', {}).items()]
+    nodes = [(name, seconds, 100.0 * seconds / wall if wall else math.nan)
+             for name, seconds in summary.get('node_cpu_s', {}).items()]
+    return steps, nodes
 
 
 # --- text and HTML -----------------------------------------------------------------------------
