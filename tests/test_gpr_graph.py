@@ -51,14 +51,16 @@ class Gpr:
         return self.graph.probe
 
     def call(self, service: Any, verb: str, timeout_s: float = 30.0, **fields: Any) -> Any:
-        # Retried once: the first request to a restarted server can be lost in discovery, or be
-        # taken while the dead one is still listed (PeerLostError once the new one shows).
-        for attempt in range(2):
+        # Retried as a client of a restarted server must be: the first request can be lost in
+        # discovery, and a SIGKILLed server stays listed until its lease ends (20 s), so a call can
+        # see the new one appear (PeerLostError) and then the dead one vanish (PeerLostError again).
+        attempts = 3
+        for attempt in range(attempts):
             try:
                 return self.probe.call(service, f'{self.namespace}/gpr/{verb}', service.Request(**fields),
                                        timeout_s=timeout_s if attempt else min(timeout_s, 10.0))
             except (GraphTimeoutError, PeerLostError):
-                if attempt:
+                if attempt == attempts - 1:
                     raise
         raise AssertionError('unreachable')
 
