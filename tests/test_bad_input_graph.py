@@ -220,7 +220,7 @@ def rendered(depth: float = 2.5) -> np.ndarray:
 
 
 @pytest.fixture(scope='module')
-def cell(probe: GraphProbe, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
+def cell(ros_domain: int, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
     workdir = tmp_path_factory.mktemp('bad_input')
     (workdir / 'gpr').mkdir()
     # A model file of another version of this code, found at start: refused by name until reset.
@@ -236,24 +236,29 @@ def cell(probe: GraphProbe, tmp_path_factory: pytest.TempPathFactory) -> Iterato
     nodes = tuple(dataclasses.replace(spec, namespace=NS, respawn=False,
                                       parameters=(*spec.parameters, extra.get(spec.executable, {})))
                   for spec in base.nodes)
-    harness = GraphHarness(probe, workdir=workdir)
-    launcher = harness.launch(dataclasses.replace(base, nodes=nodes, namespace=NS))
-    for action in ('master_robot/move_to_hole', 'slave_robot/move_to_hole', 'master_robot/clamp',
-                   'master_robot/set_pivot', 'spindle_drive/countersink', 'camera/capture', 'inspector/inspect'):
-        probe.wait_for_action(f'{NS}/{action}', 30.0)
-    for service in ('gpr/train', 'orchestrator/start'):
-        probe.wait_for_service(f'{NS}/{service}', 30.0)
-    cell = Cell(launcher, probe, workdir)
-    x, y = problem(20)
-    trained = cell.train('model1', [f's{i}' for i in range(20)], x, y)
-    assert trained.success, trained.message
-    try:
-        yield cell
-    finally:
-        cell.close()
-        problems = harness.close()
-        if problems:
-            pytest.fail('\n\n'.join(problems), pytrace=False)
+    # A probe of its own, closed with the module: the 100 MB image and the dozens of endpoints this
+    # table makes go with it, not into the session's probe that the later graph tests use.
+    with GraphProbe(domain_id=ros_domain, name='bad_input_probe') as probe:
+        harness = GraphHarness(probe, workdir=workdir)
+        problems: list[str] = []
+        try:
+            launcher = harness.launch(dataclasses.replace(base, nodes=nodes, namespace=NS))
+            for action in ('master_robot/move_to_hole', 'slave_robot/move_to_hole', 'master_robot/clamp',
+                           'master_robot/set_pivot', 'spindle_drive/countersink', 'camera/capture',
+                           'inspector/inspect'):
+                probe.wait_for_action(f'{NS}/{action}', 30.0)
+            for service in ('gpr/train', 'orchestrator/start'):
+                probe.wait_for_service(f'{NS}/{service}', 30.0)
+            cell = Cell(launcher, probe, workdir)
+            x, y = problem(20)
+            trained = cell.train('model1', [f's{i}' for i in range(20)], x, y)
+            assert trained.success, trained.message
+            yield cell
+            cell.close()
+        finally:
+            problems = harness.close()
+    if problems:
+        pytest.fail('\n\n'.join(problems), pytrace=False)
 
 
 # -- the table: (kind, what sends it and checks its refusal)

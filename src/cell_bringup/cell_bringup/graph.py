@@ -81,6 +81,7 @@ class GraphProbe:
         rclpy.try_shutdown(context=self.context)
         self._thread.join(timeout=5.0)
         self._executor.shutdown(timeout_sec=1.0)
+        self.context.destroy()  # its DDS participant leaves now, not whenever the context is collected
 
     def __enter__(self) -> GraphProbe:
         return self
