@@ -626,6 +626,12 @@ class Procedure:
                 result.verdict = Verdict.OUT_OF_TOLERANCE_SHALLOW
             result.verdict_detail = f'E{final.cut} = {final.error_mm:+.3f} mm' + (
                 ' (estimated)' if final.error_estimated else ' (measured)')
+            if result.verdict == Verdict.OUT_OF_TOLERANCE_SHALLOW and final.interrupted:
+                # Its last cut was lost (the drive or the orchestrator died in it) and is never
+                # repeated blind: the measured, still shallow hole is left for rework by hand.
+                result.verdict = Verdict.MANUAL_INSPECTION
+                result.verdict_detail = f'shallow after an interrupted cut {final.cut} ({result.verdict_detail})'
+                self._log(f'panel {panel} hole {hole}: manual inspection: {result.verdict_detail}')
         except _ManualInspectionError as reason:
             result.verdict, result.verdict_detail = Verdict.MANUAL_INSPECTION, str(reason)
             self._log(f'panel {panel} hole {hole}: manual inspection: {reason}')

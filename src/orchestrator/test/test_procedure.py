@@ -571,3 +571,24 @@ def test_the_verdicts_are_the_hole_records_constants() -> None:
     for verdict in Verdict:
         assert getattr(HoleRecord, f'VERDICT_{verdict.name}') == verdict.value
     assert Verdict.OUT_OF_TOLERANCE_DEEP.label == 'out_of_tolerance_deep'
+
+
+class DriveDiesInCuts2And3(FakeCell):
+    """The feed drive dies in cut 2 and again in cut 3 of one hole, each time before the tool cut."""
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        before = self.depth.get((panel, hole), 0.0)
+        super().cut(record_id, panel, hole, cut, target_mm)
+        if record_id in ('c1_p01_h02_c2', 'c1_p01_h02_c3'):
+            self.depth[panel, hole] = before
+            raise CutLostError('the server of spindle_drive/countersink died during the call')
+
+
+def test_a_hole_left_shallow_by_a_lost_last_cut_goes_to_manual_inspection() -> None:
+    cell = DriveDiesInCuts2And3()
+    procedure = Procedure(config(), cell)
+    assert procedure.run('c1', holes(3)) == 'done'
+    hole = procedure.results[1]
+    assert [c.cut for c in hole.cuts] == [1, 2, 3] and hole.cuts[2].interrupted
+    assert hole.verdict == Verdict.MANUAL_INSPECTION and 'shallow after an interrupted cut 3' in hole.verdict_detail
+    assert procedure.results[0].verdict == procedure.results[2].verdict == Verdict.IN_TOLERANCE
