@@ -35,6 +35,7 @@ class Journal:
     def __init__(self, path: str | os.PathLike[str] | None) -> None:
         self.path = Path(path) if path else None
         self.cut_short = ''  # the last line a crash cut short, as the last read found it
+        self._at_line_end = False  # the file is known to end with a whole line
 
     def append(self, entry: dict[str, Any]) -> None:
         if self.path is None:
@@ -51,23 +52,27 @@ class Journal:
             raise self.error(f'cannot write the journal {self.path}: {error.strerror}') from error
 
     def _drop_cut_short_line(self) -> None:
-        """End the file at a line boundary before appending: a last line without its newline (a
-        write a crash interrupted) is cut off, or closed if it is a whole entry. Appended to, it
-        would become a corrupt line in the middle of the journal."""
+        """End the file at a line boundary before this journal's first append: a last line without
+        its newline (a write a crash interrupted) is cut off, or closed if it is a whole entry.
+        Appended to, it would become a corrupt line in the middle of the journal. Later appends
+        are this object's own, each ended by its newline: they need no look."""
         assert self.path is not None
-        if not self.path.exists() or self.path.stat().st_size == 0:
+        if self._at_line_end or not self.path.exists() or self.path.stat().st_size == 0:
+            self._at_line_end = True
             return
         with self.path.open('rb+') as stream:
-            data = stream.read()
-            if data.endswith(b'\n'):
-                return
-            start = data.rfind(b'\n') + 1
-            try:
-                json.loads(data[start:])
-            except ValueError:
-                stream.truncate(start)
-            else:
-                stream.write(b'\n')
+            stream.seek(-1, os.SEEK_END)
+            if stream.read(1) != b'\n':
+                stream.seek(0)
+                data = stream.read()
+                start = data.rfind(b'\n') + 1
+                try:
+                    json.loads(data[start:])
+                except ValueError:
+                    stream.truncate(start)
+                else:
+                    stream.write(b'\n')
+        self._at_line_end = True
 
     def read(self) -> list[dict[str, Any]]:
         """Every complete entry; a last line cut short by a crash is ignored, any other bad line is an error."""
