@@ -101,7 +101,11 @@ class Camera(Node):
     def _on_truth(self, truth: HoleTruth) -> None:
         key = (truth.panel, truth.hole, truth.cut)
         with self._lock:
-            self._truth[truth.panel, truth.hole] = truth
+            # A hole only deepens cut by cut: a restarted drive's re-latched truth of an earlier cut,
+            # arriving after a later cut's, must not roll the hole back (a stale image was measured).
+            current = self._truth.get((truth.panel, truth.hole))
+            if current is None or truth.cut >= current.cut:
+                self._truth[truth.panel, truth.hole] = truth
             if truth.aborted or key in self._captures or key in self._ahead:
                 return
             self._ahead[key] = self._renderer.submit(self._draw, truth.panel, truth.hole, truth, 0)
