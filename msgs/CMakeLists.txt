@@ -17,6 +17,7 @@ set(interface_files
   "action/MoveToHole.action"
   "action/SetPivot.action"
   "msg/CellState.msg"
+  "msg/ClockHold.msg"
   "msg/CountersinkMeasurement.msg"
   "msg/CutFeatures.msg"
   "msg/CutOutcome.msg"

@@ -61,6 +61,7 @@ class CampaignOptions:
     theta1_mm: float = PAPER.theta1_mm
     theta2_mm: float = PAPER.theta2_mm
     initial_dataset_size: int = PAPER.initial_dataset_size
+    # Simulated seconds per wall second; RTF_MAX (0): as fast as the graph keeps up (sim_clock's holds).
     real_time_factor: float = 40.0
     protocol: str = PAPER.protocol
     bag_images: bool = True
@@ -76,8 +77,8 @@ class CampaignOptions:
             raise ConfigError('--panels and --first-panel must be >= 1')
         if not 1 <= self.holes_per_panel <= HOLES_PER_PANEL:
             raise ConfigError(f'--holes must be in [1, {HOLES_PER_PANEL}], got {self.holes_per_panel}')
-        if not 0.1 <= self.real_time_factor <= 1000:
-            raise ConfigError(f'--rtf must be in [0.1, 1000], got {self.real_time_factor}')
+        if not (self.real_time_factor == RTF_MAX or 0.1 <= self.real_time_factor <= 1000):
+            raise ConfigError(f'--rtf must be "max" or in [0.1, 1000], got {self.real_time_factor:g}')
         if self.initial_dataset_size < 2:
             raise ConfigError(f'--initial-dataset-size must be >= 2, got {self.initial_dataset_size}')
         if not (0 <= self.theta1_mm < math.inf and 0 <= self.theta2_mm < math.inf):
@@ -103,6 +104,14 @@ def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
 
 
 STATE_RATE_WALL_HZ = 20.0
+# --rtf max as CampaignOptions and sim_clock's real_time_factor say it.
+RTF_MAX = 0.0
+# What --rtf max runs at while the cell moves (this machine), for rates meant per wall second.
+RTF_MAX_TYPICAL = 400.0
+
+
+def rtf_text(real_time_factor: float) -> str:
+    return 'max' if real_time_factor == RTF_MAX else f'{real_time_factor:g}'
 DAQ_BLOCK_SIZE = 4096
 
 
@@ -145,7 +154,7 @@ def node_parameters(options: CampaignOptions, run_dir: Path, *, start_time_s: fl
     }
     # The robots' joint states and poses: about 20 per wall second whatever the real-time factor
     # (more only loads a CPU that the campaign already fills).
-    state_rate_hz = min(50.0, max(0.1, STATE_RATE_WALL_HZ / options.real_time_factor))
+    state_rate_hz = min(50.0, max(0.1, STATE_RATE_WALL_HZ / (options.real_time_factor or RTF_MAX_TYPICAL)))
     for robot in ('master_robot', 'slave_robot'):
         per_node[robot] = {'state_rate_hz': state_rate_hz, 'state_file': str(run_dir / 'sim' / f'{robot}.json')}
     for node in SIMULATED_NODES:
@@ -166,7 +175,8 @@ def _recorder_and(base: GraphConfig, nodes: list[NodeSpec], options: CampaignOpt
     """``base`` with ``nodes`` and, first, a recorder of the whole graph into ``run_dir/<bag>``."""
     # Hidden topics too: the actions' goal status, as the interlocks saw it; not their feedback
     # (progress nobody reads back, and load on a campaign timed to the second).
-    exclude = [r'.*/_action/feedback'] + [pattern for wanted, pattern in (
+    # Nor the clock's holds (--rtf max): the clock's plumbing, not the cell's.
+    exclude = [r'.*/_action/feedback', r'/clock_holds'] + [pattern for wanted, pattern in (
         (options.bag_images, r'.*/camera/image'), (options.bag_raw_signals, r'.*/daq/.*')) if not wanted]
     arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / bag), '--queue-depth', '2000',
                  '-x', '|'.join(exclude)]
@@ -492,7 +502,7 @@ def _setup(options: CampaignOptions, resume: Path | None, out: Callable[[str], N
     if resume is None:
         campaign_id, run_dir, config, parameters = _prepare(options)
         out(f'[cell run] campaign {campaign_id}: {options.panels} panels, seed {options.seed}, '
-            f'RTF {options.real_time_factor:g}, run folder {run_dir}')
+            f'RTF {rtf_text(options.real_time_factor)}, run folder {run_dir}')
         return options, campaign_id, run_dir, config, parameters, time.time(), set()
     run_dir = resume.resolve()
     options, started_at = resume_options(run_dir)

@@ -68,6 +68,20 @@ def cmd_redecide(args: argparse.Namespace) -> int:
     return redecide_main(args.arguments)
 
 
+def _rtf(text: str) -> float:
+    """``--rtf``: a real-time factor, or ``max`` (0: sim_clock's "as fast as the graph keeps up")."""
+    if text.strip().lower() == 'max':
+        return 0.0
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a number or "max", got {text!r}') from None
+    if value == 0.0:  # 0 means max to sim_clock; say it as max here
+        raise argparse.ArgumentTypeError('0 is not a real-time factor; "max" runs the clock as fast as the graph '
+                                         'keeps up')
+    return value
+
+
 def _add_run(verbs: Any) -> None:
     run = verbs.add_parser('run', help='the main job: a whole campaign on the simulated cell, recorded, with its '
                                        'report (runs/<campaign>/)')
@@ -84,7 +98,9 @@ def _add_run(verbs: Any) -> None:
                      help='uncertainty threshold of Model 2, mm (default %(default)s, the paper\'s)')
     run.add_argument('--initial-dataset-size', type=int, default=PAPER.initial_dataset_size,
                      help='cuts per model before predicting (default %(default)s, the paper\'s)')
-    run.add_argument('--rtf', type=float, default=40.0, help='real-time factor of the simulated clock (default 40)')
+    run.add_argument('--rtf', type=_rtf, default=40.0,
+                     help='real-time factor of the simulated clock, or "max": as fast as the graph keeps up, the '
+                          'devices pacing the clock (default 40)')
     run.add_argument('--protocol', choices=PROTOCOLS, default=PAPER.protocol,
                      help='paper (default): every cut measured, the measured E1 corrects cut 2, the models learn '
                           'only the labels they request; closed-loop: the predicted E1 corrects cut 2 when the '

@@ -11,7 +11,7 @@ import pytest
 
 from cell_bringup.errors import ConfigError
 from cell_campaign import report
-from cell_campaign.campaign import CampaignOptions, campaign_config, hole_rows
+from cell_campaign.campaign import RTF_MAX, CampaignOptions, campaign_config, hole_rows, node_parameters, rtf_text
 
 
 def parameters_of(spec: object) -> dict[str, object]:
@@ -30,7 +30,7 @@ def test_the_campaign_graph_records_every_topic_first_and_passes_the_options(tmp
     recorder = config.nodes[0]
     assert recorder.required and recorder.name == 'recorder'
     assert recorder.arguments[:4] == ('-a', '--include-hidden-topics', '-o', str(tmp_path / 'bag'))
-    assert recorder.arguments[recorder.arguments.index('-x') + 1] == r'.*/_action/feedback'
+    assert recorder.arguments[recorder.arguments.index('-x') + 1] == r'.*/_action/feedback|/clock_holds'
     by_name = {spec.executable: parameters_of(spec) for spec in config.nodes}
     assert by_name['sim_clock']['real_time_factor'] == 25.0
     wanted = {'theta1_mm': 0.05, 'seed': 5, 'first_panel': 3, 'last_panel': 4,
@@ -45,13 +45,13 @@ def test_a_small_bag_leaves_images_and_raw_signals_out(tmp_path: Path) -> None:
     config = campaign_config(CampaignOptions(bag_images=False, bag_raw_signals=False), tmp_path)
     arguments = config.nodes[0].arguments
     pattern = arguments[arguments.index('-x') + 1]
-    assert pattern == r'.*/_action/feedback|.*/camera/image|.*/daq/.*'
+    assert pattern == r'.*/_action/feedback|/clock_holds|.*/camera/image|.*/daq/.*'
     assert re.fullmatch(pattern, '/cell/daq/accel_z') and re.fullmatch(pattern, '/cell/camera/image')
     assert not re.fullmatch(pattern, '/cell/camera/camera_info')
 
 
 @pytest.mark.parametrize(('changes', 'named'), [
-    ({'panels': 0}, '--panels'), ({'real_time_factor': 0.0}, '--rtf'), ({'initial_dataset_size': 1}, '--initial'),
+    ({'panels': 0}, '--panels'), ({'real_time_factor': 0.05}, '--rtf'), ({'initial_dataset_size': 1}, '--initial'),
     ({'theta2_mm': -1.0}, '--theta'), ({'seed': -3}, '--seed'), ({'campaign_id': 'a b'}, '--campaign-id'),
     ({'scenario_file': '/nowhere.yaml'}, '--scenario'),
 ])
@@ -100,3 +100,19 @@ def test_holes_csv_rows_join_the_records_with_the_truth(tmp_path: Path) -> None:
     report.write_holes_csv(tmp_path / 'holes.csv', rows)
     again = report.read_holes_csv(tmp_path / 'holes.csv')
     assert again[0]['true_depth2_mm'] == 2.74 and again[1]['verdict'] == 'manual_inspection'
+
+
+def test_rtf_takes_a_number_or_max(tmp_path: Path) -> None:
+    from cell_campaign.cli import parser  # noqa: PLC0415
+
+    def rtf(text: str) -> float:
+        return parser().parse_args(['run', '--rtf', text]).rtf
+
+    assert rtf('max') == RTF_MAX == rtf('MAX') and rtf('25') == 25.0
+    for bad in ('0', 'fast'):
+        with pytest.raises(SystemExit):
+            rtf(bad)
+    options = CampaignOptions(real_time_factor=RTF_MAX)
+    options.check()
+    assert node_parameters(options, tmp_path)['sim_clock']['real_time_factor'] == 0.0
+    assert rtf_text(RTF_MAX) == 'max' and rtf_text(40.0) == '40'

@@ -45,6 +45,7 @@ from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
 from cell_sim.camera_view import render_view
+from cell_sim.clock_holds import ClockHolds
 from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, timed, wait_sim
 from cell_sim.process_model import ProcessModel
 
@@ -86,6 +87,7 @@ class Camera(Node):
         self._ahead: dict[tuple[int, int, int], Future[tuple[Image, CameraInfo]]] = {}
         self._renderer = ThreadPoolExecutor(max_workers=1, thread_name_prefix='render')
         self._master: RobotStatus | None = None
+        self.clock_holds = ClockHolds(self)
         self._image = self.create_publisher(Image, '~/image', qos_profile_sensor_data)
         self._info = self.create_publisher(CameraInfo, '~/camera_info', qos_profile_sensor_data)
         self.create_subscription(HoleTruth, 'sim/hole_truth', self._on_truth, TRUTH_QOS)
@@ -136,12 +138,14 @@ class Camera(Node):
         if master.hole == 0:
             goal_handle.abort()
             return Capture.Result(success=False, code=codes.FAULT, message='the camera is not over a hole')
-        # Rendering takes wall time, during which simulated time runs on: it counts as exposure.
+        # Rendering takes wall time, during which simulated time runs on: it counts as exposure. At
+        # --rtf max the clock is held while the image is made (it would otherwise run on unheld).
         began = self.get_clock().now()
-        image, info = self._render(master.panel, master.hole, goal_handle.request.record_id)
+        with self.clock_holds.holding('render', began):
+            image, info = self._render(master.panel, master.hole, goal_handle.request.record_id)
         spent_s = (self.get_clock().now() - began).nanoseconds / 1e9
         outcome = wait_sim(self, max(float(self.get_parameter('exposure_time_s').value) - spent_s, 0.0),
-                           goal_handle)
+                           goal_handle, holds=self.clock_holds)
         if outcome != WaitOutcome.DONE:
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()

@@ -19,25 +19,32 @@ has ``end_of_record``.
 
 Simulator side: the signals are synthesised from ``sim/cut_physics``
 (cell_sim.signals); a real cell's DAQ driver would publish the same streams.
+The streams are brought up to simulated time at every /clock message (the
+time changes only then). While a record streams, the node holds the clock at
+the time its next block is due (cell_sim.clock_holds), so at ``--rtf max``
+the clock waits for every block instead of running past it.
 """
 
 from __future__ import annotations
 
 import array
 import dataclasses
+import math
 import threading
 
 import numpy as np
 import numpy.typing as npt
 from cell_msgs.msg import SensorBlock, SimCutPhysics
-from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
 
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
 from cell_common.qos import SENSOR_QOS
+from cell_sim.clock_holds import ClockHolds
 from cell_sim.devices import declare_scenario
 from cell_sim.process_model import CutOutcome, PoseEffects, ProcessModel
 from cell_sim.signals import CHANNELS, UNITS, channel_range, synthesize
@@ -46,8 +53,8 @@ RATE_PARAMETERS = {'accel_z': 'accel_rate_hz', 'accel_x': 'accel_rate_hz', 'ae_r
                    'spindle_power': 'power_rate_hz', 'encoder': 'encoder_rate_hz'}
 FRAMES = {'accel_z': 'spindle_holder', 'accel_x': 'pressure_foot', 'ae_rms': 'pressure_foot',
           'spindle_power': 'controller', 'encoder': 'pressure_foot'}
-# How often (wall time) the streams are brought up to simulated time, s.
-PUBLISH_PERIOD_S = 0.005
+# The hold on the clock while a record streams.
+STREAMS_HOLD = 'streams'
 
 
 @dataclasses.dataclass
@@ -109,10 +116,11 @@ class Daq(Node):
             channel: self.create_publisher(SensorBlock, f'~/{channel}', SENSOR_QOS) for channel in CHANNELS}
         self._lock = threading.Lock()
         self._records: list[_Record] = []
+        self.clock_holds = ClockHolds(self)
         self.create_subscription(SimCutPhysics, 'sim/cut_physics', self._on_physics, 10)
-        # Runs only while a record streams: an idle DAQ costs nothing (the timer was 200 wakeups a second).
-        self._publisher_timer = self.create_timer(PUBLISH_PERIOD_S, self._publish_due,
-                                                  clock=Clock(clock_type=ClockType.STEADY_TIME), autostart=False)
+        # As rclpy's time source subscribes (an idle DAQ only looks at its empty list of records).
+        self.create_subscription(Clock, '/clock', self._on_clock,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
 
     def _on_physics(self, physics: SimCutPhysics) -> None:
         if physics.abort_after_s > 0:
@@ -132,7 +140,8 @@ class Daq(Node):
             for earlier in self._records:
                 self._flush(earlier, until=None)
             self._records = [record]
-            self._publisher_timer.reset()
+        # The pre-trigger part of the record now, and a hold at the next block's time.
+        self._publish_due(self.get_clock().now())
 
     @staticmethod
     def _truncate(record: _Record, after_s: float) -> None:
@@ -140,15 +149,32 @@ class Daq(Node):
             keep = max(int(after_s * stream.rate_hz), stream.next_index, 1)
             stream.samples = stream.samples[:keep]
 
-    def _publish_due(self) -> None:
-        now = self.get_clock().now()
+    def _on_clock(self, message: Clock) -> None:
+        if self._records:
+            self._publish_due(Time.from_msg(message.clock, clock_type=self.get_clock().clock_type))
+
+    def _publish_due(self, now: Time) -> None:
         with self._lock:
             for record in self._records:
                 self._flush(record, until=now)
             self._records = [r for r in self._records
                              if any(s.next_index < s.samples.size for s in r.streams.values())]
-            if not self._records:
-                self._publisher_timer.cancel()
+            due_ns = min((self._next_due_ns(record) for record in self._records), default=None)
+        if due_ns is None:
+            self.clock_holds.release(STREAMS_HOLD)
+        else:
+            self.clock_holds.hold(STREAMS_HOLD, Time(nanoseconds=due_ns, clock_type=now.clock_type))
+
+    def _next_due_ns(self, record: _Record) -> int:
+        """When the next block of ``record`` is due to be published, ns (simulated)."""
+        due = []
+        for stream in record.streams.values():
+            if stream.next_index < stream.samples.size:
+                end = min(stream.next_index + self._block_size, stream.samples.size)
+                # _flush publishes a block once int(elapsed * rate) >= end; 1 us more covers the rounding.
+                due.append(record.start.nanoseconds + self._latency.nanoseconds
+                           + math.ceil(end * 1e9 / stream.rate_hz) + 1000)
+        return min(due)
 
     def _flush(self, record: _Record, until: Time | None) -> None:
         """Publish every block of ``record`` whose last sample is not after ``until`` (None: all)."""

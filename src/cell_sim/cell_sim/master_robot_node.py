@@ -81,7 +81,8 @@ class MasterRobot(RobotBase):
 
     def finish_move(self, goal: MoveToHole.Goal, goal_handle: ServerGoalHandle) -> WaitOutcome:
         goal_handle.publish_feedback(MoveToHole.Feedback(progress=1.0, phase='align'))
-        return wait_sim(self, seconds_parameter(self.get_parameter('align_time_s')), goal_handle)
+        return wait_sim(self, seconds_parameter(self.get_parameter('align_time_s')), goal_handle,
+                        holds=self.clock_holds)
 
     def _execute_clamp(self, goal_handle: ServerGoalHandle) -> Clamp.Result:
         goal = goal_handle.request
@@ -100,7 +101,8 @@ class MasterRobot(RobotBase):
             return self.end_goal(goal_handle, codes.CUT_RUNNING, 'a cut is running: the foot stays clamped')
         if not self.status.clamped:
             return self.end_goal(goal_handle, codes.OK, 'already released')
-        outcome = wait_sim(self, seconds_parameter(self.get_parameter('release_time_s')), goal_handle)
+        outcome = wait_sim(self, seconds_parameter(self.get_parameter('release_time_s')), goal_handle,
+                           holds=self.clock_holds)
         if outcome != WaitOutcome.DONE:
             return self.end_goal(goal_handle, codes.CANCELED, f'release {outcome}', canceled=True)
         self.publish_status(clamped=False, clamp_force_newton=0.0)
@@ -127,7 +129,7 @@ class MasterRobot(RobotBase):
                 force_newton=force * fraction,
                 foot_position_mm=-self.scenario.process.foot_travel_mm * (1.0 - fraction)))
 
-        outcome = wait_sim(self, seat_s, goal_handle, on_step)
+        outcome = wait_sim(self, seat_s, goal_handle, on_step, holds=self.clock_holds)
         if outcome != WaitOutcome.DONE:
             return self.end_goal(goal_handle, codes.CANCELED, f'clamp {outcome}', canceled=True)
         self.publish_status(clamped=True, clamp_force_newton=force)
@@ -153,7 +155,7 @@ class MasterRobot(RobotBase):
         self.publish_status(pivot=RobotStatus.PIVOT_MOVING, moving=True)
         duration = seconds_parameter(self.get_parameter('pivot_time_s'))
         outcome = wait_sim(self, duration, goal_handle, lambda elapsed: goal_handle.publish_feedback(
-            SetPivot.Feedback(progress=min(elapsed / duration, 1.0))))
+            SetPivot.Feedback(progress=min(elapsed / duration, 1.0))), holds=self.clock_holds)
         if outcome != WaitOutcome.DONE:
             # A stopped pivot swings back to where it came from (TOOL is the safe side).
             self.publish_status(pivot=RobotStatus.PIVOT_TOOL, moving=False)

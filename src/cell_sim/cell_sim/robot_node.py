@@ -25,6 +25,7 @@ from sensor_msgs.msg import JointState
 
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
+from cell_sim.clock_holds import ClockHolds
 from cell_sim.devices import JOINT_NAMES, WaitOutcome, declare_scenario, timed, wait_sim
 from cell_sim.kinematics import distance_mm, interpolate, joint_angles_rad, tcp_position_mm
 from cell_sim.process_model import ProcessModel
@@ -62,6 +63,7 @@ class RobotBase(Node):
         self._state_file = Path(configured) if configured else None
         self._restore_state()
         self.group = ReentrantCallbackGroup()
+        self.clock_holds = ClockHolds(self)
         self._joint_states = self.create_publisher(JointState, '~/joint_states', 10)
         self._tcp_pose = self.create_publisher(PoseStamped, '~/tcp_pose', 10)
         self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
@@ -150,7 +152,7 @@ class RobotBase(Node):
             feedback = MoveToHole.Feedback(progress=fraction, phase='approach')
             goal_handle.publish_feedback(feedback)
 
-        outcome = wait_sim(self, duration, goal_handle, on_step)
+        outcome = wait_sim(self, duration, goal_handle, on_step, holds=self.clock_holds)
         if outcome == WaitOutcome.DONE:
             outcome = self.finish_move(goal, goal_handle)
         self.publish_status(moving=False)

@@ -4,12 +4,22 @@ Simulated time advances at ``real_time_factor`` times wall time (1 = real
 time; campaigns run faster) and is published ``publish_rate_hz`` times per
 wall second. Every other node of the cell runs with ``use_sim_time: true``;
 this node is the time source and always runs on wall time.
+
+``real_time_factor: 0`` runs the clock as fast as the graph keeps up
+(``cell run --rtf max``): the devices hold it on ``/clock_holds``
+(cell_sim.clock_holds), and the clock goes at once to the earliest time any
+hold names, and waits there until that hold moves or ends; the end of every
+simulated wait is such a hold, so simulated durations stay exact while their
+wall time shrinks to a message's round trip. With nothing held (the graph
+computes) it moves ``max_step_s`` per tick. Every tick republishes the time,
+held or not, so a node that acts on /clock always gets one.
 """
 
 from __future__ import annotations
 
 import time
 
+from cell_msgs.msg import ClockHold
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -18,8 +28,12 @@ from rosgraph_msgs.msg import Clock
 
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
+from cell_sim.clock_holds import HOLDS_QOS, HOLDS_TOPIC, HoldTable, next_time_ns
 
 MAX_REAL_TIME_FACTOR = 10_000.0
+MIN_REAL_TIME_FACTOR = 0.01
+# A clock held this long (wall time, s) at --rtf max says who holds it.
+HELD_WARNING_S = 2.0
 
 
 class SimClock(Node):
@@ -29,7 +43,16 @@ class SimClock(Node):
         super().__init__('sim_clock')
         self.declare_parameter(
             'real_time_factor', 1.0,
-            descriptor('Simulated seconds per wall second (1 = real time).', (0.01, MAX_REAL_TIME_FACTOR)))
+            descriptor('Simulated seconds per wall second (1 = real time; 0 = as fast as the graph keeps up, '
+                       'paced by /clock_holds).', (0.0, MAX_REAL_TIME_FACTOR)))
+        self.declare_parameter(
+            'max_step_s', 0.5,
+            descriptor('At real_time_factor 0, how far the clock moves per tick while nothing holds it, s '
+                       '(simulated).', (0.001, 10.0), read_only=True))
+        self.declare_parameter(
+            'hold_lease_s', 5.0,
+            descriptor('At real_time_factor 0, a hold not renewed this long is dropped, s (wall time).',
+                       (1.0, 600.0), read_only=True))
         self.declare_parameter(
             'publish_rate_hz', 100.0,
             descriptor('How often /clock is published, per wall second.', (1.0, 2000.0), read_only=True))
@@ -44,17 +67,25 @@ class SimClock(Node):
         self._real_time_factor = float(self.get_parameter('real_time_factor').value)
         self._sim_time_ns = int(float(self.get_parameter('start_time_s').value) * 1e9)
         self._last_wall_ns = time.monotonic_ns()
+        self._max_step_ns = round(float(self.get_parameter('max_step_s').value) * 1e9)
+        self._holds = HoldTable(float(self.get_parameter('hold_lease_s').value))
+        self._held_since_ns = self._last_wall_ns
         # rclpy's time source subscribes to /clock best-effort with depth 1.
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self._publisher = self.create_publisher(Clock, '/clock', qos)
         period_s = 1.0 / float(self.get_parameter('publish_rate_hz').value)
         self._timer = self.create_timer(period_s, self._tick)
+        self.create_subscription(ClockHold, HOLDS_TOPIC, self._on_hold, HOLDS_QOS)
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:
             if parameter.name == 'use_sim_time' and parameter.value:
                 return SetParametersResult(
                     successful=False, reason='sim_clock is the time source: use_sim_time must stay false')
+            if parameter.name == 'real_time_factor' and 0.0 < float(parameter.value) < MIN_REAL_TIME_FACTOR:
+                return SetParametersResult(
+                    successful=False, reason=f'real_time_factor must be 0 (as fast as the graph keeps up) or '
+                                             f'>= {MIN_REAL_TIME_FACTOR:g}, got {parameter.value:g}')
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
@@ -62,10 +93,40 @@ class SimClock(Node):
             if parameter.name == 'real_time_factor':
                 self._real_time_factor = float(parameter.value)
 
+    def _on_hold(self, message: ClockHold) -> None:
+        self._holds.update(message.holder, message.until.sec * 1_000_000_000 + message.until.nanosec,
+                           release=message.release, wall_s=time.monotonic())
+        if self._real_time_factor == 0.0:
+            self._advance_held()
+
+    def _advance_held(self) -> None:
+        """At real_time_factor 0, on a change of the holds: on to the earliest hold, if it is ahead."""
+        earliest = self._holds.earliest_ns()
+        if earliest is not None and earliest > self._sim_time_ns:
+            self._sim_time_ns = earliest
+            self._held_since_ns = time.monotonic_ns()
+            self._publish()
+
     def _tick(self) -> None:
         wall_ns = time.monotonic_ns()
-        self._sim_time_ns += int((wall_ns - self._last_wall_ns) * self._real_time_factor)
+        if self._real_time_factor == 0.0:
+            for holder in self._holds.expire(wall_ns / 1e9):
+                self.get_logger().warning(f'hold of {holder} not renewed in {self._holds.lease_s:g} s: dropped')
+            moved = next_time_ns(self._sim_time_ns, self._holds.earliest_ns(), self._max_step_ns)
+            if moved != self._sim_time_ns:
+                self._held_since_ns = wall_ns
+            elif wall_ns - self._held_since_ns > HELD_WARNING_S * 1e9:
+                self._held_since_ns = wall_ns
+                self.get_logger().warning(f'the clock has been held at {self._sim_time_ns / 1e9:.3f} s for '
+                                          f'{HELD_WARNING_S:g} s (wall) by '
+                                          f'{", ".join(self._holds.holders_at(self._sim_time_ns))}')
+            self._sim_time_ns = moved
+        else:
+            self._sim_time_ns += int((wall_ns - self._last_wall_ns) * self._real_time_factor)
         self._last_wall_ns = wall_ns
+        self._publish()
+
+    def _publish(self) -> None:
         message = Clock()
         message.clock.sec, message.clock.nanosec = divmod(self._sim_time_ns, 1_000_000_000)
         self._publisher.publish(message)

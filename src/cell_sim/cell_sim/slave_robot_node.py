@@ -47,7 +47,8 @@ class SlaveRobot(RobotBase):
         if not goal.contact:
             return WaitOutcome.DONE
         goal_handle.publish_feedback(MoveToHole.Feedback(progress=1.0, phase='contact'))
-        outcome = wait_sim(self, seconds_parameter(self.get_parameter('contact_time_s')), goal_handle)
+        outcome = wait_sim(self, seconds_parameter(self.get_parameter('contact_time_s')), goal_handle,
+                           holds=self.clock_holds)
         if outcome == WaitOutcome.DONE:
             self.publish_status(in_contact=True)
         return outcome

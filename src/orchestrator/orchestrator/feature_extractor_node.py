@@ -7,8 +7,10 @@ Interfaces (relative to the node's namespace):
   best-effort, depth 200 as the DAQ publishes them);
 - ``~/features`` (cell_msgs/CutFeatures, reliable, depth 50): one per
   acquisition record, stamped with the record's first block. A record whose
-  blocks stop for ``record_timeout_s`` (simulated time) is published too,
-  invalid, with the reason among its quality issues.
+  blocks stop for ``record_timeout_s`` (simulated time, and at least
+  ``STALE_CHECK_PERIOD_S`` of wall time: at ``--rtf max`` the clock can jump
+  seconds while a block is in flight) is published too, invalid, with the
+  reason among its quality issues.
 
 The work is in :mod:`orchestrator.features`; this node only translates. The
 block callbacks only convert and assemble (about 50 us a block); a finished
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 
 import numpy as np
 import rclpy
@@ -94,6 +97,7 @@ class FeatureExtractor(Node):
         # Checked on wall time (staleness itself is judged on the blocks' simulated time): a timer on a
         # fast simulated clock would wake the node hundreds of times a second.
         self.create_timer(STALE_CHECK_PERIOD_S, self._close_stale, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._last_block_wall_s = 0.0
         self._records: queue.SimpleQueue[Record | None] = queue.SimpleQueue()
         self._stopping = threading.Event()
         self._worker = threading.Thread(target=self._work, name='feature_worker', daemon=True)
@@ -118,6 +122,7 @@ class FeatureExtractor(Node):
         return nanoseconds * 1e-9 if nanoseconds > 0 else None
 
     def _on_block(self, message: SensorBlock) -> None:
+        self._last_block_wall_s = time.monotonic()
         record = self._assembler.add(block_from_message(message), now_s=self._now_s())
         for evicted in self._assembler.take_evicted():
             self._records.put(evicted)
@@ -125,7 +130,7 @@ class FeatureExtractor(Node):
             self._records.put(record)
 
     def _close_stale(self) -> None:
-        if (now_s := self._now_s()) is None:
+        if (now_s := self._now_s()) is None or time.monotonic() - self._last_block_wall_s < STALE_CHECK_PERIOD_S:
             return
         for record in self._assembler.close_stale(now_s, self._float('record_timeout_s')):
             self._records.put(record)

@@ -1,0 +1,84 @@
+"""Campaign benchmark: the full default campaign at --rtf max beside the same campaign at RTF 40, in one
+run. Prints its figures; the last line is one JSON object.
+
+Each phase is ``cell run`` with the defaults (7 panels of 44 holes, the paper's protocol, every image and
+raw signal in the bag) but the clock: ``--rtf max`` (the devices pace the clock, cell_sim.clock_holds)
+and ``--rtf 40``. Per phase, from the run folder: the campaign's wall time (summary.json's, from start
+to report), seconds per hole, CPU seconds of every process summed, the messages the recorder wrote and
+lost, and whether holes.csv is the same byte for byte (it should: the speed changes nothing but time).
+The target (issue #16): the max phase within 120 s on this machine.
+
+Run: tools/in_workspace.sh python bench/campaign_bench.py [--panels 7] [--holes 44] [--seed 0] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from cell_bringup.ament import find_executable
+from cell_bringup.process import child_environment
+from cell_bringup.testing import reserve_domain_id
+
+TARGET_S = 120.0
+
+
+def run_phase(run_dir: Path, rtf: str, args: argparse.Namespace) -> dict[str, Any]:
+    command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', str(args.panels),
+               '--holes', str(args.holes), '--seed', str(args.seed), '--rtf', rtf, '--campaign-id', f'rtf_{rtf}',
+               '-o', str(run_dir)]
+    began = time.monotonic()
+    done = subprocess.run(command, env=child_environment(), capture_output=True, text=True,  # noqa: S603
+                          timeout=3600, check=False)
+    elapsed = time.monotonic() - began
+    if done.returncode != 0:
+        raise SystemExit(f'cell run --rtf {rtf} failed ({done.returncode}):\n{done.stdout[-3000:]}')
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    log = (run_dir / 'cell.log').read_text(errors='replace')
+    counts = [line.split() for line in log.splitlines() if re.match(r'\[recorder\] /\S+\s+\d+\s+\d+$', line)]
+    return {
+        'wall_time_s': summary['wall_time_s'], 'process_s': round(elapsed, 1), 'holes': summary['holes'],
+        'wall_time_per_hole_s': summary['wall_time_per_hole_s'],
+        'cpu_s': round(sum(summary['node_cpu_s'].values()), 1),
+        'recorded_messages': sum(int(c[2]) for c in counts), 'recorder_lost': sum(int(c[3]) for c in counts),
+        'holds_dropped': log.count('not renewed'), 'holes_csv': (run_dir / 'holes.csv').read_bytes(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--panels', type=int, default=7)
+    parser.add_argument('--holes', type=int, default=44)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--keep', help='keep the run folders here')
+    args = parser.parse_args()
+    # reserve_domain_id puts every process started meanwhile in its own isolated graph.
+    with tempfile.TemporaryDirectory(prefix='campaign-bench-') as directory, reserve_domain_id():
+        root = Path(args.keep or directory)
+        phases = {}
+        for rtf in ('max', '40'):
+            print(f'== cell run --rtf {rtf} ({args.panels} panels x {args.holes} holes, seed {args.seed})', flush=True)
+            phases[rtf] = run_phase(root / f'rtf_{rtf}', rtf, args)
+            figures = phases[rtf]
+            print(f'   {figures["holes"]} holes in {figures["wall_time_s"]:.1f} s '
+                  f'({figures["wall_time_per_hole_s"]:.2f} s per hole), CPU {figures["cpu_s"]:.0f} s, recorder '
+                  f'{figures["recorded_messages"]} messages, {figures["recorder_lost"]} lost, '
+                  f'{figures["holds_dropped"]} holds dropped', flush=True)
+    fast, slow = phases['max'], phases['40']
+    same = fast.pop('holes_csv') == slow.pop('holes_csv')
+    ratio = slow['wall_time_s'] / fast['wall_time_s']
+    print(f'max: {fast["wall_time_s"]:.1f} s, RTF 40: {slow["wall_time_s"]:.1f} s, {ratio:.2f}x faster; '
+          f'target <= {TARGET_S:g} s: {"met" if fast["wall_time_s"] <= TARGET_S else "not met"}; '
+          f'holes.csv {"identical" if same else "DIFFERENT"}')
+    print(json.dumps({'max': fast, 'rtf_40': slow, 'speedup': round(ratio, 2), 'holes_csv_identical': same,
+                      'target_s': TARGET_S, 'target_met': fast['wall_time_s'] <= TARGET_S}))
+
+
+if __name__ == '__main__':
+    main()
