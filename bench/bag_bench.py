@@ -53,7 +53,7 @@ from cell_bringup.ament import find_executable
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
 from cell_bringup.testing import reserve_domain_id
-from cell_campaign.campaign import DAQ_BLOCK_SIZE, CampaignOptions
+from cell_campaign.campaign import DAQ_BLOCK_SIZE
 
 CHANNELS = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
 BLOCK = DAQ_BLOCK_SIZE
@@ -193,7 +193,7 @@ def writer_figures(work: Path) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
-    parser.add_argument('--rtf', type=float, default=CampaignOptions().real_time_factor,
+    parser.add_argument('--rtf', type=float, default=40.0,
                         help="real-time factor of the campaign mix (default: cell run's)")
     parser.add_argument('--seconds', type=float, default=10.0, help='how long to publish')
     args = parser.parse_args()

@@ -8,10 +8,10 @@ usable holes of seed 1's campaign (another scenario seed: other panel offsets an
 
 - ours (gpr_service.model, one thread as the node runs): the dataset grown one labelled row at a
   time from 43 to 300, a Train after each (table 2, lines 12-13), twice: with the fast schedule
-  (``FAST``: features re-selected every 25 rows, the working model's hyperparameters every 4, the
-  posterior of every row in between) and with the baseline (GprConfig's defaults: everything at
-  every row) -> time of the warm refits (p50, p95, max), of the cold fits and of one cold fit of all
-  300 rows; held-out RMSE, NLPD
+  (``FAST``, GprConfig's defaults: features re-selected every 25 rows, the working model's
+  hyperparameters every 4, the posterior of every row in between) and with the baseline
+  (``BASELINE``: everything at every row, as table 2 reads) -> time of the warm refits (p50, p95,
+  max), of the cold fits and of one cold fit of all 300 rows; held-out RMSE, NLPD
   (with std_y) and +-2 std_y coverage at 300 rows, of both; in-process predict time of one row;
 - the ROS service: a ``gpr`` node in its own ROS domain, trained with the same 300 rows, then
   200 Predict calls of one row each -> round trip time;
@@ -131,9 +131,10 @@ def arrays(prediction: Prediction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return prediction.mean, prediction.std_f, prediction.std_y
 
 
-# The fit schedule measured against the baseline (GprConfig's defaults: selection, hyperparameters
-# and posterior at every row, stage A's optimiser to scipy's default tolerance).
+# The fit schedule (GprConfig's defaults) measured against the baseline: selection, hyperparameters
+# and posterior at every row, stage A's optimiser to scipy's default tolerance.
 FAST: dict[str, Any] = {'selection_every': 25, 'hyper_every': 4, 'selection_ftol': 1e-5}
+BASELINE: dict[str, Any] = {'selection_every': 1, 'hyper_every': 1, 'selection_ftol': 2.2e-9}
 
 
 def grow(config: GprConfig, x_train: np.ndarray, y_train: np.ndarray, x_test: np.ndarray, sizes: list[int], *,
@@ -194,9 +195,9 @@ def main() -> None:
     with multiprocessing.get_context('spawn').Pool(1) as pool:
         sklearn_job = pool.apply_async(sklearn_fits, (x_train, y_train, x_test, sizes))
         model, refits, ours_at = grow(GprConfig(**FAST), x_train, y_train, x_test, sizes, label='fast schedule')
-        base_model, base_refits, _ = grow(GprConfig(), x_train, y_train, x_test, sizes, label='baseline')
-        cold_s = {'fast': cold_fit_s(GprConfig(**FAST), x_train, y_train), 'baseline': cold_fit_s(GprConfig(), x_train,
-                                                                                                      y_train)}
+        base_model, base_refits, _ = grow(GprConfig(**BASELINE), x_train, y_train, x_test, sizes, label='baseline')
+        cold_s = {'fast': cold_fit_s(GprConfig(**FAST), x_train, y_train),
+                  'baseline': cold_fit_s(GprConfig(**BASELINE), x_train, y_train)}
         print('waiting for scikit-learn ...', flush=True)
         sklearn: list[dict[str, Any]] = sklearn_job.get()
     fast, base = refit_figures(refits), refit_figures(base_refits)

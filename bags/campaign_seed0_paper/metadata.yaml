@@ -2,11 +2,33 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 17300116313360
+    nanoseconds: 13043162572171
   starting_time:
-    nanoseconds_since_epoch: 47773225440
-  message_count: 8526
+    nanoseconds_since_epoch: 54000000000
+  message_count: 8457
   topics_with_message_count:
+  - topic_metadata:
+      name: /cell/inspector/measurement
+      type: cell_msgs/msg/CountersinkMeasurement
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_2469972d561ea0ac056942afded661bb272562da617ca4112856e783bcda8d17
+    message_count: 616
   - topic_metadata:
       name: /cell/orchestrator/hole_records
       type: cell_msgs/msg/HoleRecord
@@ -50,29 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_0306a8e33129a6a5df0881ef93337b44cb8f7d9503c86e01e1f587b859d48328
-    message_count: 5376
-  - topic_metadata:
-      name: /cell/inspector/measurement
-      type: cell_msgs/msg/CountersinkMeasurement
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_2469972d561ea0ac056942afded661bb272562da617ca4112856e783bcda8d17
-    message_count: 616
+    message_count: 5353
   - topic_metadata:
       name: /cell/feature_extractor/features
       type: cell_msgs/msg/CutFeatures
@@ -95,50 +95,6 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d7f4f36257b0be6ca644c9e5b329b934e7dbe2eca8b5482a51d834311eafbfe7
     message_count: 616
-  - topic_metadata:
-      name: /cell/gpr/model1/status
-      type: cell_msgs/msg/GprStatus
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_b3001d5952483cbcaf8e3511a21fc128eaff4696977df3b5b949daebeb61664d
-    message_count: 158
-  - topic_metadata:
-      name: /cell/gpr/model2/status
-      type: cell_msgs/msg/GprStatus
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: transient_local
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_b3001d5952483cbcaf8e3511a21fc128eaff4696977df3b5b949daebeb61664d
-    message_count: 220
   - topic_metadata:
       name: /cell/sim/cut_physics
       type: cell_msgs/msg/SimCutPhysics
@@ -183,6 +139,50 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_820ff820e84fcf05f71bf467f60f2c78800bf313c1360ad96666aea92aeac9cf
     message_count: 616
+  - topic_metadata:
+      name: /cell/gpr/model1/status
+      type: cell_msgs/msg/GprStatus
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_b3001d5952483cbcaf8e3511a21fc128eaff4696977df3b5b949daebeb61664d
+    message_count: 114
+  - topic_metadata:
+      name: /cell/gpr/model2/status
+      type: cell_msgs/msg/GprStatus
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_b3001d5952483cbcaf8e3511a21fc128eaff4696977df3b5b949daebeb61664d
+    message_count: 218
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -190,9 +190,9 @@ rosbag2_bagfile_information:
   files:
   - path: campaign_seed0_paper_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 47773225440
+      nanoseconds_since_epoch: 54000000000
     duration:
-      nanoseconds: 17300116313360
-    message_count: 8526
+      nanoseconds: 13043162572171
+    message_count: 8457
   custom_data: {}
   ros_distro: jazzy

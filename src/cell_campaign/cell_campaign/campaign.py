@@ -62,7 +62,7 @@ class CampaignOptions:
     theta2_mm: float = PAPER.theta2_mm
     initial_dataset_size: int = PAPER.initial_dataset_size
     # Simulated seconds per wall second; RTF_MAX (0): as fast as the graph keeps up (sim_clock's holds).
-    real_time_factor: float = 40.0
+    real_time_factor: float = 0.0
     protocol: str = PAPER.protocol
     bag_images: bool = True
     bag_raw_signals: bool = True

@@ -98,9 +98,9 @@ def _add_run(verbs: Any) -> None:
                      help='uncertainty threshold of Model 2, mm (default %(default)s, the paper\'s)')
     run.add_argument('--initial-dataset-size', type=int, default=PAPER.initial_dataset_size,
                      help='cuts per model before predicting (default %(default)s, the paper\'s)')
-    run.add_argument('--rtf', type=_rtf, default=40.0,
-                     help='real-time factor of the simulated clock, or "max": as fast as the graph keeps up, the '
-                          'devices pacing the clock (default 40)')
+    run.add_argument('--rtf', type=_rtf, default=0.0,
+                     help='real-time factor of the simulated clock, or "max" (the default): as fast as the graph '
+                          'keeps up, the devices pacing the clock')
     run.add_argument('--protocol', choices=PROTOCOLS, default=PAPER.protocol,
                      help='paper (default): every cut measured, the measured E1 corrects cut 2, the models learn '
                           'only the labels they request; closed-loop: the predicted E1 corrects cut 2 when the '

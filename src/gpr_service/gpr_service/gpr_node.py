@@ -74,6 +74,10 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
     ('max_dataset_rows', 'Most rows a model\'s dataset may hold; a Train beyond is refused.', (2, 1000000)),
     ('max_predict_rows', 'Most rows one Predict may ask.', (1, 10000000)),
     ('max_abs_target_mm', 'Largest |target| a Train may label, mm.', (1e-3, 1e6)),
+    ('variance_scale_prior', 'Variance scale the cell\'s history found (an earlier campaign\'s labels).',
+     (1e-6, 1e6)),
+    ('variance_scale_prior_rows', 'Weight of that prior, in squared z-scores (0: the cross-validation alone).',
+     (0.0, 1e6)),
 ]
 
 

@@ -22,12 +22,14 @@ C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-valid
    and B together scales the predictive variance so that held-out z-scores are unit. Features
    selected on the noise of a few rows fit those rows and no others (on the simulated cell:
    training rmse 0.016 mm, held out 0.053 mm), which neither the marginal likelihood nor an
-   in-sample leave-one-out sees. With ``prequential_calibration`` (an option, not the default)
+   in-sample leave-one-out sees. The cross-validated z-scores are pooled with a prior from the
+   cell's history (``variance_scale_prior``, worth ``variance_scale_prior_rows`` of them): 43 rows
+   fix the scale only to a factor of about 1.4, the scale a process needs varies by less. With
+   ``prequential_calibration`` (an option, not the default)
    every row a Train adds is first scored against the fit that predicted it, and those z-scores
-   are pooled with the cross-validated ones at every fit: 43 rows fix the scale only to a factor
-   of about 1.5 (log sd 0.43, bench/calibration_bench.py), and a requested label tests it, the
-   procedure asking by the std, not by the error. Measured, it helps the coverage but not the
-   campaign checks as a whole (README, campaign section).
+   are pooled too (a requested label tests the scale: the procedure asks by the std, not by the
+   error). Measured (bench/active_learning_bench.py, seeds 0-4): the cross-validation alone fails
+   20 of the 60 campaign checks, with the prior 11, with the prior and prequential scores 12.
 
 Predictions carry two standard deviations: ``std_f`` of the latent function (eq. 13, the part
 that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. The
@@ -114,6 +116,14 @@ class GprConfig:
     # Also score every labelled row against the fit that predicted it before it was learnt
     # (prequential) and pool those z-scores with the cross-validated ones into the variance scale.
     prequential_calibration: bool = False
+    # A prior on the variance scale from the cell's history: ``variance_scale_prior`` counted as
+    # ``variance_scale_prior_rows`` squared z-scores beside the cross-validated ones (0 rows: the
+    # cross-validation alone). 2.68: the median scale that panels 2-7 needed, fitted on panel 1, over
+    # 20 earlier campaigns (seeds 20-39; bench/calibration_bench.py, measured labels); its log
+    # scatters by 0.16 across campaigns and models, the cross-validation's own from 43 rows by 0.34.
+    # 100 rows give the history about two thirds of the weight at the first fit, less as rows come.
+    variance_scale_prior: float = 2.68
+    variance_scale_prior_rows: float = 100.0
     warm_maxiter: int = 12
     working_warm_maxiter: int = 30
     cold_maxiter: int = 300
@@ -123,12 +133,13 @@ class GprConfig:
     # cost) only once this many rows came since the last selection, and fits the working model's
     # hyperparameters only every ``hyper_every`` rows; the rows between get the posterior of the
     # new data under the hyperparameters kept (an exact GP conditioned on every row). 1 and 1:
-    # everything at every row.
-    selection_every: int = 1
-    hyper_every: int = 1
+    # everything at every row, as table 2 reads (bench/gpr_bench.py's baseline: a warm refit's p50
+    # 181 ms against 3.5 ms, held-out figures no better).
+    selection_every: int = 25
+    hyper_every: int = 4
     # Relative reduction of the objective at which stage A's optimiser stops (scipy's L-BFGS-B
     # ftol; its default 2.2e-9 spends half of a cold fit's iterations below 1e-6).
-    selection_ftol: float = 2.2e-9
+    selection_ftol: float = 1e-5
     seed: int = 0
     # Bounds of what a request may ask: an exact GP costs N^3 to fit and N x d to predict, so a
     # dataset past a few thousand rows (or one request of 10^6) is refused before it is built.
@@ -152,6 +163,8 @@ class GprConfig:
             (self.noise_prior_mm > 0.0, 'noise_prior_mm must be > 0'),
             (self.working_kernel in ('se', 'ard'), "working_kernel must be 'se' or 'ard'"),
             (self.calibration_folds == 0 or self.calibration_folds >= 2, 'calibration_folds must be 0 or >= 2'),
+            (0 < self.variance_scale_prior < math.inf and 0 <= self.variance_scale_prior_rows < math.inf,
+             'variance_scale_prior must be finite and > 0, variance_scale_prior_rows finite and >= 0'),
             (self.max_dataset_rows >= self.min_fit_samples, 'max_dataset_rows must be >= min_fit_samples'),
             (self.max_predict_rows >= 1, 'max_predict_rows must be >= 1'),
             (self.max_abs_target_mm > 0.0, 'max_abs_target_mm must be > 0'),
@@ -614,9 +627,11 @@ class GprModel:
                                                                state.hyper_working)
         if cold:
             state.cv_squares, state.cv_count = self._calibrate(scaling)
-        count = state.cv_count + state.prequential_count
-        if count:
-            variance_scale = (state.cv_squares + state.prequential_squares) / count
+        prior_rows = config.variance_scale_prior_rows
+        count = state.cv_count + state.prequential_count + prior_rows
+        if state.cv_count + state.prequential_count:
+            variance_scale = (state.cv_squares + state.prequential_squares
+                              + prior_rows * config.variance_scale_prior) / count
         else:  # too few rows to calibrate, or a model saved before the sums were kept
             variance_scale = 1.0 if cold else state.variance_scale
         fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,

@@ -129,9 +129,11 @@ def test_predictions_equal_eq13_in_numpy_and_scikit_learn_and_gpytorch() -> None
 def fitted_model(n: int = 60, d: int = 30, relevant: tuple[int, ...] = (3, 11, 17), **config: object) -> GprModel:
     x, y = sparse_problem(n, d, relevant)
     # The synthetic gauge is 0.005 mm good: its floor, not the cell's. Three relevant features among
-    # ten selected: a sparse problem, where the working model needs a lengthscale per feature.
+    # ten selected: a sparse problem, where the working model needs a lengthscale per feature. The
+    # cell's history (the variance-scale prior) is not this problem's: the cross-validation alone.
     model = GprModel('m', GprConfig(**{'min_feature_subset': 5, 'max_feature_subset': 10, 'noise_floor_mm': 0.001,
-                                        'working_kernel': 'ard', **config}))  # type: ignore[arg-type]
+                                        'working_kernel': 'ard', 'variance_scale_prior_rows': 0.0,
+                                        **config}))  # type: ignore[arg-type]
     model.train([f's{i}' for i in range(n)], x, y, names(d))
     return model
 
@@ -207,6 +209,22 @@ def test_prequential_calibration_pools_each_new_row_scored_before_it_was_learnt(
     assert plain.state.prequential_count == 0
     assert plain.fitted is not None and plain.fitted.variance_scale == pytest.approx(
         plain.state.cv_squares / plain.state.cv_count)
+
+
+def test_the_variance_scale_prior_counts_as_so_many_rows_beside_the_cross_validation() -> None:
+    alone = fitted_model()
+    cv_scale = alone.state.cv_squares / alone.state.cv_count
+    assert alone.fitted is not None and alone.fitted.variance_scale == pytest.approx(cv_scale)
+    # The same rows with a history of scale 9 worth 60 rows: halfway between, in squared z-scores.
+    with_prior = fitted_model(variance_scale_prior=9.0, variance_scale_prior_rows=60.0)
+    assert with_prior.state.cv_squares == pytest.approx(alone.state.cv_squares)  # the same cross-validation
+    assert with_prior.fitted is not None
+    assert with_prior.fitted.variance_scale == pytest.approx((alone.state.cv_squares + 60 * 9.0) / 120)
+    before, after = alone.predict(np.zeros(30)), with_prior.predict(np.zeros(30))
+    assert float(after.std_y[0]) == pytest.approx(
+        float(before.std_y[0]) * math.sqrt(with_prior.fitted.variance_scale / cv_scale), rel=1e-9)
+    with pytest.raises(ValueError, match='variance_scale_prior'):
+        GprConfig(variance_scale_prior=0.0)
 
 
 def test_a_repeated_train_is_answered_without_change_and_a_conflicting_one_refused() -> None:
