@@ -10,14 +10,12 @@ stamps and wall time differ.
 from __future__ import annotations
 
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cell_bringup.ament import find_executable
-from cell_bringup.process import child_environment
+from cell_bringup.testing import CellCommand
 from cell_campaign.report import read_holes_csv
 
 # One panel's worth of holes (44), over two panels so that both models predict on the second.
@@ -26,18 +24,13 @@ CAMPAIGN = ['--panels', '2', '--holes', '22', '--initial-dataset-size', '12', '-
 
 
 def run(run_dir: Path, rtf: str) -> str:
-    command = [str(find_executable('cell_campaign', 'cell')), 'run', *CAMPAIGN, '--rtf', rtf,
-               '--campaign-id', 'speed', '-o', str(run_dir)]
-    process = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
+    command = CellCommand('run', *CAMPAIGN, '--rtf', rtf, '--campaign-id', 'speed', '-o', str(run_dir))
     try:
-        out, _ = process.communicate(timeout=600)
+        code, out = command.finish(timeout_s=600)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
+        command.close()
     log = (run_dir / 'cell.log').read_text() if (run_dir / 'cell.log').exists() else ''
-    assert process.returncode == 0, out[-4000:] + log[-4000:]
+    assert code == 0, out[-4000:] + log[-4000:]
     return log
 
 

@@ -190,6 +190,11 @@ class CellCommand:
             [str(find_executable('cell_campaign', 'cell')), *arguments],
             env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
+    def finish(self, timeout_s: float) -> tuple[int, str]:
+        """Wait (bounded) for the command to end by itself; its exit code and output."""
+        out, err = self.process.communicate(timeout=timeout_s)
+        return self.process.returncode, out + err
+
     def interrupt(self, timeout_s: float = 30.0, signum: int = signal.SIGINT) -> tuple[int, str]:
         if self.process.poll() is None:
             self.process.send_signal(signum)
