@@ -7,7 +7,9 @@ A signal may land at any moment, and each of these ends with exit code 0:
 - while spinning: the usual KeyboardInterrupt or ExternalShutdownException;
 - while the executor takes a message: rclpy then raises RuntimeError from the take
   (ros/joint_state_publisher#117); once the context is shut down it is the shutdown, not an
-  error, and any other RuntimeError is raised;
+  error, and any other RuntimeError is raised. The take can fail a moment before rclpy's signal
+  handling shuts the context down (a DAQ in CI did, so exiting 1), so the context gets
+  ``SHUTDOWN_RACE_S`` to follow before the error counts as one;
 - while cleaning up: rclpy's SIGINT handler shuts the context down at once (the spin ends with
   ExternalShutdownException) and then hands the signal on to Python, whose KeyboardInterrupt can
   arrive a moment later, inside the cleanup. So SIGINT is ignored once cleanup begins, and an
@@ -43,6 +45,8 @@ PARENT_PID_VARIABLE = 'CELL_LAUNCHER_PID'
 # How long an orphaned node may take to end cleanly before it ends itself, s.
 ORPHAN_GRACE_S = 10.0
 EXIT_ORPHANED = 70
+# How long a RuntimeError from a take waits for the shutdown that caused it, s.
+SHUTDOWN_RACE_S = 1.0
 
 # How long the executor's thread waits for a worker to start the callback it was handed, s.
 HAND_OVER_S = 0.002
@@ -91,11 +95,21 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
-        if rclpy.ok():
+        if not _shut_down_within(SHUTDOWN_RACE_S):
             raise
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # also drops a KeyboardInterrupt still pending
         _clean_up(executor, node)
+
+
+def _shut_down_within(timeout_s: float) -> bool:
+    """Whether the default context is, or within ``timeout_s`` becomes, shut down."""
+    give_up = time.monotonic() + timeout_s
+    while rclpy.ok():
+        if time.monotonic() >= give_up:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 def _watch_launcher() -> None:

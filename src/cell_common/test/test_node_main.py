@@ -62,6 +62,21 @@ def test_a_runtime_error_of_a_live_node_is_raised() -> None:
     assert not rclpy.ok()
 
 
+def test_a_take_failing_just_before_the_shutdown_ends_cleanly() -> None:
+    """A take's RuntimeError may come before rclpy's signal handling shut the context down (CI, daq exit 1)."""
+    class RacedTake(Node):
+        def __init__(self) -> None:
+            super().__init__('raced_take')
+            self.create_timer(0.01, self._tick)
+
+        def _tick(self) -> None:
+            threading.Timer(0.2, rclpy.try_shutdown).start()  # the shutdown, a moment late
+            raise RuntimeError('Unable to convert call argument')
+
+    run_node(RacedTake, [])
+    assert not rclpy.ok()
+
+
 def test_an_interrupt_arriving_during_cleanup_is_absorbed() -> None:
     """The KeyboardInterrupt of the SIGINT that ended the spin may land in the cleanup (CI, gpr exit -2)."""
     shutdowns: list[int] = []
