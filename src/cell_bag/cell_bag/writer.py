@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap._chunk_builder import ChunkBuilder
+from mcap.opcode import Opcode
+from mcap.records import Message, MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from cell_bag.errors import BagError
@@ -23,8 +27,10 @@ class _FileStats:
     count: int = 0
 
     def add(self, time_ns: int) -> None:
-        self.start_ns = time_ns if self.start_ns is None else min(self.start_ns, time_ns)
-        self.end_ns = time_ns if self.end_ns is None else max(self.end_ns, time_ns)
+        if self.start_ns is None or time_ns < self.start_ns:
+            self.start_ns = time_ns
+        if self.end_ns is None or time_ns > self.end_ns:
+            self.end_ns = time_ns
         self.count += 1
 
 
@@ -35,6 +41,44 @@ _DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 def _dump(data: Any) -> str:
     return yaml.dump(data, Dumper=_DUMPER, sort_keys=False)
+
+
+# A Message record's opcode, length, channel id, sequence, log time and publish time.
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+_MESSAGE_FIELDS = _MESSAGE_HEAD.size - 9  # what the record length counts before the data
+
+
+class _ChunkBuilder(ChunkBuilder):
+    """mcap's ChunkBuilder writing each Message record in one pack and one copy of its data.
+
+    mcap's own writes a record in seven calls (a struct pack and a buffer write each) and seeks
+    back to fill in its length; that was a third of the writer's time on the campaign's 16 kB
+    blocks (bench/bag_bench.py). The bytes are the same (test_bag checks it against mcap's).
+    """
+
+    def add_message(self, message: Message) -> None:
+        time_ns = message.log_time
+        if self.num_messages == 0 or time_ns < self.message_start_time:
+            self.message_start_time = time_ns
+        self.message_end_time = max(self.message_end_time, time_ns)
+        buffer = self.record_writer._buffer
+        index = self.message_indices.get(message.channel_id)
+        if index is None:
+            index = self.message_indices[message.channel_id] = MessageIndex(channel_id=message.channel_id, records=[])
+        index.records.append((time_ns, buffer.tell()))
+        self.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(message.data), message.channel_id,
+                                        message.sequence, time_ns, message.publish_time))
+        buffer.write(message.data)
+
+
+def _mcap_writer(stream: Any, *, fast: bool = True, **options: Any) -> Writer:
+    """mcap's Writer, with the faster chunk builder unless ``fast`` is False."""
+    writer = Writer(stream, **options)
+    if fast:
+        # Name-mangled: the Writer makes its ChunkBuilder itself and takes no other.
+        writer._Writer__chunk_builder = _ChunkBuilder()  # type: ignore[attr-defined]
+    return writer
 
 
 class BagWriter:
@@ -82,8 +126,9 @@ class BagWriter:
     def _open_file(self) -> None:
         name = f'{self.file_prefix}_{len(self.files)}.mcap'
         self._stream = (self.path / name).open('wb')
-        self._writer = Writer(self._stream, chunk_size=self.chunk_size, enable_crcs=self.chunk_crcs,
-                              compression=CompressionType.ZSTD if self.compression == 'zstd' else CompressionType.NONE)
+        self._writer = _mcap_writer(self._stream, chunk_size=self.chunk_size, enable_crcs=self.chunk_crcs,
+                                    compression=CompressionType.ZSTD if self.compression == 'zstd'
+                                    else CompressionType.NONE)
         self._writer.start(profile='ros2', library=LIBRARY)
         self.files.append(_FileStats(name))
         self._schemas, self._channels = {}, {}
@@ -141,6 +186,7 @@ class BagWriter:
             raise BagError(f'{self.path} is closed')
         if topic not in self.topics:
             raise BagError(f'topic {topic} was not added to the bag')
+        log_time_ns = int(log_time_ns)
         current = self.files[-1]
         if current.count and (
                 (self.max_size and self._stream.tell() >= self.max_size)
@@ -150,9 +196,9 @@ class BagWriter:
             self._open_file()
             current = self.files[-1]
         assert self._writer is not None
-        self._writer.add_message(self._channels[topic], log_time=int(log_time_ns), data=bytes(data),
-                                 publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns))
-        current.add(int(log_time_ns))
+        self._writer.add_message(self._channels[topic], log_time=log_time_ns, data=bytes(data),
+                                 publish_time=log_time_ns if publish_time_ns is None else int(publish_time_ns))
+        current.add(log_time_ns)
         self.counts[topic] += 1
 
     def metadata(self) -> dict[str, Any]:

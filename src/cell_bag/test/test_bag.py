@@ -3,6 +3,7 @@ splitting, compression and the errors."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from cell_msgs.msg import CutFeatures, SensorBlock
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
@@ -26,7 +28,7 @@ from cell_bag.qos import qos_to_dict
 from cell_bag.reader import BagReader, read_metadata
 from cell_bag.recover import recover
 from cell_bag.typesys import message_definition, type_hash
-from cell_bag.writer import BagWriter
+from cell_bag.writer import BagWriter, _mcap_writer
 
 T0 = 1_765_000_000_000_000_000
 
@@ -100,6 +102,29 @@ def test_the_mcap_file_holds_what_rosbag2_writes(tmp_path: Path) -> None:
     assert [m.name for m in metadata] == ['rosbag2', 'rosbag2']  # at open and at close
     final = yaml.safe_load(metadata[-1].metadata['serialized_metadata'])
     assert final['message_count'] == 6 and final == read_metadata(tmp_path / 'bag')
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_the_fast_chunk_builder_writes_what_mcaps_own_writes(compression: str) -> None:
+    """BagWriter's Message records (one pack, one copy) are mcap's, byte for byte, chunk splits
+    and message indexes included; a change of the pinned mcap that broke this fails here."""
+    payloads = [serialize_message(block(i)) for i in range(300)] + [b'', b'x' * 70_000]
+
+    def write(fast: bool) -> bytes:
+        stream = io.BytesIO()
+        writer = _mcap_writer(stream, fast=fast, chunk_size=16_384,
+                              compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE)
+        writer.start(profile='ros2', library='test')
+        schema = writer.register_schema(name='cell_msgs/msg/SensorBlock', encoding='ros2msg', data=b'')
+        channels = [writer.register_channel(topic=f'/t{k}', message_encoding='cdr', schema_id=schema)
+                    for k in range(2)]
+        for i, data in enumerate(payloads):  # times out of order now and then, as two topics' are
+            writer.add_message(channels[i % 2], log_time=T0 + i * 1000 - (i % 7) * 3000, data=data,
+                               publish_time=T0 + i, sequence=i)
+        writer.finish()
+        return stream.getvalue()
+
+    assert write(fast=True) == write(fast=False)
 
 
 def test_every_message_decodes_with_rosbags_and_with_mcap_ros2(tmp_path: Path) -> None:
