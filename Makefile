@@ -12,12 +12,13 @@ WORKSPACE_SOURCES := $(shell find msgs src -type f -not -path '*/__pycache__/*' 
 # Run a command inside the built workspace (venv + install/setup.bash).
 IN_WS := tools/in_workspace.sh
 
-.PHONY: help setup build run test unit-test graph-test lint bench lock clean
+.PHONY: help setup build browser run test unit-test graph-test lint bench lock clean
 
 help:
 	@echo "make setup   create .venv, install the pinned dependencies, colcon build"
 	@echo "make run     the main job: the default campaign (7 panels, paper protocol) into runs/, with its report"
 	@echo "make test    every test: ruff, mypy, the dependency check, unit tests, graph tests"
+	@echo "make browser install Debian's chromium and chromium-driver (the report's browser test; make test does)"
 	@echo "make bench   the benchmarks of bench/ (each prints its figures, then one JSON line)"
 	@echo "make lock    regenerate requirements.txt from requirements.in"
 	@echo "make clean   remove build/, install/, log/ (keeps .venv)"
@@ -33,6 +34,10 @@ $(STAMP_BUILD): $(STAMP_VENV) $(WORKSPACE_SOURCES)
 
 build: setup
 
+# Debian's Chromium and ChromeDriver, for the report's browser test (root or sudo).
+browser:
+	tools/setup_browser.sh
+
 run: setup
 	$(IN_WS) cell run
 
@@ -46,7 +51,7 @@ lint: setup
 unit-test: setup
 	$(IN_WS) python -m pytest --doctest-modules --ignore-glob='*/setup.py' src
 
-graph-test: setup
+graph-test: setup browser
 	$(IN_WS) python -m pytest tests
 
 bench: setup

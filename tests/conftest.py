@@ -11,6 +11,11 @@ from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import GraphHarness, reserve_domain_id
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption('--screenshot-dir', default='', help="where the browser test saves the report's screenshot "
+                                                          "(default: the test's tmp folder)")
+
+
 @pytest.fixture(scope='session')
 def ros_domain(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
     """This session's ROS_DOMAIN_ID (held against other sessions), discovery on localhost, and

@@ -11,7 +11,7 @@ For every ament_python package under src/, the top-level modules its code import
 - the standard library and the package itself are free.
 
 Then the layers: cell_msgs <- cell_common <- the domain packages <- cell_bag (the bag tooling) <-
-cell_bringup <- cell_campaign (the application: a campaign runs on a brought-up graph).
+cell_view (the live view) <- cell_bringup <- cell_campaign (the application: a campaign runs on a brought-up graph).
 A package may import only packages of its own layer or below, the packages of one layer may not
 import each other in a cycle, and no domain package imports cell_bringup or cell_campaign. Nor may the modules of
 the workspace import each other in a cycle (imports inside functions count: they hide a cycle,
@@ -39,12 +39,14 @@ PYTHON_KEYS = {
 }
 # Import name -> its distribution in requirements.in, where the two differ (linear_operator is
 # GPyTorch's own linear algebra, installed and pinned with it).
-PIP_DISTRIBUTIONS = {'mcap_ros2': 'mcap_ros2_support', 'sklearn': 'scikit_learn', 'linear_operator': 'gpytorch'}
+PIP_DISTRIBUTIONS = {'mcap_ros2': 'mcap_ros2_support', 'sklearn': 'scikit_learn', 'linear_operator': 'gpytorch',
+                     'foxglove': 'foxglove_sdk', 'google': 'protobuf'}
 # Layers from the bottom; a package may import its own layer and those below.
 LAYERS = [
     {'cell_common'},
     {'cell_sim', 'inspection', 'gpr_service', 'orchestrator'},
     {'cell_bag'},
+    {'cell_view'},
     {'cell_bringup'},
     {'cell_campaign'},
 ]

@@ -41,3 +41,17 @@ def qos_from_dict(entries: list[dict[str, Any]]) -> QoSProfile:
         else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if entry.get('durability') == 'transient_local'
         else DurabilityPolicy.VOLATILE)
+
+
+def matching_qos(offered: list[Any], depth: int) -> QoSProfile:
+    """A subscription's QoS that matches every publisher's offered one: reliable only if they all
+    offer reliable, transient-local only if they all do (none offered yet: reliable, volatile)."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415 (as above)
+
+    return QoSProfile(
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+        else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if offered and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        else DurabilityPolicy.VOLATILE)

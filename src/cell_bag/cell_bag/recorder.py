@@ -25,10 +25,9 @@ from dataclasses import dataclass
 from typing import Any, cast
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from cell_bag.layout import TopicInfo
-from cell_bag.qos import qos_to_dict
+from cell_bag.qos import matching_qos, qos_to_dict
 from cell_bag.selection import Selection
 from cell_bag.typesys import get_message
 from cell_bag.writer import BagWriter
@@ -95,12 +94,7 @@ class Recorder:
             self._problem(f'{name}: skipped, type {type_name} cannot be recorded ({error})')
             self._subscriptions[name] = None
             return
-        qos = QoSProfile(
-            depth=self.queue_depth,
-            reliability=ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-            else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL
-            if all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered) else DurabilityPolicy.VOLATILE)
+        qos = matching_qos(offered, self.queue_depth)
         self.counts[name] = TopicCount(counted=len(publishers) == 1)
 
         def on_message(data: bytes, info: dict[str, int]) -> None:  # two arguments: rclpy passes msg_info

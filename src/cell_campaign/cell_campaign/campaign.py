@@ -71,6 +71,8 @@ class CampaignOptions:
     config: str = CELL_GRAPH
     # Wall-time bound of the whole campaign, s.
     timeout_s: float = 7200.0
+    # HOST:PORT of a live view (cell_view's live_view node, Foxglove WebSocket) to serve; '': none.
+    live: str = ''
 
     def check(self) -> None:
         if self.panels < 1 or self.first_panel < 1:
@@ -92,11 +94,22 @@ class CampaignOptions:
             raise ConfigError(f'--campaign-id {self.campaign_id!r}: letters, digits, "_" and "-" only')
         if self.scenario_file and not Path(self.scenario_file).is_file():
             raise ConfigError(f'--scenario {self.scenario_file!r} does not exist')
+        if self.live:
+            live_address(self.live)
         if self.scenario_file:
             try:  # here, not in seven nodes that would each die of it
                 load_scenario(self.scenario_file)
             except ScenarioError as error:
                 raise ConfigError(f'--scenario: {error}') from error
+
+
+def live_address(text: str) -> tuple[str, int]:
+    """``--live``'s HOST:PORT (or PORT) as (host, port)."""
+    host, _, port = text.rpartition(':')
+    host = host.strip('[]') or '127.0.0.1'
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ConfigError(f'--live {text!r}: expected HOST:PORT or PORT, the port in [0, 65535]')
+    return host, int(port)
 
 
 def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
@@ -123,8 +136,15 @@ def campaign_config(options: CampaignOptions, run_dir: Path, *, bag: str = 'bag'
     """
     base = load_config(options.config)
     per_node = node_parameters(options, run_dir, start_time_s=start_time_s)
+    specs = list(base.nodes)
+    if options.live:
+        host, port = live_address(options.live)
+        specs.append(make_node_spec({'package': 'cell_view', 'executable': 'live_view', 'name': 'live_view',
+                                     'respawn': True,
+                                     'parameters': [{'use_sim_time': False, 'host': host, 'port': port}]},
+                                    namespace=base.namespace))
     nodes = [_with_parameters(spec, per_node[spec.executable]) if per_node.get(spec.executable) else spec
-             for spec in base.nodes]
+             for spec in specs]
     return _recorder_and(base, nodes, options, run_dir, bag)
 
 
@@ -159,6 +179,7 @@ def node_parameters(options: CampaignOptions, run_dir: Path, *, start_time_s: fl
         per_node[robot] = {'state_rate_hz': state_rate_hz, 'state_file': str(run_dir / 'sim' / f'{robot}.json')}
     for node in SIMULATED_NODES:
         per_node.setdefault(node, {}).update(simulated)
+    per_node['live_view'] = {'scenario_file': simulated['scenario_file']}  # its panel layout
     return per_node
 
 

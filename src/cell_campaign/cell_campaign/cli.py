@@ -48,7 +48,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         theta1_mm=args.theta1, theta2_mm=args.theta2, initial_dataset_size=args.initial_dataset_size,
         real_time_factor=args.rtf, protocol=args.protocol, bag_images=not args.no_images,
         bag_raw_signals=not args.no_raw_signals, campaign_id=args.campaign_id or '', output=args.output or '',
-        config=args.config, timeout_s=args.timeout)
+        config=args.config, timeout_s=args.timeout, live=args.live)
     return run_campaign(options)
 
 
@@ -66,6 +66,10 @@ def cmd_bag(args: argparse.Namespace) -> int:
 def cmd_redecide(args: argparse.Namespace) -> int:
     from cell_campaign.redecide import redecide_main  # noqa: PLC0415 (torch only for this verb)
     return redecide_main(args.arguments)
+
+
+# Where --live serves the cell when no address is given.
+LIVE_DEFAULT = '127.0.0.1:8765'
 
 
 def _rtf(text: str) -> float:
@@ -113,6 +117,9 @@ def _add_run(verbs: Any) -> None:
     run.add_argument('--config', default=CELL_GRAPH, help='graph config (default: %(default)s)')
     run.add_argument('--timeout', type=bringup_cli.positive_seconds, default=7200.0, metavar='S',
                      help='abort the campaign after this long (wall time, default 7200 s)')
+    run.add_argument('--live', nargs='?', const=LIVE_DEFAULT, default='', metavar='HOST:PORT',
+                     help='serve the running cell to Foxglove (WebSocket, default %(const)s; cell_view\'s '
+                          'live_view node)')
     run.add_argument('--resume', metavar='RUN_DIR',
                      help='continue the campaign of this run folder that stopped (Ctrl-C, a killed launcher, a power '
                           'loss) from its journal, models and simulated world, into a new bag of the folder; the '

@@ -116,3 +116,23 @@ def test_rtf_takes_a_number_or_max(tmp_path: Path) -> None:
     options.check()
     assert node_parameters(options, tmp_path)['sim_clock']['real_time_factor'] == 0.0
     assert rtf_text(RTF_MAX) == 'max' and rtf_text(40.0) == '40'
+
+
+def test_live_adds_the_live_view_node_where_asked(tmp_path: Path) -> None:
+    from cell_campaign.cli import LIVE_DEFAULT, parser  # noqa: PLC0415
+
+    assert parser().parse_args(['run', '--live']).live == LIVE_DEFAULT == '127.0.0.1:8765'
+    assert parser().parse_args(['run']).live == ''
+    plain = campaign_config(CampaignOptions(), tmp_path)
+    assert 'live_view' not in {spec.name for spec in plain.nodes}
+    config = campaign_config(CampaignOptions(live='192.168.7.5:9001', scenario_file=''), tmp_path)
+    live = next(spec for spec in config.nodes if spec.name == 'live_view')
+    assert (live.package, live.executable, live.namespace) == ('cell_view', 'live_view', '/cell')
+    merged: dict[str, object] = {}
+    for entry in live.parameters:
+        merged.update(entry if isinstance(entry, dict) else {})
+    assert merged['host'] == '192.168.7.5' and merged['port'] == 9001 and merged['use_sim_time'] is False
+    assert merged['scenario_file'] == ''
+    for bad in ('host:', 'host:port', '127.0.0.1:70000'):
+        with pytest.raises(ConfigError, match='--live'):
+            CampaignOptions(live=bad).check()

@@ -40,6 +40,22 @@ the paper's operating point is theta {PAPER_PARAMETERS.theta1_mm} mm, initial da
 '''
 
 
+# The paper's campaign (section 4.2: 7 panels of 4 x 11 pre-drilled holes, panel 5 the odd batch of
+# Fig. 8) where ProcedureConfig has no field; and the run's own figures, which the paper has none of.
+PAPER_CAMPAIGN = {'panels': 7, 'holes_per_panel': 44, 'rows': 4, 'columns': 11, 'drifted_panel': 5}
+RUN_ONLY = {'seed', 'campaign_id', 'wall_time_s', 'restarts', 'restarts_detail'}
+
+
+def _paper_value(name: str) -> str:
+    """The paper's value of a run parameter, or n/a (one it does not fix: the seed, the run's id)."""
+    if name in RUN_ONLY:
+        return 'n/a'
+    if name in PAPER_CAMPAIGN:
+        return str(PAPER_CAMPAIGN[name])
+    value = getattr(PAPER_PARAMETERS, name, None)
+    return 'n/a' if value is None else str(value)
+
+
 def _html(summary: Mapping[str, Any], studies: str = '') -> str:
     e = html.escape
     parameters = summary['parameters']
@@ -53,7 +69,8 @@ def _html(summary: Mapping[str, Any], studies: str = '') -> str:
         f'{": " + e(str(h["verdict_detail"])) if h["verdict_detail"] else ""}</li>'
         for h in summary['excluded_holes']) or '<li>none</li>'
     verdicts = ', '.join(f'{e(str(k))}: {v}' for k, v in summary['verdicts'].items()) or 'none'
-    parameter_text = ', '.join(f'{e(k)} = {e(str(v))}' for k, v in parameters.items())
+    parameter_rows = '\n'.join(f'<tr><td>{e(k)}</td><td>{e(str(v))}</td><td>{e(_paper_value(k))}</td></tr>'
+                               for k, v in parameters.items())
     steps, nodes = time_rows(summary)
     timing = ''
     if steps or nodes:
@@ -73,8 +90,11 @@ def _html(summary: Mapping[str, Any], studies: str = '') -> str:
 table{{border-collapse:collapse}}td,th{{border:1px solid #bbb;padding:4px 8px;vertical-align:top}}</style>
 </head><body>
 <h1>Two-step active-learning campaign {e(summary["campaign_id"])}</h1>
-<p>{summary["holes"]} holes on {summary["panels"]} panels, beside Leco et al. (2022), sections 4.3 and 5.
-Parameters: {parameter_text}.</p>
+<p>{summary["holes"]} holes on {summary["panels"]} panels, beside Leco et al. (2022), sections 4.3 and 5.</p>
+<h2>Parameters</h2>
+<table><tr><th>parameter</th><th>ours</th><th>the paper's</th></tr>
+{parameter_rows}
+</table>
 <p>Inspections count the cuts whose inspection the algorithm requested, initial phase included;
 reduction = 100 (1 - inspections / holes). Prediction error = reference - predicted depth, the reference
 being the simulator's truth, else the evaluation measurement (this run: Model 1

@@ -1,0 +1,259 @@
+"""live_view: the running cell served over Foxglove's WebSocket protocol (foxglove-sdk).
+
+Open Foxglove (app.foxglove.dev or the desktop app), "Open connection", Foxglove WebSocket,
+``ws://127.0.0.1:8765`` (parameters ``host`` and ``port``), and import
+``share/cell_view/layouts/cell.json`` (src/cell_view/layouts/).
+
+What it serves:
+
+- every topic of the graph, as the recorder records it: ros2msg schema, CDR bytes taken raw and
+  never deserialised. A topic is subscribed in ROS only while some client subscribes to it, so an
+  unwatched cell costs next to nothing; the topics are looked up every ``discovery_period_s``.
+- derived channels, from the cell's own records (never the simulator's truth):
+  ``/view/scene`` (foxglove.SceneUpdate: the panel with each hole coloured by its state, the tool
+  with its pressure foot, the camera, the anvil), ``/view/tf`` (foxglove.FrameTransforms: cell,
+  panel, the flanges, tool tip, camera, from the robots' TCP poses), ``/view/cuts`` (JSON, one
+  message per cut of a finished hole: the predicted std against theta, the depth against the
+  nominal and the tolerance band) and ``/view/cell`` (JSON: the cell's state and the inspections
+  so far). Log times are wall-clock times of reception (a live view's timeline; the messages keep
+  their own stamps, simulated time in the cell), and the node does not follow /clock (a 100 Hz
+  subscription for nothing).
+
+The derived plot channels are sent only while watched (a live plot starts when its client comes);
+the scene is a state, sent whole on every change and every ``SCENE_REFRESH_S`` to whoever watches.
+
+The orchestrator's state and hole records are always subscribed (a few messages per hole: the
+scene must know the holes finished before a client came); the robots' poses only while
+``/view/tf`` or ``/view/scene`` is watched.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, cast
+
+import foxglove
+from cell_msgs.msg import CellState, HoleRecord
+from foxglove import Schema
+from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+from foxglove.websocket import ChannelView, Client, ServerListener
+from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from cell_bag.errors import UnknownTypeError
+from cell_bag.qos import matching_qos
+from cell_bag.typesys import get_message, message_definition
+from cell_common.node_main import run_node
+from cell_common.parameters import descriptor
+from cell_common.qos import LATCHED_QOS, RECORD_QOS
+from cell_sim.scenario import load_scenario
+from cell_view.scene import PanelScene, cell_summary, cut_points, frame_transforms
+
+SCENE_TOPIC = '/view/scene'
+TF_TOPIC = '/view/tf'
+CUTS_TOPIC = '/view/cuts'
+CELL_TOPIC = '/view/cell'
+DERIVED = (SCENE_TOPIC, TF_TOPIC, CUTS_TOPIC, CELL_TOPIC)
+# How often a watched scene is sent again whether or not it changed (a client that just came), s.
+SCENE_REFRESH_S = 1.0
+# The robots' poses arrive at their state rate; transforms are sent at most this often, s (wall).
+TF_PERIOD_S = 0.05
+
+CUTS_SCHEMA = {'type': 'object', 'title': 'cell_view.Cut', 'properties': {
+    'panel': {'type': 'integer'}, 'hole': {'type': 'integer'}, 'cut': {'type': 'integer'},
+    'model': {'type': 'integer'}, 'std_y_mm': {'type': ['number', 'null']}, 'std_f_mm': {'type': ['number', 'null']},
+    'theta_mm': {'type': ['number', 'null']}, 'inspected': {'type': 'boolean'},
+    'depth_mm': {'type': ['number', 'null']}, 'depth_source': {'type': 'string'},
+    'evaluation_depth_mm': {'type': ['number', 'null']}, 'target_mm': {'type': ['number', 'null']},
+    'nominal_mm': {'type': ['number', 'null']}, 'tolerance_low_mm': {'type': ['number', 'null']},
+    'tolerance_high_mm': {'type': ['number', 'null']}}}
+CELL_SCHEMA = {'type': 'object', 'title': 'cell_view.Cell', 'properties': {
+    'state': {'type': 'string'}, 'panel': {'type': 'integer'}, 'hole': {'type': 'integer'}, 'cut': {'type': 'integer'},
+    'holes_done': {'type': 'integer'}, 'holes_total': {'type': 'integer'},
+    'inspections_model1': {'type': 'integer'}, 'inspections_model2': {'type': 'integer'},
+    'fault_reason': {'type': 'string'}}}
+
+
+class _Watchers(ServerListener):
+    """Which topics clients watch (the server's listener runs in the SDK's thread)."""
+
+    def __init__(self, changed: Any) -> None:
+        self._lock = threading.Lock()
+        self._counts: dict[str, int] = {}
+        self._changed = changed  # a guard condition: the executor's thread acts on the change
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        del client
+        with self._lock:
+            self._counts[channel.topic] = self._counts.get(channel.topic, 0) + 1
+        self._changed.trigger()
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        del client
+        with self._lock:
+            left = self._counts.get(channel.topic, 0) - 1
+            if left > 0:
+                self._counts[channel.topic] = left
+            else:
+                self._counts.pop(channel.topic, None)
+        self._changed.trigger()
+
+    def watched(self) -> set[str]:
+        with self._lock:
+            return set(self._counts)
+
+
+class LiveViewNode(Node):
+    def __init__(self) -> None:
+        super().__init__('live_view')
+        self.declare_parameter('host', '127.0.0.1', descriptor('Address the WebSocket server binds.', read_only=True))
+        self.declare_parameter('port', 8765, descriptor('Its port (0: any free one, logged).', (0, 65535),
+                                                        read_only=True))
+        self.declare_parameter('discovery_period_s', 2.0, descriptor('How often the graph is searched for new '
+                                                                     'topics, s (wall).', (0.1, 60.0)))
+        self.declare_parameter('scenario_file', '', descriptor('Scenario YAML of the cell (its panel layout; '
+                                                               'empty: the default).', read_only=True))
+        layout = load_scenario(str(self.get_parameter('scenario_file').value) or None).layout
+        self.scene = PanelScene(layout)
+        self._foxglove = foxglove.Context()  # this server's channels only (not rclpy's self._context)
+        self._forwarded: dict[str, foxglove.Channel] = {}
+        self._ros_subscriptions: dict[str, Any] = {}
+        self._master: tuple[float, float, float] | None = None
+        self._slave: tuple[float, float, float] | None = None
+        self._last_tf_ns = 0
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+
+        self._scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=self._foxglove)
+        self._tf_channel = FrameTransformsChannel(TF_TOPIC, context=self._foxglove)
+        self._cuts_channel = foxglove.Channel(CUTS_TOPIC, schema=CUTS_SCHEMA, context=self._foxglove)
+        self._cell_channel = foxglove.Channel(CELL_TOPIC, schema=CELL_SCHEMA, context=self._foxglove)
+
+        self._changed = self.create_guard_condition(self._reconcile)
+        self._watchers = _Watchers(self._changed)
+        host, port = str(self.get_parameter('host').value), int(self.get_parameter('port').value)
+        self.server = foxglove.start_server(name=f'cell {self.get_namespace()}', host=host, port=port,
+                                            server_listener=self._watchers, context=self._foxglove)
+        self.get_logger().info(f'serving the cell at ws://{host}:{self.server.port} (Foxglove WebSocket)')
+
+        self.create_subscription(CellState, 'orchestrator/state', self._on_state, LATCHED_QOS)
+        self.create_subscription(HoleRecord, 'orchestrator/hole_records', self._on_record, RECORD_QOS)
+        self.create_timer(float(self.get_parameter('discovery_period_s').value), self._discover, clock=self._steady)
+        self.create_timer(SCENE_REFRESH_S, self._refresh_scene, clock=self._steady)
+        self._discover()
+
+    # -- forwarding the graph's topics
+
+    def _discover(self) -> None:
+        own = set(DERIVED)
+        for name, types in self.get_topic_names_and_types():
+            if name in self._forwarded or name in own or len(types) != 1:
+                continue
+            try:
+                definition = message_definition(types[0])
+            except (UnknownTypeError, ValueError, LookupError) as error:  # a type this install lacks: said once
+                self.get_logger().warning(f'{name}: not served, type {types[0]} unknown here ({error})')
+                own.add(name)
+                self._forwarded[name] = cast(Any, None)
+                continue
+            self._forwarded[name] = foxglove.Channel(
+                name, message_encoding='cdr', context=self._foxglove,
+                schema=Schema(name=types[0], encoding='ros2msg', data=definition.encode()))
+        self._reconcile()
+
+    def _reconcile(self) -> None:
+        """Subscribe in ROS to what clients watch, and only that."""
+        watched = self._watchers.watched()
+        wanted = {t for t in watched if self._forwarded.get(t) is not None}
+        if watched & {TF_TOPIC, SCENE_TOPIC}:
+            wanted |= {self._resolved('master_robot/tcp_pose'), self._resolved('slave_robot/tcp_pose')}
+        for topic in set(self._ros_subscriptions) - wanted:
+            self.destroy_subscription(self._ros_subscriptions.pop(topic))
+        for topic in wanted - set(self._ros_subscriptions):
+            subscription = self._subscribe(topic)
+            if subscription is not None:
+                self._ros_subscriptions[topic] = subscription
+        if SCENE_TOPIC in watched:
+            self._publish_scene()
+
+    def _resolved(self, relative: str) -> str:
+        return self.resolve_topic_name(relative)
+
+    def _subscribe(self, topic: str) -> Any:
+        publishers = self.get_publishers_info_by_topic(topic)
+        is_pose = topic.endswith('/tcp_pose')
+        channel = self._forwarded.get(topic)
+        if not publishers and not is_pose:
+            return None  # only subscribers so far: the next discovery comes back to it
+        types = {info.topic_type for info in publishers}
+        try:
+            message_type = PoseStamped if is_pose else get_message(types.pop())
+        except (ImportError, AttributeError, ValueError) as error:
+            self.get_logger().warning(f'{topic}: not forwarded, its type cannot be loaded here ({error})')
+            self._forwarded[topic] = cast(Any, None)
+            return None
+        qos = matching_qos([info.qos_profile for info in publishers], depth=10)
+
+        def on_message(data: bytes) -> None:
+            if channel is not None and channel.has_sinks():
+                channel.log(data, log_time=self._time_ns())
+            if is_pose:
+                self._on_pose(topic, data)
+
+        return self.create_subscription(message_type, topic, on_message, qos, raw=True)
+
+    # -- derived channels
+
+    def _on_pose(self, topic: str, data: bytes) -> None:
+        pose = cast(PoseStamped, deserialize_message(data, PoseStamped)).pose.position
+        position = (pose.x, pose.y, pose.z)
+        if topic.endswith('master_robot/tcp_pose'):
+            self._master = position
+        else:
+            self._slave = position
+        now = self._steady.now().nanoseconds
+        if now - self._last_tf_ns >= TF_PERIOD_S * 1e9 and self._tf_channel.has_sinks():
+            self._last_tf_ns = now
+            self._tf_channel.log(frame_transforms(self.scene.geometry, self._time_ns(), self._master, self._slave),
+                                 log_time=self._time_ns())
+
+    def _on_state(self, state: CellState) -> None:
+        self.scene.on_state(state)
+        if self._cell_channel.has_sinks():
+            self._cell_channel.log(cell_summary(state), log_time=self._time_ns())
+        self._publish_scene()
+
+    def _on_record(self, record: HoleRecord) -> None:
+        self.scene.on_record(record)
+        if self._cuts_channel.has_sinks():
+            for point in cut_points(record):
+                self._cuts_channel.log(point, log_time=self._time_ns())
+        self._publish_scene()
+
+    def _publish_scene(self) -> None:
+        if self._scene_channel.has_sinks():
+            self._scene_channel.log(self.scene.scene_update(self._time_ns()), log_time=self._time_ns())
+
+    def _refresh_scene(self) -> None:
+        self._publish_scene()
+        if self._tf_channel.has_sinks() and (self._master or self._slave):
+            self._tf_channel.log(frame_transforms(self.scene.geometry, self._time_ns(), self._master, self._slave),
+                                 log_time=self._time_ns())
+
+    @staticmethod
+    def _time_ns() -> int:
+        return time.time_ns()
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    run_node(LiveViewNode, args)
+
+
+if __name__ == '__main__':
+    main()

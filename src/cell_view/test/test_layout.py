@@ -1,0 +1,42 @@
+"""The committed Foxglove layout is the one cell_view.layout builds, and names only served channels."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
+
+from cell_view.layout import classic_layout, layout_json
+from cell_view.live_view_node import DERIVED
+
+
+def test_the_committed_layout_is_the_built_one() -> None:
+    committed = Path(__file__).resolve().parent.parent / 'layouts' / 'cell.json'
+    assert committed.read_text() == layout_json(), 'run: python -m cell_view.layout (and commit layouts/cell.json)'
+    installed = Path(get_package_share_directory('cell_view')) / 'layouts' / 'cell.json'
+    assert installed.read_text() == committed.read_text()
+
+
+def test_the_layout_shows_the_scene_the_image_and_the_plots_of_served_channels() -> None:
+    layout = json.loads(layout_json())
+    panels = {key.split('!')[0] for key in layout['configById']}
+    assert panels == {'3D', 'Image', 'Plot', 'StateTransitions'}
+    image = next(c for k, c in layout['configById'].items() if k.startswith('Image!'))
+    assert image['imageMode']['imageTopic'] == '/cell/camera/image'
+    paths = [p['value'] for c in layout['configById'].values() for p in c.get('paths', [])]
+    assert paths and all(p.split('{')[0].split('.')[0] in DERIVED for p in paths)
+    assert any('std_y_mm' in p for p in paths) and any('theta_mm' in p for p in paths)
+
+    def leaves(node: object) -> list[str]:
+        return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])  # type: ignore[index]
+
+    assert sorted(leaves(layout['layout'])) == sorted(layout['configById'])  # every panel placed once
+
+
+def test_classic_layout_splits_n_items_into_a_binary_tree() -> None:
+    panel = {'type': 'panel', 'panelType': 'Plot', 'config': {}, 'title': 'p'}
+    items = [{'proportion': share, 'content': panel} for share in (1, 1, 2)]
+    tree = classic_layout({'content': {'type': 'split', 'direction': 'row', 'items': items}})
+    assert tree['layout']['splitPercentage'] == 25.0 and tree['layout']['second']['splitPercentage'] == 33.333
+    assert all(c['foxglovePanelTitle'] == 'p' for c in tree['configById'].values())
