@@ -8,11 +8,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mcap.writer
 import yaml
 from mcap._chunk_builder import ChunkBuilder
 from mcap.opcode import Opcode
 from mcap.records import Message, MessageIndex
 from mcap.writer import CompressionType, Writer
+from zlib_ng import zlib_ng
 
 from cell_bag.errors import BagError
 from cell_bag.layout import DEFAULT_CHUNK_SIZE, LIBRARY, METADATA_FILE, METADATA_VERSION, ROOT_KEY, TopicInfo
@@ -70,6 +72,12 @@ class _ChunkBuilder(ChunkBuilder):
         buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(message.data), message.channel_id,
                                         message.sequence, time_ns, message.publish_time))
         buffer.write(message.data)
+
+
+# mcap's Writer computes each chunk's CRC32 with the standard library's zlib, 4.9 GB/s here, a
+# quarter of the writer's time on the campaign's blocks (bench/bag_bench.py: 989 MB/s with CRCs,
+# 1280 without); zlib-ng's is the same CRC (test_bag checks the bytes) at 73 GB/s.
+mcap.writer.zlib = zlib_ng
 
 
 def _mcap_writer(stream: Any, *, fast: bool = True, **options: Any) -> Writer:

@@ -4,8 +4,10 @@ splitting, compression and the errors."""
 from __future__ import annotations
 
 import io
+import zlib
 from pathlib import Path
 
+import mcap.writer
 import numpy as np
 import pytest
 import yaml
@@ -105,9 +107,10 @@ def test_the_mcap_file_holds_what_rosbag2_writes(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize('compression', ['none', 'zstd'])
-def test_the_fast_chunk_builder_writes_what_mcaps_own_writes(compression: str) -> None:
-    """BagWriter's Message records (one pack, one copy) are mcap's, byte for byte, chunk splits
-    and message indexes included; a change of the pinned mcap that broke this fails here."""
+def test_the_fast_chunk_builder_writes_what_mcaps_own_writes(compression: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """BagWriter's Message records (one pack, one copy) and zlib-ng's CRCs are mcap's own with the
+    standard zlib, byte for byte, chunk splits, CRCs and message indexes included; a change of the
+    pinned mcap that broke this fails here."""
     payloads = [serialize_message(block(i)) for i in range(300)] + [b'', b'x' * 70_000]
 
     def write(fast: bool) -> bytes:
@@ -124,7 +127,9 @@ def test_the_fast_chunk_builder_writes_what_mcaps_own_writes(compression: str) -
         writer.finish()
         return stream.getvalue()
 
-    assert write(fast=True) == write(fast=False)
+    fast = write(fast=True)
+    monkeypatch.setattr(mcap.writer, 'zlib', zlib)
+    assert fast == write(fast=False)
 
 
 def test_every_message_decodes_with_rosbags_and_with_mcap_ros2(tmp_path: Path) -> None:
