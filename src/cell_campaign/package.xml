@@ -11,6 +11,7 @@
   <exec_depend>cell_msgs</exec_depend>
   <exec_depend>cell_common</exec_depend>
   <exec_depend>cell_bag</exec_depend>
+  <exec_depend>cell_view</exec_depend>
   <exec_depend>cell_bringup</exec_depend>
   <exec_depend>cell_sim</exec_depend>
   <exec_depend>inspection</exec_depend>

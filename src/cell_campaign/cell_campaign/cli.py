@@ -5,6 +5,7 @@
     cell run [--panels N] [--seed S] ...      the main job: a whole campaign, recorded, with its report
     cell report RUN_DIR [--studies]          rewrite a run's report from its holes.csv (and study its bag)
     cell redecide BAG [--theta T] [--sweep]   the procedure offline on a recorded campaign, other parameters
+    cell view BAG [-o FILE]                  a recorded campaign's live-view channels, for Foxglove
     cell bag info BAG                        what `ros2 bag info` prints for a bag
     cell bag recover BAG                     rebuild a bag whose recorder died, chunk by chunk
     cell bag filter BAG OUT [-e RE] [-x RE]  copy the selected topics into a new bag
@@ -70,6 +71,11 @@ def cmd_redecide(args: argparse.Namespace) -> int:
 
 # Where --live serves the cell when no address is given.
 LIVE_DEFAULT = '127.0.0.1:8765'
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from cell_view.offline import main as view_main  # noqa: PLC0415 (foxglove-sdk only for this verb)
+    return view_main(args.arguments)
 
 
 def _rtf(text: str) -> float:
@@ -146,6 +152,12 @@ def parser() -> argparse.ArgumentParser:
                                 'with other parameters (cell redecide --help)')
     redecide.add_argument('arguments', nargs=argparse.REMAINDER)
     redecide.set_defaults(func=cmd_redecide)
+
+    view = verbs.add_parser('view', add_help=False, help="a recorded campaign's live-view channels (3D scene, "
+                                                         'frames, plots) as an MCAP file for Foxglove '
+                                                         '(cell view --help)')
+    view.add_argument('arguments', nargs=argparse.REMAINDER)
+    view.set_defaults(func=cmd_view)
 
     bags = verbs.add_parser('bag', add_help=False, help='rosbag2 bags, MCAP storage: info, recover, filter, '
                                                         'record, play (cell bag --help)')

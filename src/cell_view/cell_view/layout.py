@@ -3,9 +3,8 @@
 Left: the 3D scene (the panel's holes by state, the tool, the anvil, the frames) above the camera
 image. Right: each cut's predicted std against theta (Model 1, Model 2), the depths after cut 1
 against D1 and after cut 2 against D2 and the tolerance band, the cell's state over time and the
-inspections so far. Every path is a channel the live view serves; a recorded campaign bag opened in
-Foxglove has the ROS topics (the camera image, the raw records) but not the derived ``/view/``
-channels, which exist only live.
+inspections so far. Every path is a channel the live view serves; for a recorded campaign, open its
+bag with the ``view.mcap`` that ``cell view BAG`` writes from it (the ``/view/`` channels).
 
 The layout is built with the SDK's types, and written in the layout format the Foxglove app's
 "Import from file" reads (and Lichtblick, its open-source fork): ``configById`` (each panel's config

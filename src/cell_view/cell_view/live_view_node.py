@@ -36,7 +36,6 @@ from typing import Any, cast
 import foxglove
 from cell_msgs.msg import CellState, HoleRecord
 from foxglove import Schema
-from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.websocket import ChannelView, Client, ServerListener
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
@@ -50,31 +49,11 @@ from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS, RECORD_QOS
 from cell_sim.scenario import load_scenario
-from cell_view.scene import PanelScene, cell_summary, cut_points, frame_transforms
+from cell_view.channels import DERIVED, SCENE_TOPIC, TF_TOPIC, ViewChannels
 
-SCENE_TOPIC = '/view/scene'
-TF_TOPIC = '/view/tf'
-CUTS_TOPIC = '/view/cuts'
-CELL_TOPIC = '/view/cell'
-DERIVED = (SCENE_TOPIC, TF_TOPIC, CUTS_TOPIC, CELL_TOPIC)
-# How often a watched scene is sent again whether or not it changed (a client that just came), s.
+# How often a watched scene and the frames are sent again whether or not they changed (a client
+# that just came), s (wall).
 SCENE_REFRESH_S = 1.0
-# The robots' poses arrive at their state rate; transforms are sent at most this often, s (wall).
-TF_PERIOD_S = 0.05
-
-CUTS_SCHEMA = {'type': 'object', 'title': 'cell_view.Cut', 'properties': {
-    'panel': {'type': 'integer'}, 'hole': {'type': 'integer'}, 'cut': {'type': 'integer'},
-    'model': {'type': 'integer'}, 'std_y_mm': {'type': ['number', 'null']}, 'std_f_mm': {'type': ['number', 'null']},
-    'theta_mm': {'type': ['number', 'null']}, 'inspected': {'type': 'boolean'},
-    'depth_mm': {'type': ['number', 'null']}, 'depth_source': {'type': 'string'},
-    'evaluation_depth_mm': {'type': ['number', 'null']}, 'target_mm': {'type': ['number', 'null']},
-    'nominal_mm': {'type': ['number', 'null']}, 'tolerance_low_mm': {'type': ['number', 'null']},
-    'tolerance_high_mm': {'type': ['number', 'null']}}}
-CELL_SCHEMA = {'type': 'object', 'title': 'cell_view.Cell', 'properties': {
-    'state': {'type': 'string'}, 'panel': {'type': 'integer'}, 'hole': {'type': 'integer'}, 'cut': {'type': 'integer'},
-    'holes_done': {'type': 'integer'}, 'holes_total': {'type': 'integer'},
-    'inspections_model1': {'type': 'integer'}, 'inspections_model2': {'type': 'integer'},
-    'fault_reason': {'type': 'string'}}}
 
 
 class _Watchers(ServerListener):
@@ -117,19 +96,11 @@ class LiveViewNode(Node):
         self.declare_parameter('scenario_file', '', descriptor('Scenario YAML of the cell (its panel layout; '
                                                                'empty: the default).', read_only=True))
         layout = load_scenario(str(self.get_parameter('scenario_file').value) or None).layout
-        self.scene = PanelScene(layout)
         self._foxglove = foxglove.Context()  # this server's channels only (not rclpy's self._context)
+        self.view = ViewChannels(self._foxglove, layout)
         self._forwarded: dict[str, foxglove.Channel] = {}
         self._ros_subscriptions: dict[str, Any] = {}
-        self._master: tuple[float, float, float] | None = None
-        self._slave: tuple[float, float, float] | None = None
-        self._last_tf_ns = 0
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-
-        self._scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=self._foxglove)
-        self._tf_channel = FrameTransformsChannel(TF_TOPIC, context=self._foxglove)
-        self._cuts_channel = foxglove.Channel(CUTS_TOPIC, schema=CUTS_SCHEMA, context=self._foxglove)
-        self._cell_channel = foxglove.Channel(CELL_TOPIC, schema=CELL_SCHEMA, context=self._foxglove)
 
         self._changed = self.create_guard_condition(self._reconcile)
         self._watchers = _Watchers(self._changed)
@@ -176,7 +147,7 @@ class LiveViewNode(Node):
             if subscription is not None:
                 self._ros_subscriptions[topic] = subscription
         if SCENE_TOPIC in watched:
-            self._publish_scene()
+            self.view.send_scene(self._time_ns())
 
     def _resolved(self, relative: str) -> str:
         return self.resolve_topic_name(relative)
@@ -208,39 +179,17 @@ class LiveViewNode(Node):
 
     def _on_pose(self, topic: str, data: bytes) -> None:
         pose = cast(PoseStamped, deserialize_message(data, PoseStamped)).pose.position
-        position = (pose.x, pose.y, pose.z)
-        if topic.endswith('master_robot/tcp_pose'):
-            self._master = position
-        else:
-            self._slave = position
-        now = self._steady.now().nanoseconds
-        if now - self._last_tf_ns >= TF_PERIOD_S * 1e9 and self._tf_channel.has_sinks():
-            self._last_tf_ns = now
-            self._tf_channel.log(frame_transforms(self.scene.geometry, self._time_ns(), self._master, self._slave),
-                                 log_time=self._time_ns())
+        self.view.on_pose(topic.endswith('master_robot/tcp_pose'), (pose.x, pose.y, pose.z), self._time_ns())
 
     def _on_state(self, state: CellState) -> None:
-        self.scene.on_state(state)
-        if self._cell_channel.has_sinks():
-            self._cell_channel.log(cell_summary(state), log_time=self._time_ns())
-        self._publish_scene()
+        self.view.on_state(state, self._time_ns())
 
     def _on_record(self, record: HoleRecord) -> None:
-        self.scene.on_record(record)
-        if self._cuts_channel.has_sinks():
-            for point in cut_points(record):
-                self._cuts_channel.log(point, log_time=self._time_ns())
-        self._publish_scene()
-
-    def _publish_scene(self) -> None:
-        if self._scene_channel.has_sinks():
-            self._scene_channel.log(self.scene.scene_update(self._time_ns()), log_time=self._time_ns())
+        self.view.on_record(record, self._time_ns())
 
     def _refresh_scene(self) -> None:
-        self._publish_scene()
-        if self._tf_channel.has_sinks() and (self._master or self._slave):
-            self._tf_channel.log(frame_transforms(self.scene.geometry, self._time_ns(), self._master, self._slave),
-                                 log_time=self._time_ns())
+        self.view.send_scene(self._time_ns())
+        self.view.send_frames(self._time_ns())
 
     @staticmethod
     def _time_ns() -> int:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 
+from cell_view.channels import DERIVED
 from cell_view.layout import classic_layout, layout_json
-from cell_view.live_view_node import DERIVED
 
 
 def test_the_committed_layout_is_the_built_one() -> None:

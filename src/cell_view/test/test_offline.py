@@ -1,0 +1,53 @@
+"""cell view BAG: the live view's channels for a recorded campaign, from the bag in bags/."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from cell_bag.errors import BagError
+from cell_bag.reader import BagReader
+from cell_view.offline import main, write_view
+from cell_view.scene import HoleState, record_state
+from cell_view.ws_client import protobuf_decoder
+
+BAG = Path(__file__).resolve().parents[3] / 'bags' / 'campaign_seed0_paper'
+
+
+def test_a_campaign_bag_gives_the_scene_and_plots_its_records_say(tmp_path: Path) -> None:
+    output = tmp_path / 'view.mcap'
+    counts = write_view(BAG, output)
+    assert counts['/cell/orchestrator/hole_records'] == 308
+    scenes, cuts, cells = [], [], []
+    with output.open('rb') as stream:
+        reader = make_reader(stream)
+        for schema, channel, message in reader.iter_messages():
+            if channel.topic == '/view/scene':
+                assert schema is not None and schema.encoding == 'protobuf'
+                scenes.append(protobuf_decoder(schema.name, schema.data)(message.data))
+            elif channel.topic == '/view/cuts':
+                cuts.append(json.loads(message.data))
+            elif channel.topic == '/view/cell':
+                cells.append(json.loads(message.data))
+    assert len(cuts) == 2 * 308 + sum(1 for c in cuts if c['cut'] == 3)
+    assert cells[-1]['holes_done'] == 308 and cells[-1]['state'] == 'DONE'
+    # The last panel's holes, as the last scene shows them, against the bag's own records.
+    records = BagReader(BAG).decoded(['/cell/orchestrator/hole_records'])['/cell/orchestrator/hole_records']
+    last = {int(r.hole): record_state(r) for r in records if int(r.panel) == 7}
+    panel = next(e for e in scenes[-1].entities if e.id == 'panel')
+    shown = [next(s for s in HoleState if s.value == (c.color.r, c.color.g, c.color.b, c.color.a))
+             for c in panel.cylinders]
+    assert shown == [last[hole] for hole in range(1, 45)]
+    assert HoleState.IN_TOLERANCE_INSPECTED in shown and HoleState.IN_TOLERANCE_PREDICTED in shown
+
+
+def test_cell_view_refuses_to_overwrite_and_names_a_bag_that_is_not_a_campaigns(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / 'view.mcap').write_bytes(b'')
+    assert main([str(BAG), '-o', str(tmp_path / 'view.mcap')]) == 2
+    assert 'never overwritten' in capsys.readouterr().err
+    with pytest.raises(BagError, match='hole_records'):
+        write_view(BAG, tmp_path / 'other.mcap', namespace='/elsewhere')
