@@ -40,6 +40,7 @@ from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
 from cell_sim.scenario import ScenarioError, load_scenario
+from gpr_service.model import GprConfig
 from orchestrator.errors import JournalError
 from orchestrator.journal import Journal
 from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS, State, Verdict
@@ -81,8 +82,10 @@ class CampaignOptions:
             raise ConfigError(f'--holes must be in [1, {HOLES_PER_PANEL}], got {self.holes_per_panel}')
         if not (self.real_time_factor == RTF_MAX or 0.1 <= self.real_time_factor <= 1000):
             raise ConfigError(f'--rtf must be "max" or in [0.1, 1000], got {self.real_time_factor:g}')
-        if self.initial_dataset_size < 2:
-            raise ConfigError(f'--initial-dataset-size must be >= 2, got {self.initial_dataset_size}')
+        fewest = GprConfig().min_fit_samples  # the gpr's first fit refuses fewer rows (a fault mid-campaign)
+        if self.initial_dataset_size < fewest:
+            raise ConfigError(f'--initial-dataset-size must be >= {fewest} (the GP models\' min_fit_samples), '
+                              f'got {self.initial_dataset_size}')
         if not (0 <= self.theta1_mm < math.inf and 0 <= self.theta2_mm < math.inf):
             raise ConfigError(f'--theta1 and --theta2 must be finite and >= 0, got {self.theta1_mm:g} and '
                               f'{self.theta2_mm:g}')

@@ -52,6 +52,7 @@ def test_a_small_bag_leaves_images_and_raw_signals_out(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(('changes', 'named'), [
     ({'panels': 0}, '--panels'), ({'real_time_factor': 0.05}, '--rtf'), ({'initial_dataset_size': 1}, '--initial'),
+    ({'initial_dataset_size': 9}, 'min_fit_samples'),
     ({'theta2_mm': -1.0}, '--theta'), ({'seed': -3}, '--seed'), ({'campaign_id': 'a b'}, '--campaign-id'),
     ({'scenario_file': '/nowhere.yaml'}, '--scenario'),
 ])
