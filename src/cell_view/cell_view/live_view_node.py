@@ -139,7 +139,7 @@ class LiveViewNode(Node):
         watched = self._watchers.watched()
         wanted = {t for t in watched if self._forwarded.get(t) is not None}
         if watched & {TF_TOPIC, SCENE_TOPIC}:
-            wanted |= {self._resolved('master_robot/tcp_pose'), self._resolved('slave_robot/tcp_pose')}
+            wanted |= {self.resolve_topic_name(f'{robot}/tcp_pose') for robot in ('master_robot', 'slave_robot')}
         for topic in set(self._ros_subscriptions) - wanted:
             self.destroy_subscription(self._ros_subscriptions.pop(topic))
         for topic in wanted - set(self._ros_subscriptions):
@@ -149,13 +149,9 @@ class LiveViewNode(Node):
         if SCENE_TOPIC in watched:
             self.view.send_scene(self._time_ns())
 
-    def _resolved(self, relative: str) -> str:
-        return self.resolve_topic_name(relative)
-
     def _subscribe(self, topic: str) -> Any:
         publishers = self.get_publishers_info_by_topic(topic)
         is_pose = topic.endswith('/tcp_pose')
-        channel = self._forwarded.get(topic)
         if not publishers and not is_pose:
             return None  # only subscribers so far: the next discovery comes back to it
         types = {info.topic_type for info in publishers}
@@ -168,6 +164,7 @@ class LiveViewNode(Node):
         qos = matching_qos([info.qos_profile for info in publishers], depth=10)
 
         def on_message(data: bytes) -> None:
+            channel = self._forwarded.get(topic)  # a pose subscribed for the frames may be served later
             if channel is not None and channel.has_sinks():
                 channel.log(data, log_time=self._time_ns())
             if is_pose:
