@@ -25,6 +25,7 @@ import math
 import os
 import re
 import signal
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -98,7 +99,7 @@ class CampaignOptions:
         if self.scenario_file and not Path(self.scenario_file).is_file():
             raise ConfigError(f'--scenario {self.scenario_file!r} does not exist')
         if self.live:
-            live_address(self.live)
+            check_live_address(self.live)
         if self.scenario_file:
             try:  # here, not in seven nodes that would each die of it
                 load_scenario(self.scenario_file)
@@ -113,6 +114,19 @@ def live_address(text: str) -> tuple[str, int]:
     if not port.isdigit() or not 0 <= int(port) <= 65535:
         raise ConfigError(f'--live {text!r}: expected HOST:PORT or PORT, the port in [0, 65535]')
     return host, int(port)
+
+
+def check_live_address(text: str) -> None:
+    """``--live``'s address is well formed and free to serve on (before the graph starts)."""
+    host, port = live_address(text)
+    if port == 0:
+        return
+    with socket.socket(socket.AF_INET6 if ':' in host else socket.AF_INET) as probe:
+        try:
+            probe.bind((host, port))
+        except OSError as error:
+            raise ConfigError(f'--live {text!r}: cannot serve there ({error.strerror}); another live view? '
+                              'name another port') from error
 
 
 def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
@@ -527,6 +541,10 @@ def _setup(options: CampaignOptions, resume: Path | None, out: Callable[[str], N
         campaign_id, run_dir, config, parameters = _prepare(options)
         out(f'[cell run] campaign {campaign_id}: {options.panels} panels, seed {options.seed}, '
             f'RTF {rtf_text(options.real_time_factor)}, run folder {run_dir}')
+        if options.live:
+            host, port = live_address(options.live)
+            out(f'[cell run] live view: ws://{host}:{port} (Foxglove WebSocket; '
+                'layout src/cell_view/layouts/cell.json)')
         return options, campaign_id, run_dir, config, parameters, time.time(), set()
     run_dir = resume.resolve()
     options, started_at = resume_options(run_dir)

@@ -137,3 +137,15 @@ def test_live_adds_the_live_view_node_where_asked(tmp_path: Path) -> None:
     for bad in ('host:', 'host:port', '127.0.0.1:70000'):
         with pytest.raises(ConfigError, match='--live'):
             CampaignOptions(live=bad).check()
+
+
+def test_live_on_a_port_in_use_is_refused_before_the_graph_starts() -> None:
+    import socket  # noqa: PLC0415
+
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ConfigError, match='cannot serve there'):
+            CampaignOptions(live=f'127.0.0.1:{port}').check()
+    CampaignOptions(live=f'127.0.0.1:{port}').check()  # free again

@@ -45,6 +45,7 @@ from rclpy.serialization import deserialize_message
 from cell_bag.errors import UnknownTypeError
 from cell_bag.qos import matching_qos
 from cell_bag.typesys import get_message, message_definition
+from cell_common.errors import EXIT_USAGE
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS, RECORD_QOS
@@ -105,8 +106,12 @@ class LiveViewNode(Node):
         self._changed = self.create_guard_condition(self._reconcile)
         self._watchers = _Watchers(self._changed)
         host, port = str(self.get_parameter('host').value), int(self.get_parameter('port').value)
-        self.server = foxglove.start_server(name=f'cell {self.get_namespace()}', host=host, port=port,
-                                            server_listener=self._watchers, context=self._foxglove)
+        try:
+            self.server = foxglove.start_server(name=f'cell {self.get_namespace()}', host=host, port=port,
+                                                server_listener=self._watchers, context=self._foxglove)
+        except RuntimeError as error:  # the SDK's FoxgloveError: a port in use, an address not ours
+            self.get_logger().error(f'cannot serve at ws://{host}:{port}: {error}')
+            raise SystemExit(EXIT_USAGE) from error
         self.get_logger().info(f'serving the cell at ws://{host}:{self.server.port} (Foxglove WebSocket)')
 
         self.create_subscription(CellState, 'orchestrator/state', self._on_state, LATCHED_QOS)
