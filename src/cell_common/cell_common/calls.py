@@ -10,7 +10,10 @@ whose executor spins elsewhere:
 - clients are kept per (type, name): a new client must first be discovered by its server, so on
   first use the call waits ``settle_s`` after "available" (the first reply can be lost otherwise);
 - goals are sent from the executor's thread: rclpy's ActionClient registers a goal request only
-  after sending it, so a response taken by the executor in between would be dropped;
+  after sending it, so a response taken by the executor in between would be dropped; and the
+  result of an accepted goal is asked for there too, as soon as the goal is accepted, not by one
+  more trip to the executor from the caller's thread (two thread hand-overs per action, which on
+  loaded cores cost a clamp or a pivot about a third of its wall time);
 - a call whose server dies while it waits ends at once with PeerLostError instead of running out
   its time: the server has left the graph (DDS missed its lease), or its action's status
   publisher is no longer the one that took the goal (a respawned server is a new process that
@@ -52,6 +55,7 @@ class BlockingCalls:
         self._action_clients: dict[tuple[Any, str], ActionClient] = {}
         self._service_clients: dict[tuple[Any, str], Any] = {}
         self._goal_servers: dict[int, tuple[tuple[Any, str], Callable[[], None]]] = {}  # by id(goal handle)
+        self._results: dict[bytes, Any] = {}  # result futures asked for on acceptance, by goal id
         self._unsettled: set[tuple[Any, str]] = set()  # clients whose server was replaced
         self._lock = threading.Lock()
 
@@ -135,7 +139,7 @@ class BlockingCalls:
         on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
         status_topic = self.node.resolve_topic_name(name) + '/_action/status'
         alive = self._same_server(client.server_is_ready, status_topic, name)
-        sent = self.in_executor(lambda: client.send_goal_async(goal, feedback_callback=on_feedback), deadline)
+        sent = self.in_executor(lambda: self._send_goal_async(client, goal, on_feedback), deadline)
         try:
             handle = self.wait_future(sent, deadline, f'action {name} did not answer the goal', interrupted, alive)
         except PeerLostError:
@@ -145,6 +149,19 @@ class BlockingCalls:
             raise GraphTimeoutError(f'action {name} rejected the goal')
         self._goal_servers[id(handle)] = (key, self._same_server(client.server_is_ready, status_topic, name))
         return handle
+
+    def _send_goal_async(self, client: ActionClient, goal: Any, on_feedback: Callable[[Any], None] | None) -> Any:
+        """In the executor's thread: send the goal, and ask for its result once it is accepted."""
+        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+
+        def ask_result(future: Any) -> None:  # run by the executor before the caller learns of it
+            handle = future.result() if future.exception() is None else None
+            if handle is not None and handle.accepted:
+                with self._lock:
+                    self._results[bytes(handle.goal_id.uuid)] = handle.get_result_async()
+
+        sent.add_done_callback(ask_result)
+        return sent
 
     def wait_for_action_server(self, action_type: Any, name: str, timeout_s: float) -> bool:
         """Wait (bounded) until an action's server is in the graph; False if it is not in time."""
@@ -178,8 +195,11 @@ class BlockingCalls:
         """The result of an accepted goal; cancels the goal if it does not finish in time."""
         deadline = time.monotonic() + timeout_s
         key, alive = self._goal_servers.pop(id(handle), (None, None))
+        asked = self._take_result(handle)
         try:
-            result = self.in_executor(handle.get_result_async, deadline)
+            # Not yet asked (its acceptance still in the executor's queue): there, after it, once.
+            result = asked if asked is not None else self.in_executor(
+                lambda: self._take_result(handle) or handle.get_result_async(), deadline)
             return self.wait_future(result, deadline, f'the action did not finish within {timeout_s:g} s',
                                     interrupted, alive).result
         except PeerLostError:
@@ -191,8 +211,13 @@ class BlockingCalls:
                 self.in_executor(handle.cancel_goal_async, time.monotonic() + 2.0)
             raise
 
+    def _take_result(self, handle: Any) -> Any:
+        with self._lock:
+            return self._results.pop(bytes(handle.goal_id.uuid), None)
+
     def cancel_goal(self, handle: Any, timeout_s: float = 10.0) -> Any:
         """Ask the server to cancel a goal; returns its CancelGoal response."""
+        self._take_result(handle)  # the caller will not ask for the result now
         deadline = time.monotonic() + timeout_s
         future = self.in_executor(handle.cancel_goal_async, deadline)
         return self.wait_future(future, deadline, 'the action did not answer the cancel request')
