@@ -136,6 +136,11 @@ def _with_parameters(spec: NodeSpec, parameters: dict[str, Any]) -> NodeSpec:
 STATE_RATE_WALL_HZ = 20.0
 # --rtf max as CampaignOptions and sim_clock's real_time_factor say it.
 RTF_MAX = 0.0
+# At --rtf max the clock goes to each hold the moment it changes; its ticks only move it on while
+# nothing holds it (the graph computes) and repeat a held time. Every node of the cell takes every
+# /clock message: 10 ticks a second instead of 100, 5 s each (the same 50 simulated seconds per wall
+# second unheld), took a third off the CPU of a panel and 14 % off its wall time, the same holes.
+MAX_CLOCK = {'publish_rate_hz': 10.0, 'max_step_s': 5.0}
 # What --rtf max runs at while the cell moves (this machine), for rates meant per wall second.
 RTF_MAX_TYPICAL = 400.0
 
@@ -175,7 +180,8 @@ def node_parameters(options: CampaignOptions, run_dir: Path, *, start_time_s: fl
     simulated = {'seed': options.seed, 'scenario_file': str(Path(options.scenario_file).resolve())
                  if options.scenario_file else ''}
     per_node: dict[str, dict[str, Any]] = {
-        'sim_clock': {'real_time_factor': options.real_time_factor, 'start_time_s': start_time_s},
+        'sim_clock': {'real_time_factor': options.real_time_factor, 'start_time_s': start_time_s,
+                      **(MAX_CLOCK if options.real_time_factor == RTF_MAX else {})},
         # Blocks of 4096 samples (160 ms of vibration at 25.6 kHz, 4 ms of wall time at RTF 40):
         # a quarter of the messages, the same samples.
         'daq': {'block_size': DAQ_BLOCK_SIZE},

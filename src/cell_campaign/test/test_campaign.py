@@ -115,7 +115,9 @@ def test_rtf_takes_a_number_or_max(tmp_path: Path) -> None:
             rtf(bad)
     options = CampaignOptions(real_time_factor=RTF_MAX)
     options.check()
-    assert node_parameters(options, tmp_path)['sim_clock']['real_time_factor'] == 0.0
+    clock = node_parameters(options, tmp_path)['sim_clock']
+    assert clock['real_time_factor'] == 0.0 and clock['publish_rate_hz'] == 10.0 and clock['max_step_s'] == 5.0
+    assert 'publish_rate_hz' not in node_parameters(CampaignOptions(real_time_factor=40.0), tmp_path)['sim_clock']
     assert rtf_text(RTF_MAX) == 'max' and rtf_text(40.0) == '40'
 
 
