@@ -151,8 +151,6 @@ class LiveViewNode(Node):
             subscription = self._subscribe(topic)
             if subscription is not None:
                 self._ros_subscriptions[topic] = subscription
-        if SCENE_TOPIC in watched:
-            self.view.send_scene(self._time_ns())
 
     def _subscribe(self, topic: str) -> Any:
         publishers = self.get_publishers_info_by_topic(topic)

@@ -115,12 +115,6 @@ class FoxgloveClient:
             for channel_id in message['channelIds']:
                 self.channels.pop(int(channel_id), None)
 
-    def pump(self, seconds: float) -> None:
-        """Read whatever arrives for ``seconds``."""
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self._receive(end - time.monotonic())
-
     def channel(self, topic: str, timeout_s: float = 10.0) -> ChannelInfo:
         """The channel of ``topic``, waiting for the server to advertise it."""
         end = time.monotonic() + timeout_s
@@ -141,10 +135,6 @@ class FoxgloveClient:
             subscriptions.append({'id': self._next_id, 'channelId': channel.id})
             self._next_id += 1
         self._socket.send(json.dumps({'op': 'subscribe', 'subscriptions': subscriptions}))
-
-    def unsubscribe_all(self) -> None:
-        self._socket.send(json.dumps({'op': 'unsubscribe', 'subscriptionIds': list(self._subscriptions)}))
-        self._subscriptions.clear()
 
     def next_message(self, topic: str | None = None, timeout_s: float = 10.0) -> Received:
         """The next message of ``topic`` (subscribed first), or of any subscribed topic."""
