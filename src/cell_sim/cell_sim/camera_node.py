@@ -43,16 +43,13 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
-from cell_common.qos import LATCHED_QOS
+from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
 from cell_sim.camera_view import render_view
 from cell_sim.clock_holds import ClockHolds
 from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, timed, wait_sim
 from cell_sim.process_model import ProcessModel
 
 FRAME_ID = 'camera_optical'
-# How long a Capture result (holding its 2.56 MB image) is kept for a client to fetch, s (rclpy's
-# default of 15 minutes keeps a panel's worth of images in memory).
-RESULT_KEPT_S = 60
 # Images rendered ahead and not captured yet that are kept (the latest cuts).
 PREFETCH_KEPT = 4
 # How long a capture waits for the master's status to show the pivot at the camera, s (wall time): the

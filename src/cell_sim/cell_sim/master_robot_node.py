@@ -31,7 +31,7 @@ from rclpy.action.server import ServerGoalHandle
 
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
-from cell_common.qos import LATCHED_QOS
+from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
 from cell_sim.devices import WaitOutcome, timed, wait_sim
 from cell_sim.robot_node import RobotBase, seconds_parameter
 from cell_sim.scenario import Process
@@ -61,10 +61,10 @@ class MasterRobot(RobotBase):
         self.create_subscription(RobotStatus, 'spindle_drive/status', self._on_spindle, LATCHED_QOS)
         self._clamp = ActionServer(
             self, Clamp, '~/clamp', timed(self, self._execute_clamp), callback_group=self.group,
-            cancel_callback=lambda _: CancelResponse.ACCEPT)
+            cancel_callback=lambda _: CancelResponse.ACCEPT, result_timeout=RESULT_KEPT_S)
         self._pivot = ActionServer(
             self, SetPivot, '~/set_pivot', timed(self, self._execute_pivot), callback_group=self.group,
-            cancel_callback=lambda _: CancelResponse.ACCEPT)
+            cancel_callback=lambda _: CancelResponse.ACCEPT, result_timeout=RESULT_KEPT_S)
 
     def _on_slave(self, status: RobotStatus) -> None:
         self._slave_status = status

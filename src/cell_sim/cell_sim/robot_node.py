@@ -24,7 +24,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cell_common.parameters import descriptor
-from cell_common.qos import LATCHED_QOS
+from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
 from cell_sim.clock_holds import ClockHolds
 from cell_sim.devices import JOINT_NAMES, WaitOutcome, declare_scenario, timed, wait_sim
 from cell_sim.kinematics import distance_mm, interpolate, joint_angles_rad, tcp_position_mm
@@ -69,7 +69,7 @@ class RobotBase(Node):
         self._status = self.create_publisher(RobotStatus, '~/status', LATCHED_QOS)
         self._move = ActionServer(
             self, MoveToHole, '~/move_to_hole', timed(self, self._execute_move), callback_group=self.group,
-            cancel_callback=lambda _: CancelResponse.ACCEPT)
+            cancel_callback=lambda _: CancelResponse.ACCEPT, result_timeout=RESULT_KEPT_S)
         self.create_timer(1.0 / float(self.get_parameter('state_rate_hz').value), self._publish_state)
         self.publish_status()
 

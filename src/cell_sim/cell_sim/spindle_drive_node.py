@@ -40,7 +40,7 @@ from rclpy.time import Time
 from cell_common.journal import Journal
 from cell_common.node_main import run_node, threaded_executor
 from cell_common.parameters import descriptor
-from cell_common.qos import LATCHED_QOS
+from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
 from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
@@ -78,7 +78,8 @@ class SpindleDrive(Node):
         self._restore_world()
         self._countersink = ActionServer(
             self, Countersink, '~/countersink', self._execute, callback_group=group,
-            goal_callback=lambda _: GoalResponse.ACCEPT, cancel_callback=lambda _: CancelResponse.ACCEPT)
+            goal_callback=lambda _: GoalResponse.ACCEPT, cancel_callback=lambda _: CancelResponse.ACCEPT,
+            result_timeout=RESULT_KEPT_S)
         self._publish_status()
 
     def _restore_world(self) -> None:

@@ -37,6 +37,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
+from cell_common.qos import RESULT_KEPT_S
 from inspection.measure import MeasureConfig, Measurement, Reason, decode_mono8, measure_countersink
 from inspection.measure import scale_from_camera_info as scale_of
 
@@ -111,7 +112,7 @@ class Inspector(Node):
         self.create_subscription(CameraInfo, 'camera/camera_info', self._on_camera_info, qos_profile_sensor_data)
         self._measurements = self.create_publisher(CountersinkMeasurement, '~/measurement', 10)
         self._capture = ActionClient(self, Capture, 'camera/capture')
-        self._inspect = ActionServer(self, Inspect, '~/inspect', self._execute_inspect)
+        self._inspect = ActionServer(self, Inspect, '~/inspect', self._execute_inspect, result_timeout=RESULT_KEPT_S)
         self.create_timer(0.05, self._expire_pending, clock=self._steady)
 
     @staticmethod
