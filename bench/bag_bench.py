@@ -1,7 +1,7 @@
 """Benchmark of the bag tools. Prints its figures; the last line is one JSON object.
 
 - record: a publisher in this process sends the campaign's message mix at the rates of a campaign
-  (``cell run``'s real-time factor, 40, and DAQ block size, 4096 samples), as during a cut and
+  (``cell run``'s real-time factor, 40, and DAQ block size, 16384 samples), as during a cut and
   without a pause, for ``--seconds``: the DAQ's SensorBlocks (accel_z and accel_x at 25.6 kHz, AE at
   10 kHz, power and encoder at 1 kHz, best effort as the DAQ publishes them), /clock at 100 Hz and
   one 2.56 MB camera image per second; ``cell bag record`` records them in its own process.
@@ -57,6 +57,9 @@ from cell_campaign.campaign import DAQ_BLOCK_SIZE
 
 CHANNELS = {'accel_z': 25600.0, 'accel_x': 25600.0, 'ae_rms': 10000.0, 'spindle_power': 1000.0, 'encoder': 1000.0}
 BLOCK = DAQ_BLOCK_SIZE
+# The writers are compared on blocks of 4096 samples (the campaign's until 2026-12-18): more
+# records per MB than the campaign's blocks now, the harder case for a writer.
+WRITER_BLOCK = 4096
 CLOCK_HZ = 100.0
 
 
@@ -151,8 +154,8 @@ def writer_figures(work: Path) -> dict[str, float]:
     """MB/s of ours and of rosbags' writer on the same 4000 blocks (65 MB): the median of
     ``WRITER_TRIALS`` trials of each, taken in turn (ours, theirs, ours, ...) so that neither gets
     the warmer page cache or the quieter moment."""
-    data = [serialize_message(SensorBlock(channel='accel_z', first_sample_index=i * BLOCK,
-                                          data=np.random.default_rng(i).normal(size=BLOCK).astype(np.float32).tolist()))
+    data = [serialize_message(SensorBlock(channel='accel_z', first_sample_index=i * WRITER_BLOCK,
+                                          data=np.random.default_rng(i).normal(size=WRITER_BLOCK).astype(np.float32).tolist()))
             for i in range(4000)]
     size = sum(len(d) for d in data)
 
@@ -209,7 +212,7 @@ def main() -> None:
         print(f'play at rate 1: lateness p50 {figures["play_timing_error_ms_p50"]:.3f} ms, '
               f'p99 {figures["play_timing_error_ms_p99"]:.3f} ms; at most {figures["play_max_msgs_per_s"]:.0f} msgs/s')
         figures.update(writer_figures(work))
-        print(f'writers, same 4000 SensorBlocks of {BLOCK} samples, median of {WRITER_TRIALS} trials each: ours '
+        print(f'writers, same 4000 SensorBlocks of {WRITER_BLOCK} samples, median of {WRITER_TRIALS} trials each: ours '
               f'{figures["writer_mb_per_s"]:.0f} MB/s, rosbags {figures["rosbags_writer_mb_per_s"]:.0f} MB/s '
               f'(ours / rosbags {figures["writer_ratio"]:.2f}); ours without chunk CRCs '
               f'{figures["writer_nocrc_mb_per_s"]:.0f} MB/s')

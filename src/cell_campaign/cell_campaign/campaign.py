@@ -147,7 +147,7 @@ RTF_MAX_TYPICAL = 400.0
 
 def rtf_text(real_time_factor: float) -> str:
     return 'max' if real_time_factor == RTF_MAX else f'{real_time_factor:g}'
-DAQ_BLOCK_SIZE = 4096
+DAQ_BLOCK_SIZE = 16384
 
 
 def campaign_config(options: CampaignOptions, run_dir: Path, *, bag: str = 'bag',
@@ -182,8 +182,10 @@ def node_parameters(options: CampaignOptions, run_dir: Path, *, start_time_s: fl
     per_node: dict[str, dict[str, Any]] = {
         'sim_clock': {'real_time_factor': options.real_time_factor, 'start_time_s': start_time_s,
                       **(MAX_CLOCK if options.real_time_factor == RTF_MAX else {})},
-        # Blocks of 4096 samples (160 ms of vibration at 25.6 kHz, 4 ms of wall time at RTF 40):
-        # a quarter of the messages, the same samples.
+        # Blocks of 16384 samples (640 ms of vibration at 25.6 kHz, 16 ms of wall time at RTF 40):
+        # a sixteenth of the messages, the same samples. The DAQ holds the clock at every block's
+        # time, so fewer blocks are also fewer clock steps for every node: one panel at --rtf max
+        # took 57.6 CPU s and 49.9 s instead of 70 and 56 with blocks of 4096, holes.csv the same.
         'daq': {'block_size': DAQ_BLOCK_SIZE},
         'gpr': {'data_dir': str(run_dir / 'gpr')},
         # What a restarted simulator node needs to go on in the same world (cell_sim's README).
