@@ -23,10 +23,15 @@ A signal may land at any moment, and each of these ends with exit code 0:
 A node started by the cell's launcher gets SIGTERM from the kernel when the launcher dies (even
 by SIGKILL); should it still be alive ``ORPHAN_GRACE_S`` later (seen once: a spindle_drive that
 went on spinning), it ends itself with ``os._exit``, so that no node outlives its launcher.
+
+Every node also keeps the memory it frees (:func:`keep_freed_memory`): the camera, the
+inspector and the feature extractor make and drop arrays of megabytes per image or cut.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import signal
 import threading
@@ -80,9 +85,36 @@ def threaded_executor(num_threads: int | None = None) -> MultiThreadedExecutor:
     return executor
 
 
+# glibc's mallopt parameters (malloc.h).
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
+
+
+def keep_freed_memory() -> bool:
+    """Make glibc's malloc keep freed memory in the process instead of giving it back at once.
+
+    By default an array of megabytes comes from its own mmap and goes back to the kernel when
+    freed (or the heap top is trimmed), so the next one of the same size page-faults all of its
+    pages in again: a rendered image makes a dozen such arrays, and a fifth of its time went to
+    those faults (57 ms a render, 45 with this). Arrays up to 32 MB (glibc's largest mmap
+    threshold) now come from the heap, which grows 64 MB at a time and is trimmed only past 1 GB
+    free; a process keeps its peak heap. One panel at --rtf max: the camera 11.9 -> 8.9 CPU s,
+    the campaign 50.6 -> 45.7 s.
+    False where the C library is not glibc (nothing changed).
+    """
+    name = ctypes.util.find_library('c')
+    try:
+        libc = ctypes.CDLL(name or 'libc.so.6')
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return all(mallopt(option, value) for option, value in (
+        (_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 1 << 30), (_M_TOP_PAD, 64 << 20)))
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              make_executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
     """``rclpy.init``, build the node, spin it with a new executor, and always clean up."""
+    keep_freed_memory()
     _watch_launcher()
     rclpy.init(args=args)
     node: Node | None = None

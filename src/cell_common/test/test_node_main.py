@@ -128,3 +128,33 @@ def test_the_threaded_executor_still_runs_callbacks_side_by_side() -> None:
         assert waited == [True]
     finally:
         rclpy.try_shutdown()
+
+
+FAULTS_OF_FRESH_ARRAYS = """
+import resource, sys
+from cell_common.node_main import keep_freed_memory
+if sys.argv[1] == 'keep':
+    assert keep_freed_memory()
+def faults():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    arrays = [b'\\x01' * (10 << 20) for _ in range(3)]  # 30 MB, every page written, as a render's
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    del arrays
+    return after - before
+faults(); faults()
+print(faults())
+"""
+
+
+def test_freed_memory_is_kept_so_new_arrays_do_not_fault_their_pages_in() -> None:
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    def faults(mode: str) -> int:
+        done = subprocess.run([sys.executable, '-c', FAULTS_OF_FRESH_ARRAYS, mode], capture_output=True, text=True,
+                              check=True, timeout=60)
+        return int(done.stdout.split()[-1])
+
+    # 7680 pages: glibc's default gives them back when freed and faults them in again.
+    assert faults('default') > 1000
+    assert faults('keep') < 100
