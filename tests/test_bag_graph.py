@@ -92,6 +92,34 @@ def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorde
 
 
 
+def test_a_publisher_the_recording_cannot_receive_is_a_problem_in_the_report(
+        probe: GraphProbe, recorder_output: Path) -> None:
+    namespace = f'/incompatible_{int(time.monotonic() * 1000) % 100000}'
+    reliable = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=10))
+    cell = find_executable('cell_campaign', 'cell')
+    process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'{namespace}/.*', '-o', str(recorder_output)],
+                               env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    late = None
+    try:
+        probe.wait_until(lambda: reliable.get_subscription_count() > 0, 30.0, 'the recorder subscribed')
+        # The recording asked for reliable delivery, as offered; a best-effort publisher cannot give it.
+        late = probe.node.create_publisher(String, f'{namespace}/chatter',
+                                           QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        time.sleep(2.0)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+        probe.node.destroy_publisher(reliable)
+        if late is not None:
+            probe.node.destroy_publisher(late)
+    assert process.returncode == 0, out + err
+    assert (f'problem: {namespace}/chatter: a publisher offers QoS the recording cannot receive (RELIABILITY)'
+            in out), out + err
+
+
 def test_hidden_topics_only_on_request_and_action_feedback_decodes(probe: GraphProbe, tmp_path: Path) -> None:
     namespace = f'/hid_{int(time.monotonic() * 1000) % 100000}'
     plain = probe.node.create_publisher(String, f'{namespace}/plain', QoSProfile(depth=50))

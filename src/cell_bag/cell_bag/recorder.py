@@ -24,7 +24,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, cast
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import qos_policy_name_from_kind
 
 from cell_bag.layout import TopicInfo
 from cell_bag.qos import matching_qos, qos_to_dict
@@ -100,8 +102,16 @@ class Recorder:
         def on_message(data: bytes, info: dict[str, int]) -> None:  # two arguments: rclpy passes msg_info
             self._on_message(topic.name, data, info)
 
+        def on_incompatible(event: Any) -> None:
+            self._problem(f'{name}: a publisher offers QoS the recording cannot receive '
+                          f'({qos_policy_name_from_kind(event.last_policy_kind)}): its messages are not recorded')
+
+        # Only the incompatible-QoS event, in the report: rclpy's defaults add an incompatible-type
+        # handler too (a topic of several types is skipped), and every handler is one more entity
+        # that the executor rebuilds into its wait set at every message (half of its time here).
+        events = SubscriptionEventCallbacks(incompatible_qos=on_incompatible, use_default_callbacks=False)
         self._subscriptions[name] = self.node.create_subscription(message_type, name, cast(Any, on_message), qos,
-                                                                  raw=True)
+                                                                  raw=True, event_callbacks=events)
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
         count = self.counts[topic]
