@@ -20,6 +20,7 @@ cone's top diameter, the bore edge one of the pilot diameter.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import cv2
@@ -106,13 +107,23 @@ def _blurred_step(distance_px: npt.NDArray[np.float32], sigma_px: float) -> npt.
     """ndtr(distance / sigma): 1 inside an edge, 0 outside, the Gaussian-blurred step across it.
 
     Beyond ``STEP_REACH`` sigmas the step is 0 or 1 to float32 precision, so ndtr is evaluated only
-    in the band along the edge (a few percent of the pixels).
+    in the band along the edge (a few percent of the pixels). ``distance_px`` is overwritten.
     """
-    argument = distance_px / np.float32(max(sigma_px, 1e-3))
-    step = (argument > 0).astype(np.float32)
-    band = np.abs(argument) < STEP_REACH
-    step[band] = ndtr(argument[band])
+    argument = np.divide(distance_px, np.float32(max(sigma_px, 1e-3)), out=distance_px)
+    step = np.greater(argument, 0).view(np.uint8).astype(np.float32)
+    band = np.flatnonzero(np.abs(argument) < STEP_REACH)
+    step.flat[band] = ndtr(argument.flat[band])
     return step
+
+
+@functools.lru_cache(maxsize=4)
+def _light(height: int, width: int, level: float, gradient: float) -> npt.NDArray[np.float32]:
+    """The uneven light over the field as a factor per pixel: the same for every image."""
+    ramp_x = gradient * (np.arange(width, dtype=np.float32) - width / 2.0) / width
+    ramp_y = 0.5 * gradient * (np.arange(height, dtype=np.float32) - height / 2.0) / height
+    light = (np.float32(level) * (1.0 + np.add.outer(ramp_y, ramp_x))).astype(np.float32, copy=False)
+    light.setflags(write=False)
+    return light
 
 
 def _sensor_noise(shape: tuple[int, ...], std: float, rng: np.random.Generator) -> npt.NDArray[np.float32]:
@@ -147,21 +158,29 @@ def render_countersink(camera: CameraModel, *, top_diameter_mm: float, hole_diam
         xs = np.ascontiguousarray(np.broadcast_to(dx[None, :], shape))
         ys = np.ascontiguousarray(np.broadcast_to(dy[:, None], shape))
         radius_px, angles = cv2.cartToPolar(xs, ys)  # angles in [0, 2 pi)
-        bins = ((angles * (bites.size / (2 * math.pi))).astype(np.int32)) % bites.size
-        top_px = top_diameter_mm / 2.0 / scale + bites[bins] / scale
+        # The rim's radius at each angle, from a table of the bites (the same float32 sums per bin).
+        rim_px = top_diameter_mm / 2.0 / scale + bites / scale
+        bins = (angles * (bites.size / (2 * math.pi))).astype(np.int32)
+        top_px = np.take(rim_px, bins, mode='wrap')
         bore_px = hole_diameter_mm / 2.0 / scale
-        inside_top = _blurred_step(top_px - radius_px, conditions.blur_sigma_px)
+        inside_top = _blurred_step(np.subtract(top_px, radius_px, out=top_px), conditions.blur_sigma_px)
         inside_bore = _blurred_step(np.float32(bore_px) - radius_px, conditions.bore_blur_sigma_px)
         fibre = rng.uniform(0, math.pi)
         marks = np.sin(radius_px * np.float32(2 * math.pi * scale / 0.06) + np.float32(rng.uniform(0, 2 * math.pi)))
         cone = CONE_LEVEL * (1.0 + 0.25 * np.cos(2.0 * (angles - np.float32(fibre))) + 0.04 * marks)
         surface = image[y0:y1, x0:x1]
-        image[y0:y1, x0:x1] = surface + (cone - surface) * inside_top + (BORE_LEVEL - cone) * inside_bore
+        # surface + (cone - surface) * inside_top + (BORE_LEVEL - cone) * inside_bore, in place.
+        blended = np.subtract(cone, surface)
+        blended *= inside_top
+        blended += surface
+        np.subtract(np.float32(BORE_LEVEL), cone, out=cone)
+        cone *= inside_bore
+        blended += cone
+        image[y0:y1, x0:x1] = blended
 
-    ramp_x = conditions.light_gradient * (np.arange(width, dtype=np.float32) - width / 2.0) / width
-    ramp_y = 0.5 * conditions.light_gradient * (np.arange(height, dtype=np.float32) - height / 2.0) / height
-    image *= np.float32(conditions.light_level) * (1.0 + np.add.outer(ramp_y, ramp_x))
+    image *= _light(height, width, float(conditions.light_level), float(conditions.light_gradient))
     image += _sensor_noise(image.shape, conditions.noise_std, rng)
+    np.clip(image, 0, 255, out=image)
     return RenderedHole(
-        image=np.clip(image, 0, 255).astype(np.uint8), mm_per_pixel=scale, center_x_px=cx, center_y_px=cy,
+        image=image.astype(np.uint8), mm_per_pixel=scale, center_x_px=cx, center_y_px=cy,
         top_diameter_mm=top_diameter_mm, hole_diameter_mm=hole_diameter_mm)
