@@ -69,8 +69,8 @@ class Bench:
         self.stamp = itertools.count(1)
 
     def send(self, pixels: np.ndarray, *, encoding: str = 'mono8', with_info: bool = True,
-             info_first: bool = False) -> tuple[int, int]:
-        sec = next(self.stamp)
+             info_first: bool = False, sec: int | None = None) -> tuple[int, int]:
+        sec = next(self.stamp) if sec is None else sec
         image = Image(height=pixels.shape[0], width=pixels.shape[1], encoding=encoding, step=pixels.shape[1])
         image.data = pixels.tobytes()
         info = camera_info(pixels.shape[1], pixels.shape[0], CAMERA.mm_per_pixel)
@@ -119,6 +119,27 @@ def test_a_published_image_gets_its_measurement(bench: Bench) -> None:
     time.sleep(0.5)
     with bench.lock:
         assert len(bench.received) == 3  # one measurement per image
+
+
+def test_an_image_received_again_is_answered_with_its_measurement(bench: Bench) -> None:
+    # A capture reaches the inspector twice (camera/image and the Capture result): measured once.
+    def measurements_of(stamp: tuple[int, int], count: int) -> list[CountersinkMeasurement]:
+        def found() -> list[CountersinkMeasurement] | None:
+            with bench.lock:
+                matching = [m for m in bench.received if (m.header.stamp.sec, m.header.stamp.nanosec) == stamp]
+            return matching if len(matching) >= count else None
+        return bench.probe.wait_until(found, 10.0, f'{count} measurements of the image stamped {stamp}')
+
+    image = rendered(2.4, 7)
+    stamp = bench.send(image)
+    first = measurements_of(stamp, 1)[0]
+    bench.send(image, sec=stamp[0])
+    again = measurements_of(stamp, 2)[1]
+    assert again.depth_mm == first.depth_mm
+    assert again.processing_time_ms == first.processing_time_ms  # the same measurement, not a new one
+    bench.send(rendered(2.9, 8), sec=stamp[0])  # the same stamp, other pixels: measured
+    other = measurements_of(stamp, 3)[2]
+    assert other.depth_mm == pytest.approx(2.9, abs=0.01)
 
 
 def test_bad_images_through_the_graph(bench: Bench) -> None:

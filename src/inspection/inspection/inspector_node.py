@@ -21,6 +21,7 @@ from __future__ import annotations
 import collections
 import math
 import time
+import zlib
 from typing import Any
 
 from cell_msgs.action import Capture, Inspect
@@ -44,6 +45,9 @@ from inspection.measure import scale_from_camera_info as scale_of
 MAX_INSPECT_TIMEOUT_S = 600.0  # an Inspect goal waits on a camera at most this long
 
 INFO_KEPT = 32
+# Measurements kept to answer the same image again: a capture reaches the inspector twice, on
+# camera/image and in the Capture result, and is measured once.
+MEASURED_KEPT = 8
 
 
 def to_message(measurement: Measurement, image: Image, tool_angle_deg: float) -> CountersinkMeasurement:
@@ -101,6 +105,7 @@ class Inspector(Node):
         self.declare_parameter(
             'camera_info_timeout_s', 1.0,
             descriptor('How long an image waits for its CameraInfo, s (wall time).', (0.01, 10.0)))
+        self._measured: collections.OrderedDict[tuple[Any, ...], CountersinkMeasurement] = collections.OrderedDict()
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(lambda _: self._configure())
         self._configure()
@@ -134,10 +139,17 @@ class Inspector(Node):
             max_ellipticity=float(value('max_ellipticity').value),
             max_edge_sigma_px=float(value('max_edge_sigma_px').value),
             max_fit_residual_px=float(value('max_fit_residual_px').value))
+        self._measured.clear()  # measured under the old parameters
 
     def measure(self, image: Image, camera_info: CameraInfo | None) -> CountersinkMeasurement:
         """Measure one image with the scale of its CameraInfo (None: no scale)."""
-        pixels = decode_mono8(image.encoding, image.width, image.height, image.step, bytes(image.data),
+        data = bytes(image.data)
+        # The same capture (header, pixels and scale) measured before: that measurement.
+        key = (_key(image.header), image.encoding, image.width, image.height, image.step, zlib.crc32(data),
+               None if camera_info is None else tuple(camera_info.k))
+        if (known := self._measured.get(key)) is not None:
+            return known
+        pixels = decode_mono8(image.encoding, image.width, image.height, image.step, data,
                               max_bytes=int(self.get_parameter('max_image_bytes').value))
         if isinstance(pixels, Measurement):
             result = pixels
@@ -145,7 +157,11 @@ class Inspector(Node):
             result = Measurement(False, Reason.BAD_SCALE, 'no CameraInfo with the image\'s stamp and frame')
         else:
             result = measure_countersink(pixels, scale_of(list(camera_info.k)), self.config)
-        return to_message(result, image, self.config.tool_angle_deg)
+        message = to_message(result, image, self.config.tool_angle_deg)
+        self._measured[key] = message
+        while len(self._measured) > MEASURED_KEPT:
+            self._measured.popitem(last=False)
+        return message
 
     def _on_camera_info(self, camera_info: CameraInfo) -> None:
         self._infos[_key(camera_info.header)] = camera_info
