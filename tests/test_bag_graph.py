@@ -4,10 +4,12 @@ player's rosbag2 control services."""
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import subprocess
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -37,35 +39,47 @@ def recorder_output(tmp_path: Path) -> Path:
     return tmp_path / 'recorded'
 
 
+@contextlib.contextmanager
+def recording(*arguments: str) -> Iterator[subprocess.Popen[str]]:
+    """`cell bag record ARGUMENTS` for the block (ended with :func:`stop`; killed if it is still running)."""
+    process = subprocess.Popen([str(find_executable('cell_campaign', 'cell')), 'bag', 'record', *arguments],
+                               env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield process
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+
+
+def stop(process: subprocess.Popen[str]) -> tuple[str, str]:
+    """SIGINT, as Ctrl-C: the recorder closes its bag and prints its report."""
+    process.send_signal(signal.SIGINT)
+    return process.communicate(timeout=30.0)
+
+
 def test_record_writes_every_message_raw_and_in_order(probe: GraphProbe, recorder_output: Path) -> None:
     namespace = f'/rec_{int(time.monotonic() * 1000) % 100000}'
     chatter = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=50))
     features = probe.node.create_publisher(CutFeatures, f'{namespace}/features', qos_profile_sensor_data)
     ignored = probe.node.create_publisher(String, f'{namespace}/features_ignored', 10)
-    cell = find_executable('cell_campaign', 'cell')
-    process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'{namespace}/.*', '-x', '.*features_ignored',
-                                '-o', str(recorder_output)], env=child_environment(),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        probe.wait_until(lambda: chatter.get_subscription_count() > 0 and features.get_subscription_count() > 0,
-                         30.0, 'the recorder subscribed to both topics')
-        time.sleep(1.0)  # matched on our side first: let the recorder's side match too
-        sent = []
-        for i in range(300):
-            message = String(data=f'message {i}')
-            chatter.publish(message)
-            ignored.publish(message)
-            sent.append(message)
-            if i % 6 == 0:
-                features.publish(CutFeatures(record_id=f'r{i}', values=[float(i)], names=['x']))
-            time.sleep(0.002)
-        time.sleep(1.0)
-        process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=30.0)
+        with recording('-e', f'{namespace}/.*', '-x', '.*features_ignored', '-o', str(recorder_output)) as process:
+            probe.wait_until(lambda: chatter.get_subscription_count() > 0 and features.get_subscription_count() > 0,
+                             30.0, 'the recorder subscribed to both topics')
+            time.sleep(1.0)  # matched on our side first: let the recorder's side match too
+            sent = []
+            for i in range(300):
+                message = String(data=f'message {i}')
+                chatter.publish(message)
+                ignored.publish(message)
+                sent.append(message)
+                if i % 6 == 0:
+                    features.publish(CutFeatures(record_id=f'r{i}', values=[float(i)], names=['x']))
+                time.sleep(0.002)
+            time.sleep(1.0)
+            out, err = stop(process)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
         probe.node.destroy_publisher(chatter)
         probe.node.destroy_publisher(features)
         probe.node.destroy_publisher(ignored)
@@ -96,22 +110,16 @@ def test_a_publisher_the_recording_cannot_receive_is_a_problem_in_the_report(
         probe: GraphProbe, recorder_output: Path) -> None:
     namespace = f'/incompatible_{int(time.monotonic() * 1000) % 100000}'
     reliable = probe.node.create_publisher(String, f'{namespace}/chatter', QoSProfile(depth=10))
-    cell = find_executable('cell_campaign', 'cell')
-    process = subprocess.Popen([str(cell), 'bag', 'record', '-e', f'{namespace}/.*', '-o', str(recorder_output)],
-                               env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     late = None
     try:
-        probe.wait_until(lambda: reliable.get_subscription_count() > 0, 30.0, 'the recorder subscribed')
-        # The recording asked for reliable delivery, as offered; a best-effort publisher cannot give it.
-        late = probe.node.create_publisher(String, f'{namespace}/chatter',
-                                           QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
-        time.sleep(2.0)
-        process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=30.0)
+        with recording('-e', f'{namespace}/.*', '-o', str(recorder_output)) as process:
+            probe.wait_until(lambda: reliable.get_subscription_count() > 0, 30.0, 'the recorder subscribed')
+            # The recording asked for reliable delivery, as offered; a best-effort publisher cannot give it.
+            late = probe.node.create_publisher(String, f'{namespace}/chatter',
+                                               QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+            time.sleep(2.0)
+            out, err = stop(process)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
         probe.node.destroy_publisher(reliable)
         if late is not None:
             probe.node.destroy_publisher(late)

@@ -45,8 +45,11 @@ class FakeNode:
     def get_publishers_info_by_topic(self, name: str) -> list[Any]:
         return [SimpleNamespace(qos_profile=QoSProfile(depth=10))] * self.publishers[name]
 
-    def create_subscription(self, _type: Any, name: str, callback: Any, _qos: Any, raw: bool) -> str:
+    def create_subscription(self, _type: Any, name: str, callback: Any, _qos: Any, raw: bool,
+                            event_callbacks: Any) -> str:
         assert raw
+        # One QoS event handler (rclpy's defaults add a second one to every wait): incompatible QoS.
+        assert event_callbacks.incompatible_qos is not None and not event_callbacks.use_default_callbacks
         self.callbacks[name] = callback
         return name
 
