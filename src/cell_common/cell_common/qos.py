@@ -15,7 +15,7 @@ RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=
 # How long an action server keeps a finished goal, s of its node's clock (simulated time). Its result
 # waits that long for a late client, and the goal stays in every message of the action's status
 # topic until then, which each client converts to Python at every transition of every goal: with
-# rclpy's default of 900 s some 20 holes' worth of goals (a third of the orchestrator's CPU; and the
-# camera would keep a panel's worth of 2.56 MB images in memory). The
-# cell's clients ask for a goal's result as soon as it is accepted (cell_common.calls).
+# rclpy's default of 900 s some 20 holes' worth of goals (a third of the orchestrator's CPU), and
+# the camera kept a panel's worth of 2.56 MB images in memory. The cell's clients ask for a goal's
+# result as soon as it is accepted (cell_common.calls).
 RESULT_KEPT_S = 60

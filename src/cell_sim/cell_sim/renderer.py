@@ -110,7 +110,7 @@ def _blurred_step(distance_px: npt.NDArray[np.float32], sigma_px: float) -> npt.
     in the band along the edge (a few percent of the pixels). ``distance_px`` is overwritten.
     """
     argument = np.divide(distance_px, np.float32(max(sigma_px, 1e-3)), out=distance_px)
-    step = np.greater(argument, 0).view(np.uint8).astype(np.float32)
+    step = (argument > 0).astype(np.float32)
     band = np.flatnonzero(np.abs(argument) < STEP_REACH)
     step.flat[band] = ndtr(argument.flat[band])
     return step
