@@ -24,14 +24,13 @@ A node started by the cell's launcher gets SIGTERM from the kernel when the laun
 by SIGKILL); should it still be alive ``ORPHAN_GRACE_S`` later (seen once: a spindle_drive that
 went on spinning), it ends itself with ``os._exit``, so that no node outlives its launcher.
 
-Every node also keeps the memory it frees (:func:`keep_freed_memory`): the camera, the
-inspector and the feature extractor make and drop arrays of megabytes per image or cut.
+:func:`keep_freed_memory` makes a node keep the memory it frees (the camera calls it: it makes
+and drops arrays of megabytes for every image).
 """
 
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 import signal
 import threading
@@ -98,13 +97,12 @@ def keep_freed_memory() -> bool:
     those faults (57 ms a render, 45 with this). Arrays up to 32 MB (glibc's largest mmap
     threshold) now come from the heap, which grows 64 MB at a time and is trimmed only past 1 GB
     free; a process keeps its peak heap. One panel at --rtf max: the camera 11.9 -> 8.9 CPU s,
-    the campaign 50.6 -> 45.7 s.
+    the campaign 50.6 -> 45.7 s. Only the camera calls it: set in every node, a gpr node once
+    died of SIGSEGV on SIGINT in a clean-clone CI run (not reproduced; not known to be the cause).
     False where the C library is not glibc (nothing changed).
     """
-    name = ctypes.util.find_library('c')
     try:
-        libc = ctypes.CDLL(name or 'libc.so.6')
-        mallopt = libc.mallopt
+        mallopt = ctypes.CDLL(None).mallopt  # the process's own C library, already loaded
     except (OSError, AttributeError):
         return False
     return all(mallopt(option, value) for option, value in (
@@ -114,7 +112,6 @@ def keep_freed_memory() -> bool:
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              make_executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
     """``rclpy.init``, build the node, spin it with a new executor, and always clean up."""
-    keep_freed_memory()
     _watch_launcher()
     rclpy.init(args=args)
     node: Node | None = None

@@ -41,7 +41,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
-from cell_common.node_main import run_node, threaded_executor
+from cell_common.node_main import keep_freed_memory, run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
 from cell_sim.camera_view import render_view
@@ -181,4 +181,5 @@ class Camera(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    keep_freed_memory()  # a render makes a dozen arrays of megabytes: no page faults for each anew
     run_node(Camera, args, threaded_executor)
