@@ -14,7 +14,11 @@ reduction over the usable holes in 35-70 %; inspections after the initial phase 
 from 2; the drifted panel's inspection rate >= 1.5x that of panels 2-4; no non-inspected
 |error| above 0.2 mm (Model 1) / 0.15 mm (Model 2); the half of the non-inspected cuts with the
 larger std_y has the larger mean |error|; +-2 std_y coverage of the non-inspected 90-98 % (errors
-against the truth, as the report). Then
+against the truth, as the report). Beside them, not checked: the mean squared z-score of the
+non-inspected and of the inspected predictions (1 where std_y is right; the inspected were chosen
+for a high std_y, so below 1 there says the high stds overstate the error) and the drifted
+panel's mean std_f over that of panels 2-4 (above 1: an input unlike the training data raised it).
+Then
 one JSON line with every figure and the count of failed checks.
 
 Run: tools/in_workspace.sh python bench/active_learning_bench.py [--seeds 0,1,2,3,4] [--jobs 2]
@@ -118,6 +122,14 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
         halves = ([float(np.abs(error[order[:half]]).mean()), float(np.abs(error[order[half:]]).mean())]
                   if half else None)
         inspected_usable = sum(c.inspected for r in usable for c in r.cuts if c.cut == m)
+        # Calibration as the campaign met it: mean squared z-score (1 if std_y is right) of the
+        # predictions it trusted and of those it asked to check; and whether an input unlike the
+        # training data (the drifted batch) raised std_f.
+        z2 = {inspected: [((cell.truth[(r.panel, r.hole, m)].depth_mm - c.predicted_depth_mm)
+                           / c.predicted_std_y_mm) ** 2 for r, c in predicted if c.inspected == inspected]
+              for inspected in (False, True)}
+        reference_std_f = [c.predicted_std_f_mm for c in reference_cuts]
+        drifted_std_f = [c.predicted_std_f_mm for c in drifted]
         model = {
             'reduction': 1.0 - inspected_usable / max(len(usable), 1),
             'after_initial_per_panel': per_panel,
@@ -125,6 +137,10 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
             'max_abs_error_noninspected_mm': float(np.abs(error).max()) if error.size else None,
             'mean_abs_error_by_std_half_mm': halves,
             'coverage_2std_y_noninspected': float(np.mean(np.abs(error) <= 2 * std_y)) if error.size else None,
+            'mean_z2_noninspected': float(np.mean(z2[False])) if z2[False] else None,
+            'mean_z2_inspected': float(np.mean(z2[True])) if z2[True] else None,
+            'std_f_drifted_over_reference': (float(np.mean(drifted_std_f) / np.mean(reference_std_f))
+                                             if drifted_std_f and reference_std_f else None),
         }
         model['failed'] = failed_checks(model, m)
         figures[f'model{m}'] = model
@@ -178,7 +194,7 @@ def main() -> None:
         rows = list(pool.map(campaign, seeds, [args.panels] * len(seeds), [args.scenario] * len(seeds),
                              [gpr] * len(seeds), [procedure] * len(seeds)))
     print(f'{"seed":>4} {"model":>5} {"reduction":>9} {"after initial, panels 2-":<24} {"drift":>5} {"max|e|":>6} '
-          f'{"|e| low/high std":>16} {"cov":>5}  failed')
+          f'{"|e| low/high std":>16} {"cov":>5} {"z2 non/insp":>11} {"sf drift":>8}  failed')
     for row in rows:
         for m in (1, 2):
             x = row[f'model{m}']
@@ -187,7 +203,9 @@ def main() -> None:
             per_panel = ' '.join(map(str, x['after_initial_per_panel']))
             print(f'{row["seed"]:4d} {m:5d} {x["reduction"]:9.3f} {per_panel:<24} '
                   f'{drift:>5} {x["max_abs_error_noninspected_mm"] or 0:6.3f} {halves:>16} '
-                  f'{x["coverage_2std_y_noninspected"] or 0:5.3f}  {", ".join(x["failed"])}')
+                  f'{x["coverage_2std_y_noninspected"] or 0:5.3f} '
+                  f'{x["mean_z2_noninspected"] or 0:5.2f}/{x["mean_z2_inspected"] or 0:<5.2f} '
+                  f'{x["std_f_drifted_over_reference"] or 0:8.2f}  {", ".join(x["failed"])}')
     failed = sum(len(row[f'model{m}']['failed']) for row in rows for m in (1, 2))
     print(f'failed checks: {failed} of {6 * 2 * len(rows)}')
     print(json.dumps({'seeds': seeds, 'working_kernel': args.working_kernel, 'scenario': args.scenario,
