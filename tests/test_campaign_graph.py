@@ -10,6 +10,7 @@ from pathlib import Path
 from cell_bag.reader import BagReader
 from cell_bringup.ament import find_executable
 from cell_bringup.process import child_environment
+from cell_campaign.redecide.sweep import RANDOM_DRAWS
 from cell_campaign.report import read_holes_csv
 
 
@@ -54,7 +55,9 @@ def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path
                              env=child_environment(), capture_output=True, text=True, timeout=600, check=False)
     assert studies.returncode == 0, studies.stdout[-3000:] + studies.stderr[-3000:]
     table = (run_dir / 'studies' / 'redecide.csv').read_text().splitlines()
-    assert len(table) == 1 + 17 and table[0].startswith('label,policy')  # 11 active settings, 6 random
+    # 11 active settings, RANDOM_DRAWS draws of the random policy beside each of the 6 thetas
+    assert len(table) == 1 + 11 + 6 * RANDOM_DRAWS and table[0].startswith('label,policy')
+    assert 'max |error| of the non-inspected (mm), active against random draws' in studies.stdout
     html = (run_dir / 'report.html').read_text()
     assert 'Studies: the same campaign redecided offline' in html and 'studies/redecide_tradeoff.png' in html
     assert (run_dir / 'studies' / 'redecide_tradeoff.png').stat().st_size > 10_000

@@ -22,6 +22,8 @@ from cell_campaign.redecide import (
     redecide_main,
     replay,
     replay_check,
+    versus_random,
+    versus_random_text,
     write_plots,
     write_table,
 )
@@ -110,6 +112,29 @@ def test_the_command_and_its_table(tmp_path: Path, capsys: pytest.CaptureFixture
     write_table(tmp_path / 'table.csv', [row])
     assert (tmp_path / 'table.csv').read_text().splitlines()[0].startswith('label,policy,theta1_mm')
     assert write_plots(tmp_path, [row, {**row, 'policy': 'random'}])[0].stat().st_size > 10_000
+
+
+def test_the_active_policy_is_set_beside_every_random_draw_at_its_budget() -> None:
+    def row(policy: str, theta: float, m1: float | None, m2: float, seed: int | str = '') -> dict[str, object]:
+        return {'policy': policy, 'theta1_mm': theta, 'theta2_mm': theta, 'initial_dataset_size': 43,
+                'min_feature_subset': 20, 'model_target': '', 'random_seed': seed, 'inspections_model1': 70,
+                'inspections_model2': 120, 'max_abs_error_noninspected_mm_model1': m1,
+                'max_abs_error_noninspected_mm_model2': m2}
+
+    rows = [row('active', 0.06, 0.15, 0.17), row('active', 0.05, 0.1, 0.1), row('active', 0.07, 0.1, 0.1),
+            *(row('random', 0.06, m1, m2, seed) for seed, (m1, m2) in
+              enumerate([(0.13, 0.14), (0.16, 0.15), (0.20, 0.19), (None, 0.16)], start=1)),
+            row('random', 0.05, 0.2, 0.2, 1)]
+    rows[2]['initial_dataset_size'] = 20  # no draws beside it: not compared
+    table = versus_random(rows)
+    assert [entry['theta1_mm'] for entry in table] == [0.05, 0.06]
+    at_paper = table[1]
+    assert at_paper['draws'] == 4
+    assert (at_paper['active_mm_model1'], at_paper['random_median_mm_model1'], at_paper['random_min_mm_model1'],
+            at_paper['random_max_mm_model1'], at_paper['active_beats_model1']) == (0.15, 0.16, 0.13, 0.2, 2)
+    assert (at_paper['random_median_mm_model2'], at_paper['active_beats_model2']) == (pytest.approx(0.155), 1)
+    text = versus_random_text(rows)
+    assert '0.06/0.06' in text and '0.160 (0.130-0.200)' in text and ' 2/4' in text
 
 
 def test_bad_bags_and_settings_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str],

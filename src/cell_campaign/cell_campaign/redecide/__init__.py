@@ -16,11 +16,20 @@ from cell_campaign.redecide.recorded import (
     recorded_config,
 )
 from cell_campaign.redecide.replay import POLICIES, InProcessModels, Outcome, ReplayPort, Setting, replay, replay_check
-from cell_campaign.redecide.sweep import sweep, sweep_settings, table_text, write_table
+from cell_campaign.redecide.sweep import (
+    RANDOM_DRAWS,
+    sweep,
+    sweep_settings,
+    table_text,
+    versus_random,
+    versus_random_text,
+    write_table,
+)
 from cell_campaign.redecide.verb import redecide_main
 
 __all__ = [
-    'POLICIES', 'InProcessModels', 'Outcome', 'RecordedCampaign', 'RecordedCut', 'RecordedHole', 'RedecideError',
-    'ReplayPort', 'Setting', 'load_campaign', 'recorded_config', 'redecide_main', 'replay', 'replay_check', 'sweep',
-    'sweep_settings', 'table_text', 'write_plots', 'write_table',
+    'POLICIES', 'RANDOM_DRAWS', 'InProcessModels', 'Outcome', 'RecordedCampaign', 'RecordedCut', 'RecordedHole',
+    'RedecideError', 'ReplayPort', 'Setting', 'load_campaign', 'recorded_config', 'redecide_main', 'replay',
+    'replay_check', 'sweep', 'sweep_settings', 'table_text', 'versus_random', 'versus_random_text', 'write_plots',
+    'write_table',
 ]

@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cell_campaign.redecide.replay import PAPER_INITIAL, PAPER_THETA_MM
 from orchestrator.procedure import MIN_FEATURE_SUBSET
 
@@ -34,11 +36,22 @@ def write_plots(directory: Path, rows: Sequence[dict[str, Any]]) -> list[Path]:
     for n, style in ((1, 'o-'), (2, 's-')):
         thetas = [r['theta1_mm'] for r in active]
         axes[0].plot(thetas, [r[f'inspections_model{n}'] for r in active], style, label=f'Model {n}')
-        for policy_rows, marker, name in ((active, style, 'active'), (random_rows, 'x--', 'random')):
-            by_budget = sorted(policy_rows, key=lambda r: r[f'inspections_model{n}'])
-            axes[1].plot([r[f'inspections_model{n}'] for r in by_budget],
-                         [number(r[f'max_abs_error_noninspected_mm_model{n}']) for r in by_budget],
-                         marker, label=f'Model {n} {name}')
+        by_budget = sorted(active, key=lambda r: r[f'inspections_model{n}'])
+        axes[1].plot([r[f'inspections_model{n}'] for r in by_budget],
+                     [number(r[f'max_abs_error_noninspected_mm_model{n}']) for r in by_budget], style,
+                     label=f'Model {n} active')
+        # The random draws at each budget: their median, and a bar from the lowest to the highest.
+        draws: dict[int, list[float]] = {}
+        for r in random_rows:
+            value = number(r[f'max_abs_error_noninspected_mm_model{n}'])
+            if math.isfinite(value):  # (none where the draw inspected every cut)
+                draws.setdefault(int(r[f'inspections_model{n}']), []).append(value)
+        budgets = sorted(draws)
+        medians = [float(np.median(draws[b])) for b in budgets]
+        axes[1].errorbar(budgets, medians, fmt='x--', capsize=3,
+                         yerr=[[m - min(draws[b]) for b, m in zip(budgets, medians, strict=True)],
+                               [max(draws[b]) - m for b, m in zip(budgets, medians, strict=True)]],
+                         label=f'Model {n} random (median, range of draws)')
         axes[2].plot(thetas, [number(r[f'coverage2_pct_model{n}']) for r in active], style, label=f'Model {n}')
     for ax in axes[[0, 2]]:
         ax.axvline(PAPER_THETA_MM, color='grey', ls=':', label='paper theta')

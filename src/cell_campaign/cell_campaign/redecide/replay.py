@@ -173,8 +173,9 @@ class Setting:
     def label(self, recorded: ProcedureConfig) -> str:
         config = self._merged(recorded)
         target = '' if self.model_target is None else f' target {self.model_target}'
+        draw = f' draw {self.seed}' if self.policy == 'random' else ''
         return (f'{self.policy} theta {config.theta1_mm:g}/{config.theta2_mm:g} initial '
-                f'{config.initial_dataset_size} fs {self.min_feature_subset}{target}')
+                f'{config.initial_dataset_size} fs {self.min_feature_subset}{target}{draw}')
 
     def config(self, recorded: ProcedureConfig) -> ProcedureConfig:
         """The procedure's parameters of this setting, checked."""
@@ -217,7 +218,7 @@ class Outcome:
             'label': self.label, 'policy': self.setting.policy, 'theta1_mm': self.theta1_mm,
             'theta2_mm': self.theta2_mm, 'initial_dataset_size': self.initial_dataset_size,
             'min_feature_subset': self.setting.min_feature_subset, 'model_target': self.setting.model_target or '',
-            'holes': holes}
+            'random_seed': self.setting.seed if self.setting.policy == 'random' else '', 'holes': holes}
         for n in (1, 2):
             errors = np.asarray(self.errors_noninspected[n])
             row[f'inspections_model{n}'] = self.inspections[n]

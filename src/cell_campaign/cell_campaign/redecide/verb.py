@@ -14,7 +14,7 @@ from typing import Any
 from cell_campaign.redecide.plots import write_plots
 from cell_campaign.redecide.recorded import RedecideError, load_campaign
 from cell_campaign.redecide.replay import POLICIES, Outcome, Setting, replay, replay_check
-from cell_campaign.redecide.sweep import _fmt, sweep, table_text, write_table
+from cell_campaign.redecide.sweep import _fmt, sweep, table_text, versus_random_text, write_table
 from cell_common.errors import CellError
 from orchestrator.procedure import (
     MIN_FEATURE_SUBSET,
@@ -75,6 +75,7 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
             write_table(output / 'redecide.csv', rows)
             plots = write_plots(output, rows)
             print(table_text(rows))
+            print(versus_random_text(rows))
             print(f'[cell redecide] {len(rows)} settings in {time.monotonic() - began:.0f} s: '
                   f'{output / "redecide.csv"}, {", ".join(str(p) for p in plots)}', flush=True)
             return 0
