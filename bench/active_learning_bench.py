@@ -19,10 +19,14 @@ non-inspected and of the inspected predictions (1 where std_y is right; the insp
 for a high std_y, so below 1 there says the high stds overstate the error) and the drifted
 panel's mean std_f over that of panels 2-4 (above 1: an input unlike the training data raised it).
 Then
-one JSON line with every figure and the count of failed checks.
+one JSON line with every figure and the count of failed checks. With ``--random-draws K`` each
+seed also runs K campaigns whose inspections are spent at random, at the active policy's budget
+per model among the same predicted cuts (cell redecide's random policy, on the simulator), and
+the active policy's maximum non-inspected |error| is set beside theirs.
 
 Run: tools/in_workspace.sh python bench/active_learning_bench.py [--seeds 0,1,2,3,4] [--jobs 2]
      [--scenario FILE] [--working-kernel ard|se] [--panels 7] [--gpr KEY=VALUE] [--procedure KEY=VALUE]
+     [--random-draws K]
 """
 
 from __future__ import annotations
@@ -30,8 +34,11 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import dataclasses
+import functools
 import json
+import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -43,7 +50,9 @@ from cell_sim.scenario import Scenario, load_scenario
 from cell_sim.signals import channel_range, synthesize
 from gpr_service.model import GprConfig, limit_threads
 from orchestrator.features import ChannelData, Record, extract_features, feature_names
-from orchestrator.procedure import Features, Measurement, Procedure, ProcedureConfig, Verdict
+from orchestrator.procedure import CutRecord, Features, Measurement, Procedure, ProcedureConfig, Verdict
+
+SkipInspection = Callable[[int, int, CutRecord], bool]
 
 NAMES = feature_names()
 DRIFTED_PANEL = 5
@@ -87,17 +96,59 @@ class InProcessCell(InProcessModels):
         return Measurement(True, gauge_depth_mm(self.model, self._last) + float(rng.normal(0.0, IMAGE_NOISE_MM)))
 
 
-def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any],
-             procedure_overrides: dict[str, Any]) -> dict[str, Any]:
-    """One campaign of ``panels`` panels (seed as ``cell run --seed``) and its figures."""
-    limit_threads(1)
+def run_procedure(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any],
+                  procedure_overrides: dict[str, Any], *,
+                  skip_inspection: SkipInspection | None = None) -> tuple[Procedure, InProcessCell]:
+    """One campaign of ``panels`` panels (seed as ``cell run --seed``), the active policy unless
+    ``skip_inspection`` decides instead."""
     scenario = load_scenario(scenario_path, overrides={'seed': seed})
     cell = InProcessCell(scenario, GprConfig(**gpr))
     config = dataclasses.replace(ProcedureConfig(), seed=seed, **procedure_overrides)
-    procedure = Procedure(config, cell, log=lambda _: None)
-    began = time.perf_counter()
+    procedure = Procedure(config, cell, skip_inspection=skip_inspection, log=lambda _: None)
     procedure.run(f'bench_seed{seed}', [(p, h) for p in range(1, panels + 1)
                                         for h in range(1, scenario.layout.holes_per_panel + 1)])
+    return procedure, cell
+
+
+def noninspected_errors(procedure: Procedure, cell: InProcessCell, m: int) -> np.ndarray:
+    """Truth minus prediction of model ``m``'s predicted cuts that were not inspected, mm."""
+    return np.array([cell.truth[(r.panel, r.hole, m)].depth_mm - c.predicted_depth_mm for r in procedure.results
+                     for c in r.cuts if c.cut == m and c.predicted and not c.inspected])
+
+
+def random_draws(seed: int, draws: int, active: Procedure, *args: Any) -> dict[int, list[float]]:
+    """The maximum non-inspected |error| of each model under ``draws`` random policies that spend the
+    active policy's inspections at holes drawn among the same predicted cuts (as cell redecide's)."""
+    predicted = {m: [(r.panel, r.hole) for r in active.results for c in r.cuts if c.cut == m and c.predicted]
+                 for m in (1, 2)}
+    budget = {m: sum(c.inspected for r in active.results for c in r.cuts if c.cut == m and c.predicted)
+              for m in (1, 2)}
+    worst: dict[int, list[float]] = {1: [], 2: []}
+    for draw in range(1, draws + 1):
+        rng = np.random.default_rng([seed, draw, 8])
+        chosen = {m: {predicted[m][int(i)] for i in rng.choice(len(predicted[m]), size=budget[m], replace=False)}
+                  for m in (1, 2)}
+        procedure, cell = run_procedure(seed, *args, skip_inspection=_inspect_only(chosen))
+        for m in (1, 2):
+            errors = noninspected_errors(procedure, cell, m)
+            worst[m].append(float(np.abs(errors).max()) if errors.size else math.nan)
+    return worst
+
+
+def _inspect_only(chosen: dict[int, set[tuple[int, int]]]) -> SkipInspection:
+    def skip(panel: int, hole: int, record: CutRecord) -> bool:
+        # A cut the active run did not predict (a third cut) is inspected.
+        return record.cut in chosen and (panel, hole) not in chosen[record.cut]
+    return skip
+
+
+def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, Any],
+             procedure_overrides: dict[str, Any], *, draws: int = 0) -> dict[str, Any]:
+    """One campaign of ``panels`` panels (seed as ``cell run --seed``) and its figures, and
+    ``draws`` random policies beside it."""
+    limit_threads(1)
+    began = time.perf_counter()
+    procedure, cell = run_procedure(seed, panels, scenario_path, gpr, procedure_overrides)
     figures: dict[str, Any] = {'seed': seed, 'wall_s': time.perf_counter() - began, 'outcome': str(procedure.outcome)}
     results = procedure.results
     usable = [r for r in results if r.verdict in (Verdict.IN_TOLERANCE, Verdict.OUT_OF_TOLERANCE_DEEP,
@@ -144,6 +195,13 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
         }
         model['failed'] = failed_checks(model, m)
         figures[f'model{m}'] = model
+    if draws:
+        worst = random_draws(seed, draws, procedure, panels, scenario_path, gpr, procedure_overrides)
+        for m in (1, 2):
+            model = figures[f'model{m}']
+            mine = model['max_abs_error_noninspected_mm']
+            model['random_max_abs_error_noninspected_mm'] = worst[m]
+            model['random_draws_beaten'] = sum(mine is not None and mine < w for w in worst[m])
     final = np.array([cell.truth[(r.panel, r.hole, max(c.cut for c in r.cuts))].depth_mm for r in results if r.cuts])
     paper = ProcedureConfig()
     figures['final_in_tolerance'] = float(np.mean(np.abs(final - paper.d2_mm) <= paper.delta_mm))
@@ -186,13 +244,15 @@ def main() -> None:
                         help='a GprConfig field, e.g. noise_floor_mm=0.03 (repeatable)')
     parser.add_argument('--procedure', action='append', default=[], metavar='KEY=VALUE',
                         help='a ProcedureConfig field, e.g. decision_std=f (repeatable)')
+    parser.add_argument('--random-draws', type=int, default=0, metavar='K',
+                        help='also run K campaigns per seed with random inspections at the active budget')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
     gpr = {'working_kernel': args.working_kernel, **overrides(GprConfig(), args.gpr)}
     procedure = overrides(ProcedureConfig(), args.procedure)
     with concurrent.futures.ProcessPoolExecutor(max(1, args.jobs)) as pool:
-        rows = list(pool.map(campaign, seeds, [args.panels] * len(seeds), [args.scenario] * len(seeds),
-                             [gpr] * len(seeds), [procedure] * len(seeds)))
+        rows = list(pool.map(functools.partial(campaign, draws=args.random_draws), seeds, [args.panels] * len(seeds),
+                             [args.scenario] * len(seeds), [gpr] * len(seeds), [procedure] * len(seeds)))
     print(f'{"seed":>4} {"model":>5} {"reduction":>9} {"after initial, panels 2-":<24} {"drift":>5} {"max|e|":>6} '
           f'{"|e| low/high std":>16} {"cov":>5} {"z2 non/insp":>11} {"sf drift":>8}  failed')
     for row in rows:
@@ -208,6 +268,16 @@ def main() -> None:
                   f'{x["std_f_drifted_over_reference"] or 0:8.2f}  {", ".join(x["failed"])}')
     failed = sum(len(row[f'model{m}']['failed']) for row in rows for m in (1, 2))
     print(f'failed checks: {failed} of {6 * 2 * len(rows)}')
+    if args.random_draws:
+        print('max |error| of the non-inspected, active against random inspections at the same budget:')
+        for m in (1, 2):
+            beaten = sum(row[f'model{m}']['random_draws_beaten'] for row in rows)
+            per_seed = ', '.join(
+                f'{row["seed"]}: {row[f"model{m}"]["max_abs_error_noninspected_mm"] or math.nan:.3f} / '
+                f'{float(np.nanmedian(row[f"model{m}"]["random_max_abs_error_noninspected_mm"])):.3f}'
+                for row in rows)
+            print(f'  Model {m}: active beats {beaten} of {args.random_draws * len(rows)} draws; per seed, active / '
+                  f'random median (mm): {per_seed}')
     print(json.dumps({'seeds': seeds, 'working_kernel': args.working_kernel, 'scenario': args.scenario,
                       'gpr': gpr, 'procedure': procedure,
                       'failed_checks': failed, 'checks': 12 * len(rows), 'per_seed': rows}))
