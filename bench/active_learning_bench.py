@@ -18,8 +18,7 @@ against the truth, as the report). Beside them, not checked: the mean squared z-
 non-inspected and of the inspected predictions (1 where std_y is right; the inspected were chosen
 for a high std_y, so below 1 there says the high stds overstate the error) and the drifted
 panel's mean std_f over that of panels 2-4 (above 1: an input unlike the training data raised it).
-Then
-one JSON line with every figure and the count of failed checks. With ``--random-draws K`` each
+Then one JSON line with every figure and the count of failed checks. With ``--random-draws K`` each
 seed also runs K campaigns whose inspections are spent at random, at the active policy's budget
 per model among the same predicted cuts (cell redecide's random policy, on the simulator), and
 the active policy's maximum non-inspected |error| is set beside theirs.
@@ -166,7 +165,7 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
         drifted = later.get(DRIFTED_PANEL, [])
         drift = sum(c.inspected for c in drifted) / len(drifted) / reference if drifted and reference else None
         kept = [(r, c) for r, c in predicted if not c.inspected]
-        error = np.array([cell.truth[(r.panel, r.hole, m)].depth_mm - c.predicted_depth_mm for r, c in kept])
+        error = noninspected_errors(procedure, cell, m)  # in the order of kept
         std_y = np.array([c.predicted_std_y_mm for _, c in kept])
         order = np.argsort(std_y, kind='stable')
         half = len(order) // 2
