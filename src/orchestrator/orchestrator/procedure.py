@@ -146,6 +146,9 @@ class ProcedureConfig:
     # master_robot refused the clamp three times in 1.5 s, not knowing the slave was in contact).
     retries: int = 4
     retry_delay_s: float = 0.5
+    # After the drive died in a cut the foot stays clamped until a drive says no cut runs: the
+    # release is retried this often (0.5-6 s apart, 39 s in all) for the respawned drive to come up.
+    retries_after_a_lost_cut: int = 12
     # How often an invalid inspection is repeated before the hole goes to manual inspection.
     inspection_retries: int = 1
 
@@ -170,8 +173,8 @@ class ProcedureConfig:
             raise ValueError(f'initial_dataset_size must be >= 2, got {self.initial_dataset_size}')
         if not self.min_target_mm < self.max_target_mm:
             raise ValueError('min_target_mm must be below max_target_mm')
-        if self.retries < 0 or self.inspection_retries < 0:
-            raise ValueError('retries and inspection_retries must be >= 0')
+        if min(self.retries, self.inspection_retries, self.retries_after_a_lost_cut) < 0:
+            raise ValueError('retries, inspection_retries and retries_after_a_lost_cut must be >= 0')
         for name, allowed in (('protocol', PROTOCOLS), ('model_target', MODEL_TARGETS),
                               ('decision_std', DECISION_STDS)):
             if getattr(self, name) not in allowed:
@@ -407,6 +410,7 @@ class _HoleProgress:
 
     started: set[int] = dataclasses.field(default_factory=set)
     done: set[int] = dataclasses.field(default_factory=set)
+    lost: dict[int, str] = dataclasses.field(default_factory=dict)  # done, its end unknown: why
     decided: dict[int, CutRecord] = dataclasses.field(default_factory=dict)
 
 
@@ -499,6 +503,8 @@ class Procedure:
                     hole.started.add(cut)
                 elif event == 'cut_done':
                     hole.done.add(cut)
+                    if entry.get('lost'):
+                        hole.lost[cut] = str(entry['lost'])
                 else:
                     hole.decided[cut] = CutRecord(**_nan_back(entry['outcome']))
             if event in ('cut_decided', 'hole_done') and 'dataset_size' in entry:
@@ -560,14 +566,15 @@ class Procedure:
             self._set(resume_to.state)
         self._set(state, **changes)
 
-    def _call(self, what: str, function: Callable[..., Any], *args: Any) -> Any:
+    def _call(self, what: str, function: Callable[..., Any], *args: Any, retries: int | None = None) -> Any:
         """``function(*args)``, retrying retryable failures; FaultError naming ``what`` when they persist."""
-        for attempt in range(self.config.retries + 1):
+        retries = self.config.retries if retries is None else retries
+        for attempt in range(retries + 1):
             began = time.monotonic()
             try:
                 return function(*args)
             except StepError as error:
-                if not error.retryable or attempt == self.config.retries:
+                if not error.retryable or attempt == retries:
                     tries = f' after {attempt + 1} attempts' if attempt else ''
                     raise FaultError(f'{what}{tries}: {error}') from error
                 self._log(f'{what}: {error}; retrying')
@@ -657,6 +664,8 @@ class Procedure:
                                  'lost': lost})
         elif n not in progress.done:
             lost = self._machine(result, record)
+        else:  # done before the restart; the journal says whether the drive died in it
+            lost = progress.lost.get(n)
         features = self._features(rid, lost, done_before=n in progress.done)
         record.features_valid, record.interrupted = features.valid, lost is not None
         if not features.valid:
@@ -718,7 +727,8 @@ class Procedure:
             self._log(f'{record.record_id}: {lost}')
         self.journal.append({'event': 'cut_done', **place, **({'lost': lost} if lost else {})})
         self._enter(State.UNCLAMP)
-        self._call('release the panel', self.port.clamp, False)
+        self._call('release the panel', self.port.clamp, False,
+                   retries=config.retries_after_a_lost_cut if lost else None)
         return lost
 
     def _confident(self, record: CutRecord, features: Features, model: int) -> bool:

@@ -592,3 +592,57 @@ def test_a_hole_left_shallow_by_a_lost_last_cut_goes_to_manual_inspection() -> N
     assert [c.cut for c in hole.cuts] == [1, 2, 3] and hole.cuts[2].interrupted
     assert hole.verdict == Verdict.MANUAL_INSPECTION and 'shallow after an interrupted cut 3' in hole.verdict_detail
     assert procedure.results[0].verdict == procedure.results[2].verdict == Verdict.IN_TOLERANCE
+
+
+class DriveDiesInCut2ThenCrash(DriveDiesInCuts2And3):
+    """The drive dies in hole 2's cut 2 before the tool cut; the orchestrator dies in the release after."""
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        if record_id == 'c1_p01_h02_c3':  # the third cut goes through this time
+            FakeCell.cut(self, record_id, panel, hole, cut, target_mm)
+            return
+        try:
+            super().cut(record_id, panel, hole, cut, target_mm)
+        except CutLostError:
+            crash_at(self, 'clamp', 1)
+            raise
+
+
+def test_a_cut_the_drive_died_in_stays_interrupted_when_the_orchestrator_restarts(tmp_path: Path) -> None:
+    # Seen in CI: resumed, the lost cut 2 counted as a whole cut, and the third cut, corrected by
+    # E2 = the unchanged depth - D2, went 0.5 mm deep.
+    journal = Journal(tmp_path / 'journal.jsonl')
+    cell = DriveDiesInCut2ThenCrash()
+    with pytest.raises(CrashError):
+        Procedure(config(), cell, journal=journal).run('c1', holes(3))
+    cell.on_call = lambda name: None
+    procedure = Procedure(config(), cell, journal=journal)
+    assert procedure.run('c1', holes(3), resume=True) == 'done'
+    hole = procedure.results[1]
+    assert [c.cut for c in hole.cuts] == [1, 2, 3] and hole.cuts[1].interrupted
+    assert hole.cuts[2].target_mm == pytest.approx(hole.cuts[1].target_mm)  # finished to its own target
+    assert hole.verdict == Verdict.IN_TOLERANCE, hole.verdict_detail
+    cuts = [c[1] for c in cell.calls if c[0] == 'cut']
+    assert len(cuts) == len(set(cuts))
+
+
+class DrivePastItsRespawn(DriveDiesInCut):
+    """The drive dies in a cut; the foot refuses the release while no drive reports (a respawn)."""
+
+    def cut(self, record_id: str, panel: int, hole: int, cut: int, target_mm: float) -> None:
+        try:
+            super().cut(record_id, panel, hole, cut, target_mm)
+        except CutLostError:
+            self.failures['clamp'] = [StepError('release', 'CUT_RUNNING: a cut is running') for _ in range(8)]
+            raise
+
+
+def test_after_a_lost_cut_the_release_waits_longer_for_the_drive_to_come_back() -> None:
+    cell = DrivePastItsRespawn()
+    procedure = Procedure(config(), cell)
+    assert procedure.run('c1', holes(3)) == 'done', procedure.fault_reason
+    assert not cell.failures['clamp']  # all 8 refusals were waited out (4 retries would have faulted)
+    assert procedure.results[1].cuts[0].interrupted
+    cell = DrivePastItsRespawn()
+    procedure = Procedure(config(retries_after_a_lost_cut=4), cell)
+    assert procedure.run('c1', holes(3)) == 'fault' and 'release the panel after 5 attempts' in procedure.fault_reason
