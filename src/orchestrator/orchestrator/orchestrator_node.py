@@ -183,8 +183,8 @@ class RosCellPort:
                     if kind == 'action':
                         self.calls.run_action(interface, name, request, attempt_s,
                                               interrupted=lambda: self.control.abort_requested)
-                    else:
-                        self.calls.call(interface, name, request, attempt_s,
+                    else:  # an answer lost to discovery is asked for again after 1 s, not 10
+                        self.calls.call(interface, name, request, attempt_s, resend_after_s=1.0,
                                         interrupted=lambda: self.control.abort_requested)
                     break
                 except CallInterruptedError as error:
@@ -453,29 +453,11 @@ class Orchestrator(Node):
             response.message = f'panels {first}..{last}: need 1 <= first_panel <= last_panel'
             return response
         journal = self._journal()
-        campaign_id = request.campaign_id
-        if request.resume:
-            try:
-                started = [e for e in journal.read() if e['event'] == 'campaign']
-            except Exception as error:  # noqa: BLE001 - JournalError or a malformed entry: named
-                response.message = f'cannot resume: {error}'
-                return response
-            if not started:
-                response.message = f'cannot resume: the journal {journal.path} holds no campaign'
-                return response
-            campaign_id = campaign_id or started[-1]['campaign_id']
-            if started[-1]['campaign_id'] != campaign_id:
-                response.message = (f'cannot resume {campaign_id!r}: the journal holds '
-                                    f'{started[-1]["campaign_id"]!r}')
-                return response
-            holes = [tuple(hole) for hole in started[-1]['holes']]
-        else:
-            if campaign_id and not all(c.isalnum() or c in '_-' for c in campaign_id):
-                response.message = f'campaign_id {campaign_id!r}: letters, digits, "_" and "-" only'
-                return response
-            campaign_id = campaign_id or time.strftime('c%Y%m%d_%H%M%S')
-            per_panel = int(self.get_parameter('holes_per_panel').value)
-            holes = [(panel, hole) for panel in range(first, last + 1) for hole in range(1, per_panel + 1)]
+        chosen = self._campaign_to_run(request, journal, first, last)
+        if isinstance(chosen, str):
+            response.message = chosen
+            return response
+        campaign_id, holes, resume = chosen
         try:
             config = self._config()
             config.check()
@@ -495,17 +477,45 @@ class Orchestrator(Node):
             log=lambda text: self.get_logger().info(text))
         procedure = self._procedure
         self._worker = threading.Thread(
-            target=procedure.run, args=(campaign_id, holes), kwargs={'resume': request.resume},
+            target=procedure.run, args=(campaign_id, holes), kwargs={'resume': resume},
             name='campaign', daemon=True)
         self._worker.start()
         response.success, response.campaign_id = True, campaign_id
-        response.message = (f'{"resumed" if request.resume else "started"} campaign {campaign_id}: '
+        response.message = (f'{"resumed" if resume else "started"} campaign {campaign_id}: '
                             f'{len(holes)} holes')
-        if request.resume and journal.cut_short:
+        if resume and journal.cut_short:
             response.message += (f'; the journal\'s last line, cut short by a crash, was ignored '
                                  f'({len(journal.cut_short)} bytes)')
         self.get_logger().info(response.message)
         return response
+
+    def _campaign_to_run(self, request: StartCampaign.Request, journal: Journal, first: int,
+                         last: int) -> tuple[str, list[tuple[int, int]], bool] | str:
+        """(campaign id, holes, resume) for a start request, or why it is refused."""
+        campaign_id, resume = request.campaign_id, request.resume
+        started: list[dict[str, Any]] = []
+        if resume:
+            try:
+                started = [e for e in journal.read() if e['event'] == 'campaign']
+            except Exception as error:  # noqa: BLE001 - JournalError or a malformed entry: named
+                return f'cannot resume: {error}'
+            if not started and not campaign_id:
+                return f'cannot resume: the journal {journal.path} holds no campaign'
+            if not started:  # nothing is cut before the campaign is journaled: start it afresh
+                self.get_logger().info(f'{campaign_id}: the journal {journal.path} holds no campaign (an '
+                                       'orchestrator died before it began one): starting it from the top')
+                resume = False
+        if resume:
+            campaign_id = campaign_id or started[-1]['campaign_id']
+            if started[-1]['campaign_id'] != campaign_id:
+                return f'cannot resume {campaign_id!r}: the journal holds {started[-1]["campaign_id"]!r}'
+            return campaign_id, [(int(p), int(h)) for p, h in started[-1]['holes']], True
+        if campaign_id and not all(c.isalnum() or c in '_-' for c in campaign_id):
+            return f'campaign_id {campaign_id!r}: letters, digits, "_" and "-" only'
+        campaign_id = campaign_id or time.strftime('c%Y%m%d_%H%M%S')
+        per_panel = int(self.get_parameter('holes_per_panel').value)
+        holes = [(panel, hole) for panel in range(first, last + 1) for hole in range(1, per_panel + 1)]
+        return campaign_id, holes, False
 
     def _on_pause(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = self._running()

@@ -454,14 +454,19 @@ class Procedure:
         """Machine ``holes`` ((panel, hole), in order); DONE, ABORTED or FAULT."""
         self.campaign_id, self.holes = campaign_id, [(int(p), int(h)) for p, h in holes]
         try:
-            self._call('reach every server of the cell', self.port.prepare)
+            # The campaign is journaled first: an orchestrator that dies while the servers are
+            # reached, or the models reset, is resumed from the top, the reset done if not journaled.
             progress: dict[tuple[int, int], _HoleProgress] = {}
             if resume:
-                progress = self._restore()
+                progress, models_reset = self._restore()
             else:
                 self.journal.start_new({'event': 'campaign', 'campaign_id': campaign_id, 'holes': self.holes,
                                         'config': dataclasses.asdict(self.config)})
+                models_reset = False
+            self._call('reach every server of the cell', self.port.prepare)
+            if not models_reset:
                 self._call('reset the models', self.port.reset_models)
+                self.journal.append({'event': 'models_reset'})
             finished = {(r.panel, r.hole) for r in self.results}
             for panel, hole in self.holes:
                 if (panel, hole) in finished:
@@ -483,7 +488,8 @@ class Procedure:
         self._log(f'campaign {campaign_id} {self.outcome}; wall time per step: {self.timing_text()}')
         return self.outcome
 
-    def _restore(self) -> dict[tuple[int, int], _HoleProgress]:
+    def _restore(self) -> tuple[dict[tuple[int, int], _HoleProgress], bool]:
+        """What the journal says: each hole's progress, and whether the models were reset."""
         entries = self.journal.read()
         campaigns = [e for e in entries if e['event'] == 'campaign']
         if not campaigns or campaigns[-1].get('campaign_id') != self.campaign_id:
@@ -510,7 +516,9 @@ class Procedure:
             if event in ('cut_decided', 'hole_done') and 'dataset_size' in entry:
                 self.dataset_size = {int(k): int(v) for k, v in entry['dataset_size'].items()}
         self._log(f'resumed campaign {self.campaign_id}: {len(self.results)} holes done')
-        return progress
+        # A journal written before the models_reset entry existed has cuts only after the reset.
+        models_reset = any(e['event'] in ('models_reset', 'cut_start', 'hole_done') for e in entries)
+        return progress, models_reset
 
     def _count(self, result: HoleResult) -> None:
         for cut in result.cuts:

@@ -646,3 +646,31 @@ def test_after_a_lost_cut_the_release_waits_longer_for_the_drive_to_come_back() 
     cell = DrivePastItsRespawn()
     procedure = Procedure(config(retries_after_a_lost_cut=4), cell)
     assert procedure.run('c1', holes(3)) == 'fault' and 'release the panel after 5 attempts' in procedure.fault_reason
+
+
+@pytest.mark.parametrize('dies_in', ['prepare', 'reset_models'])
+def test_an_orchestrator_that_dies_before_the_first_cut_resumes_from_the_top(tmp_path: Path, dies_in: str) -> None:
+    # Seen in CI: killed while it still reached the servers, it had journaled no campaign to resume.
+    journal = Journal(tmp_path / 'journal.jsonl')
+    cell = FakeCell()
+    crash_at(cell, dies_in, 1)
+    with pytest.raises(CrashError):
+        Procedure(config(), cell, journal=journal).run('c1', holes(3))
+    cell.on_call = lambda name: None
+    cell.calls.clear()
+    procedure = Procedure(config(), cell, journal=journal)
+    assert procedure.run('c1', holes(3), resume=True) == 'done'
+    assert [c[0] for c in cell.calls[:2]] == ['prepare', 'reset_models']  # the reset it had not journaled
+    assert [r.hole for r in procedure.results] == [1, 2, 3]
+
+
+def test_a_resumed_campaign_keeps_the_models_it_has_trained(tmp_path: Path) -> None:
+    journal = Journal(tmp_path / 'journal.jsonl')
+    cell = FakeCell()
+    crash_at(cell, 'clamp', 7)
+    with pytest.raises(CrashError):
+        Procedure(config(), cell, journal=journal).run('c1', holes(3))
+    cell.on_call = lambda name: None
+    cell.calls.clear()
+    assert Procedure(config(), cell, journal=journal).run('c1', holes(3), resume=True) == 'done'
+    assert 'reset_models' not in [c[0] for c in cell.calls]
