@@ -1,8 +1,9 @@
-"""Fixtures of the graph tests: one isolated ROS domain per session, a harness per test."""
+"""Fixtures of the graph tests: an isolated ROS domain, a probe and a harness per test."""
 
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterator
 
 import pytest
@@ -16,15 +17,15 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                                                           "(default: the test's tmp folder)")
 
 
-@pytest.fixture(scope='session')
-def ros_domain(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
-    """This session's ROS_DOMAIN_ID (held against other sessions), discovery on localhost, and
-    its own ROS_HOME (logs, default model files), so that nothing leaks into ~/.ros."""
+@pytest.fixture(scope='session', autouse=True)
+def ros_session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """The session's own ROS_HOME (logs, default model files), so that nothing leaks into ~/.ros,
+    and a domain of its own for whatever runs outside a test's ``ros_domain``."""
     saved = os.environ.get('ROS_HOME')
     os.environ['ROS_HOME'] = str(tmp_path_factory.mktemp('ros_home'))
     try:
-        with reserve_domain_id() as domain_id:
-            yield domain_id
+        with reserve_domain_id():
+            yield
     finally:
         if saved is None:
             os.environ.pop('ROS_HOME', None)
@@ -32,11 +33,22 @@ def ros_domain(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
             os.environ['ROS_HOME'] = saved
 
 
-@pytest.fixture(scope='session')
+@pytest.fixture
+def ros_domain() -> Iterator[int]:
+    """This test's ROS_DOMAIN_ID (held against every other holder), discovery on localhost: no
+    node, lingering lease or broken participant of an earlier test reaches it."""
+    with reserve_domain_id() as domain_id:
+        yield domain_id
+
+
+@pytest.fixture
 def probe(ros_domain: int) -> Iterator[GraphProbe]:
-    """A hidden rclpy node looking at this session's graph."""
+    """A hidden rclpy node looking at this test's graph."""
     with GraphProbe(domain_id=ros_domain, name='cell_graph_test') as graph_probe:
         yield graph_probe
+    if graph_probe.spin_errors:
+        warnings.warn(f'the graph probe caught {len(graph_probe.spin_errors)} callback error(s); the last:\n'
+                      f'{graph_probe.spin_errors[-1]}', stacklevel=1)
 
 
 @pytest.fixture

@@ -41,7 +41,7 @@ from cell_bringup.config import CELL_GRAPH, load_config
 from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
-from cell_bringup.testing import GraphHarness
+from cell_bringup.testing import GraphHarness, reserve_domain_id
 from cell_common.journal import Journal
 from cell_common.qos import LATCHED_QOS, RECORD_QOS, SENSOR_QOS
 from cell_sim.camera_node import camera_info
@@ -220,7 +220,13 @@ def rendered(depth: float = 2.5) -> np.ndarray:
 
 
 @pytest.fixture(scope='module')
-def cell(ros_domain: int, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
+def cell(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
+    # One graph for the whole table (its own domain, held for the module): the cases share its start-up.
+    with reserve_domain_id() as domain_id:
+        yield from _cell(domain_id, tmp_path_factory)
+
+
+def _cell(ros_domain: int, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
     workdir = tmp_path_factory.mktemp('bad_input')
     (workdir / 'gpr').mkdir()
     # A model file of another version of this code, found at start: refused by name until reset.
@@ -237,7 +243,7 @@ def cell(ros_domain: int, tmp_path_factory: pytest.TempPathFactory) -> Iterator[
                                       parameters=(*spec.parameters, extra.get(spec.executable, {})))
                   for spec in base.nodes)
     # A probe of its own, closed with the module: the 100 MB image and the dozens of endpoints this
-    # table makes go with it, not into the session's probe that the later graph tests use.
+    # table makes go with it.
     with GraphProbe(domain_id=ros_domain, name='bad_input_probe') as probe:
         harness = GraphHarness(probe, workdir=workdir)
         problems: list[str] = []

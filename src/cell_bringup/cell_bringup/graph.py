@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -59,17 +61,21 @@ class GraphProbe:
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self.calls = BlockingCalls(self.node, self._executor)
+        self.spin_errors: list[str] = []  # tracebacks of callbacks that raised (see _spin)
         self._thread = threading.Thread(target=self._spin, name='graph probe', daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
+        # An exception out of one callback must not end the thread: every later wait of the
+        # probe would then time out, naming the wrong thing. It is kept in spin_errors instead.
         while self.context.ok():
             try:
                 self._executor.spin_once(timeout_sec=0.1)
-            except Exception:
-                if self.context.ok():
-                    raise
-                return
+            except Exception:  # noqa: BLE001 - kept and reported, see above
+                if not self.context.ok():
+                    return
+                self.spin_errors.append(traceback.format_exc())
+                print(f'graph probe: a callback failed:\n{self.spin_errors[-1]}', file=sys.stderr)
 
     def close(self) -> None:
         """Destroy the node, shut the context down and join the executor thread."""

@@ -8,9 +8,9 @@ Used by the pytest fixtures of ``tests/conftest.py``; usable from any test:
         ...
         problems = harness.close()      # every process ended, by pid
 
-A test session takes a ROS_DOMAIN_ID that no other session on the machine
-holds (an advisory lock file per id) and keeps discovery on localhost, so
-parallel test runs never see each other's nodes.
+Each test takes a ROS_DOMAIN_ID that nothing else on the machine holds (an
+advisory lock file per id) and keeps discovery on localhost, so neither
+parallel test runs nor the test before see each other's nodes.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from cell_bringup.process import NodeProcess, StopResult, child_environment
 # (the ROS 2 docs: 0-101 are safe; 0 is everyone's default).
 FIRST_DOMAIN_ID, LAST_DOMAIN_ID = 1, 100
 LOCK_DIR = pathlib.Path(tempfile.gettempdir()) / 'cell-ros-domains'
+_reservations = 0
 
 
 @contextlib.contextmanager
@@ -46,9 +47,13 @@ def reserve_domain_id(lock_dir: pathlib.Path = LOCK_DIR) -> Iterator[int]:
     os.environ, so that every process started meanwhile joins the same
     isolated graph; both are restored afterwards.
     """
+    global _reservations  # noqa: PLW0603 - a process-wide count, see below
     lock_dir.mkdir(parents=True, exist_ok=True)
     count = LAST_DOMAIN_ID - FIRST_DOMAIN_ID + 1
-    start = os.getpid() % count
+    # Each reservation starts one id further on, so the next test does not take the domain the
+    # last one just left, whose killed nodes the DDS still lists until their leases run out.
+    start = (os.getpid() + _reservations) % count
+    _reservations += 1
     held: IO[str] | None = None
     domain_id = -1
     for offset in range(count):
