@@ -1,6 +1,6 @@
-"""A campaign survives SIGKILLs: `cell run` whose gpr service, feed drive and orchestrator are each
-killed mid-campaign restarts them, goes on, cuts no hole twice and reports the restarts; a `cell run`
-killed itself goes on with `cell run --resume`."""
+"""A campaign survives SIGKILLs: `cell run` whose nodes (every one but the clock, in two campaigns)
+are each killed mid-campaign restarts them, goes on, cuts no hole twice and reports the restarts; a
+`cell run` killed itself goes on with `cell run --resume`."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ import subprocess
 import time
 from collections import Counter
 from pathlib import Path
+
+import pytest
 
 from cell_bag.reader import BagReader
 from cell_bringup.ament import find_executable
@@ -36,7 +38,12 @@ def wait_for(predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-de
     return False
 
 
-def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path) -> None:
+@pytest.mark.parametrize(('nodes', 'gap_s'), [
+    (('gpr', 'spindle_drive', 'orchestrator'), 7.0),
+    (('master_robot', 'camera', 'inspector', 'slave_robot', 'feature_extractor', 'daq'), 4.0),
+], ids=['models_drive_orchestrator', 'robots_sensors_inspection'])
+def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path, nodes: tuple[str, ...],
+                                                 gap_s: float) -> None:
     run_dir = tmp_path / 'run'
     command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', '14',
                '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals',
@@ -47,8 +54,8 @@ def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path
     killed = []
     try:
         assert wait_for(lambda: 'started campaign chaos' in (log.read_text() if log.exists() else ''), 180.0)
-        for node in ('gpr', 'spindle_drive', 'orchestrator'):
-            time.sleep(7.0)
+        for node in nodes:
+            time.sleep(gap_s)
             pid = current_pid(log, node)
             assert pid is not None and process.poll() is None
             os.kill(pid, signal.SIGKILL)
@@ -72,7 +79,7 @@ def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path
              for r in rows if r['verdict'] == 'in_tolerance']
     assert all(abs(depth - 2.74) <= 0.2 for depth in final), rows
     summary = json.loads((run_dir / 'summary.json').read_text())
-    assert summary['node_restarts'] == 3
+    assert summary['node_restarts'] == len(nodes)
     assert [part.split(' at ')[0] for part in summary['node_restarts_detail'].split('; ')] == killed
     # No hole cut twice: each cut of each hole has one depth in the simulator's truth (a restarted
     # drive latches its holes' truth again, so a cut may be there twice, with the same depth).
