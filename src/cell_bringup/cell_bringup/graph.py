@@ -201,10 +201,12 @@ class GraphProbe:
                 received.append(message)
                 done.set()
 
-        subscription = self.node.create_subscription(message_type, topic, on_message, qos)
+        # Made and destroyed in the executor's thread, as BlockingCalls makes its clients (rclpy#1589).
+        subscription = self.calls.in_executor(
+            lambda: self.node.create_subscription(message_type, topic, on_message, qos), time.monotonic() + 10.0)
         try:
             if not done.wait(timeout_s):
                 raise GraphTimeoutError(f'no message on {topic} within {timeout_s:g} s')
             return received[0]
         finally:
-            self.node.destroy_subscription(subscription)
+            self.calls.in_executor(lambda: self.node.destroy_subscription(subscription), time.monotonic() + 10.0)

@@ -37,6 +37,8 @@ from cell_common.errors import CellError, GraphTimeoutError
 # Time for the far side of a new connection to discover us, s.
 SETTLE_S = 0.5
 POLL_PERIOD_S = 0.05
+# Longest wait for the executor's thread to make a client, s.
+CREATE_TIMEOUT_S = 10.0
 
 
 class CallInterruptedError(CellError):
@@ -77,13 +79,8 @@ class BlockingCalls:
         requests that are safe to repeat, such as queries): a server may answer a new client before
         its response writer has matched the client's reader, and that answer is lost.
         """
-        with self._lock:
-            key = (service_type, name)
-            client = self._service_clients.get(key)
-            fresh = client is None or key in self._unsettled
-            self._unsettled.discard(key)
-            if client is None:
-                client = self._service_clients[key] = self.node.create_client(service_type, name)
+        key = (service_type, name)
+        client, fresh = self._client(self._service_clients, key, lambda: self.node.create_client(service_type, name))
         deadline = time.monotonic() + timeout_s
         if not client.wait_for_service(timeout_sec=timeout_s):
             raise GraphTimeoutError(f'service {name} is not available within {timeout_s:g} s')
@@ -124,13 +121,8 @@ class BlockingCalls:
     def send_goal(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0, *,
                   feedback: list[Any] | None = None, interrupted: Callable[[], bool] | None = None) -> Any:
         """Send a goal and return its accepted goal handle (for ``action_result`` or ``cancel_goal``)."""
-        with self._lock:
-            key = (action_type, name)
-            client = self._action_clients.get(key)
-            fresh = client is None or key in self._unsettled
-            self._unsettled.discard(key)
-            if client is None:
-                client = self._action_clients[key] = ActionClient(self.node, action_type, name)
+        key = (action_type, name)
+        client, fresh = self._client(self._action_clients, key, lambda: ActionClient(self.node, action_type, name))
         deadline = time.monotonic() + timeout_s
         if not client.wait_for_server(timeout_sec=timeout_s):
             raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
@@ -165,11 +157,41 @@ class BlockingCalls:
 
     def wait_for_action_server(self, action_type: Any, name: str, timeout_s: float) -> bool:
         """Wait (bounded) until an action's server is in the graph; False if it is not in time."""
-        with self._lock:
-            client = self._action_clients.get((action_type, name))
-            if client is None:
-                client = self._action_clients[(action_type, name)] = ActionClient(self.node, action_type, name)
+        key = (action_type, name)
+        client, _ = self._client(self._action_clients, key, lambda: ActionClient(self.node, action_type, name),
+                                 settle=False)
         return bool(client.wait_for_server(timeout_sec=timeout_s))
+
+    def _client(self, clients: dict[tuple[Any, str], Any], key: tuple[Any, str], make: Callable[[], Any], *,
+                settle: bool = True) -> tuple[Any, bool]:
+        """The client of ``key`` (made in the executor's thread if new), and whether it is fresh.
+
+        rclpy's executor can fail in its wait on an entity made in another thread meanwhile
+        (rclpy#1589, #1455), so clients are made where it spins; outside the lock, which the
+        executor's callbacks take too.
+        """
+        with self._lock:
+            client = clients.get(key)
+        if client is None:
+            made = self.in_executor(make, time.monotonic() + CREATE_TIMEOUT_S)
+            with self._lock:
+                client = clients.setdefault(key, made)
+            if client is not made:  # another thread made one first
+                self.in_executor(lambda: self._destroy(made), time.monotonic() + CREATE_TIMEOUT_S)
+            fresh = True
+        else:
+            fresh = False
+        with self._lock:
+            fresh = fresh or key in self._unsettled
+            if settle:
+                self._unsettled.discard(key)
+        return client, fresh
+
+    def _destroy(self, client: Any) -> None:
+        if isinstance(client, ActionClient):
+            client.destroy()
+        else:
+            self.node.destroy_client(client)
 
     def _same_server(self, ready: Callable[[], bool], topic: str, name: str, *,
                      no_mangle: bool = False) -> Callable[[], None]:
