@@ -160,4 +160,7 @@ def test_inspect_without_a_camera_times_out_with_its_reason(bench: Bench) -> Non
                                     Inspect.Goal(record_id='x', timeout_s=1.0), timeout_s=20.0)
     assert not result.success
     assert result.measurement.reason_code == CountersinkMeasurement.REASON_TIMEOUT
-    assert time.monotonic() - began < 10.0
+    assert "capture server was not available within 1 s" in result.measurement.reason
+    # It waited the goal's time for a camera to appear (a respawned one is found only after
+    # discovery), and no longer.
+    assert 0.9 <= time.monotonic() - began < 10.0

@@ -43,6 +43,7 @@ from inspection.measure import MeasureConfig, Measurement, Reason, decode_mono8,
 from inspection.measure import scale_from_camera_info as scale_of
 
 MAX_INSPECT_TIMEOUT_S = 600.0  # an Inspect goal waits on a camera at most this long
+SERVER_POLL_S = 0.05  # how often an Inspect goal looks for the capture server meanwhile
 
 INFO_KEPT = 32
 # Measurements kept to answer the same image again: a capture reaches the inspector twice, on
@@ -187,8 +188,9 @@ class Inspector(Node):
         for image, _ in expired:
             self._measurements.publish(self.measure(image, None))
 
-    async def _bounded(self, future: Future, deadline: float) -> Any:
-        """Await ``future`` until the monotonic ``deadline``; raise TimeoutError after it."""
+    async def _bounded(self, future: Future, deadline: float, *, expected: bool = False) -> Any:
+        """Await ``future`` until the monotonic ``deadline``; raise TimeoutError after it (or, when
+        ``expected``, return None: a wait of the executor's, for a future never done)."""
         done = Future()
         future.add_done_callback(lambda _: done.done() or done.set_result(True))
         timer = self.create_timer(max(deadline - time.monotonic(), 0.001),
@@ -198,6 +200,8 @@ class Inspector(Node):
         finally:
             self.destroy_timer(timer)
         if not finished:
+            if expected:
+                return None
             raise TimeoutError
         return future.result()
 
@@ -213,8 +217,14 @@ class Inspector(Node):
         deadline = time.monotonic() + timeout_s
         failure = CountersinkMeasurement(valid=False, reason_code=CountersinkMeasurement.REASON_TIMEOUT)
         try:
-            if not self._capture.server_is_ready():
-                raise TimeoutError
+            # A respawned inspector, or camera, meets the other only once discovery has matched them:
+            # wait for that within the goal's time rather than fail at once.
+            while not self._capture.server_is_ready():
+                if time.monotonic() + SERVER_POLL_S >= deadline:
+                    failure.reason = f'the camera\'s capture server was not available within {timeout_s:g} s'
+                    goal_handle.abort()
+                    return Inspect.Result(success=False, message=failure.reason, measurement=failure)
+                await self._bounded(Future(), time.monotonic() + SERVER_POLL_S, expected=True)
             handle = await self._bounded(self._capture.send_goal_async(Capture.Goal(record_id=goal.record_id)),
                                          deadline)
             if not handle.accepted:
