@@ -167,8 +167,9 @@ class BlockingCalls:
         """The client of ``key`` (made in the executor's thread if new), and whether it is fresh.
 
         rclpy's executor can fail in its wait on an entity made in another thread meanwhile
-        (rclpy#1589, #1455), so clients are made where it spins; outside the lock, which the
-        executor's callbacks take too.
+        (rclpy#1589, #1455), so clients are made in a task of the executor (with a
+        SingleThreadedExecutor, as the orchestrator and the graph probe spin, the thread that
+        waits); outside the lock, which the executor's callbacks take too.
         """
         with self._lock:
             client = clients.get(key)
