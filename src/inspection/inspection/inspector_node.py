@@ -188,9 +188,17 @@ class Inspector(Node):
         for image, _ in expired:
             self._measurements.publish(self.measure(image, None))
 
-    async def _bounded(self, future: Future, deadline: float, *, expected: bool = False) -> Any:
-        """Await ``future`` until the monotonic ``deadline``; raise TimeoutError after it (or, when
-        ``expected``, return None: a wait of the executor's, for a future never done)."""
+    async def _pause(self, seconds: float) -> None:
+        """Let the executor run the rest for ``seconds`` (of the steady clock, not the simulated one)."""
+        done = Future()
+        timer = self.create_timer(seconds, lambda: done.done() or done.set_result(None), clock=self._steady)
+        try:
+            await done
+        finally:
+            self.destroy_timer(timer)
+
+    async def _bounded(self, future: Future, deadline: float) -> Any:
+        """Await ``future`` until the monotonic ``deadline``; raise TimeoutError after it."""
         done = Future()
         future.add_done_callback(lambda _: done.done() or done.set_result(True))
         timer = self.create_timer(max(deadline - time.monotonic(), 0.001),
@@ -200,8 +208,6 @@ class Inspector(Node):
         finally:
             self.destroy_timer(timer)
         if not finished:
-            if expected:
-                return None
             raise TimeoutError
         return future.result()
 
@@ -224,7 +230,7 @@ class Inspector(Node):
                     failure.reason = f'the camera\'s capture server was not available within {timeout_s:g} s'
                     goal_handle.abort()
                     return Inspect.Result(success=False, message=failure.reason, measurement=failure)
-                await self._bounded(Future(), time.monotonic() + SERVER_POLL_S, expected=True)
+                await self._pause(SERVER_POLL_S)
             handle = await self._bounded(self._capture.send_goal_async(Capture.Goal(record_id=goal.record_id)),
                                          deadline)
             if not handle.accepted:
