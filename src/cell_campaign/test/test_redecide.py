@@ -32,6 +32,12 @@ CAMPAIGN_BAG = Path(__file__).resolve().parents[3] / 'bags' / 'campaign_seed0_pa
 HOLES = 80  # 43 of initial phase, then 37 decided by each model: enough to see decisions differ
 
 
+# The bag was recorded on another machine, and torch's BLAS kernels differ with the CPU: a GP fit's
+# optimiser carries a last-bit difference some way (an AMD EPYC replays one prediction 1.4e-9 mm off
+# the recorded one; earlier machines passed at 1e-9). A micrometre would be 1e-3.
+PREDICTION_ROUNDING_MM = 1e-7
+
+
 @pytest.fixture(scope='module')
 def campaign() -> RecordedCampaign:
     return load_campaign(CAMPAIGN_BAG, holes=HOLES)
@@ -55,8 +61,8 @@ def test_at_the_recorded_parameters_the_replay_makes_the_runs_decisions(campaign
         for cut, was in zip(result.cuts, recorded.cuts, strict=True):
             assert cut.inspected == was.inspected and cut.predicted == was.predicted
             if cut.predicted:  # the same model: the same prediction, to rounding
-                assert cut.predicted_depth_mm == pytest.approx(was.predicted_depth_mm, abs=1e-9)
-                assert cut.predicted_std_f_mm == pytest.approx(was.predicted_std_f_mm, abs=1e-9)
+                assert cut.predicted_depth_mm == pytest.approx(was.predicted_depth_mm, abs=PREDICTION_ROUNDING_MM)
+                assert cut.predicted_std_f_mm == pytest.approx(was.predicted_std_f_mm, abs=PREDICTION_ROUNDING_MM)
     assert outcome.inspections == {1: sum(h.record.cuts[0].inspected for h in campaign.holes),
                                    2: sum(h.record.cuts[1].inspected for h in campaign.holes)}
 
