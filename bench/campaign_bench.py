@@ -1,12 +1,14 @@
-"""Campaign benchmark: the full default campaign at --rtf max beside the same campaign at RTF 40, in one
-run. Prints its figures; the last line is one JSON object.
+"""Campaign benchmark: the full default campaign at --rtf max beside the same campaign at RTF 40, and at
+--rtf max on rclpy's own executors, in one run. Prints its figures; the last line is one JSON object.
 
 Each phase is ``cell run`` with the defaults (7 panels of 44 holes, the paper's protocol, every image and
 raw signal in the bag) but the clock: ``--rtf max`` (the devices pace the clock, cell_sim.clock_holds)
 and ``--rtf 40``. Per phase, from the run folder: the campaign's wall time (summary.json's, from start
 to report), seconds per hole, CPU seconds of every process summed, the messages the recorder wrote and
 lost, and whether holes.csv is the same byte for byte (it should: the speed changes nothing but time).
-The target (issue #16): the max phase within 120 s on this machine.
+The third phase, ``CELL_EXECUTOR=rclpy``, is the max phase on rclpy's executors instead of the cell's
+(cell_common.executors): the baseline of what those save. The target (issue #16): the max phase within
+120 s on this machine.
 
 Run: tools/in_workspace.sh python bench/campaign_bench.py [--panels 7] [--holes 44] [--seed 0] [--keep DIR]
 """
@@ -25,16 +27,18 @@ from typing import Any
 from cell_bringup.ament import find_executable
 from cell_bringup.process import child_environment
 from cell_bringup.testing import reserve_domain_id
+from cell_common.executors import EXECUTOR_VARIABLE
 
 TARGET_S = 120.0
 
 
-def run_phase(run_dir: Path, rtf: str, args: argparse.Namespace) -> dict[str, Any]:
+def run_phase(run_dir: Path, rtf: str, executor: str, args: argparse.Namespace) -> dict[str, Any]:
     command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', str(args.panels),
                '--holes', str(args.holes), '--seed', str(args.seed), '--rtf', rtf, '--campaign-id', f'rtf_{rtf}',
                '-o', str(run_dir)]
     began = time.monotonic()
-    done = subprocess.run(command, env=child_environment(), capture_output=True, text=True,  # noqa: S603
+    env = {**child_environment(), EXECUTOR_VARIABLE: executor}
+    done = subprocess.run(command, env=env, capture_output=True, text=True,  # noqa: S603
                           timeout=3600, check=False)
     elapsed = time.monotonic() - began
     if done.returncode != 0:
@@ -62,21 +66,27 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix='campaign-bench-') as directory, reserve_domain_id():
         root = Path(args.keep or directory)
         phases = {}
-        for rtf in ('max', '40'):
-            print(f'== cell run --rtf {rtf} ({args.panels} panels x {args.holes} holes, seed {args.seed})', flush=True)
-            phases[rtf] = run_phase(root / f'rtf_{rtf}', rtf, args)
-            figures = phases[rtf]
+        for name, rtf, executor in (('max', 'max', 'fast'), ('40', '40', 'fast'), ('max_rclpy', 'max', 'rclpy')):
+            print(f'== {EXECUTOR_VARIABLE}={executor} cell run --rtf {rtf} ({args.panels} panels x {args.holes} '
+                  f'holes, seed {args.seed})', flush=True)
+            phases[name] = run_phase(root / name, rtf, executor, args)
+            figures = phases[name]
             print(f'   {figures["holes"]} holes in {figures["wall_time_s"]:.1f} s '
                   f'({figures["wall_time_per_hole_s"]:.2f} s per hole), CPU {figures["cpu_s"]:.0f} s, recorder '
                   f'{figures["recorded_messages"]} messages, {figures["recorder_lost"]} lost, '
                   f'{figures["holds_dropped"]} holds dropped', flush=True)
-    fast, slow = phases['max'], phases['40']
-    same = fast.pop('holes_csv') == slow.pop('holes_csv')
+    fast, slow, rclpy_executors = phases['max'], phases['40'], phases['max_rclpy']
+    holes_csv = fast.pop('holes_csv')
+    same = holes_csv == slow.pop('holes_csv') == rclpy_executors.pop('holes_csv')
     ratio = slow['wall_time_s'] / fast['wall_time_s']
+    executor_ratio = rclpy_executors['wall_time_s'] / fast['wall_time_s']
     print(f'max: {fast["wall_time_s"]:.1f} s, RTF 40: {slow["wall_time_s"]:.1f} s, {ratio:.2f}x faster; '
+          f'max on rclpy\'s executors: {rclpy_executors["wall_time_s"]:.1f} s ({executor_ratio:.2f}x the wall time, '
+          f'{rclpy_executors["cpu_s"] / fast["cpu_s"]:.2f}x the CPU); '
           f'target <= {TARGET_S:g} s: {"met" if fast["wall_time_s"] <= TARGET_S else "not met"}; '
           f'holes.csv {"identical" if same else "DIFFERENT"}')
-    print(json.dumps({'max': fast, 'rtf_40': slow, 'speedup': round(ratio, 2), 'holes_csv_identical': same,
+    print(json.dumps({'max': fast, 'rtf_40': slow, 'max_rclpy_executors': rclpy_executors, 'speedup': round(ratio, 2),
+                      'executor_speedup': round(executor_ratio, 2), 'holes_csv_identical': same,
                       'target_s': TARGET_S, 'target_met': fast['wall_time_s'] <= TARGET_S}))
 
 

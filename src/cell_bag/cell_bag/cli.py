@@ -63,9 +63,10 @@ class _RosNode:
 
     def __init__(self, name: str, ros_args: Sequence[str], use_sim_time: bool | None = None) -> None:
         import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
-        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
         from rclpy.node import Node  # noqa: PLC0415
         from rclpy.parameter import Parameter  # noqa: PLC0415
+
+        from cell_common.executors import single_threaded_executor  # noqa: PLC0415
 
         self.stop = threading.Event()
         for signum in (signal.SIGINT, signal.SIGTERM):
@@ -76,7 +77,7 @@ class _RosNode:
         # A flag given on the command line wins over the parameter files of --ros-args.
         overrides = [] if use_sim_time is None else [Parameter('use_sim_time', value=use_sim_time)]
         self.node = Node(name, context=self.context, parameter_overrides=overrides)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = single_threaded_executor(self.context)
         self.executor.add_node(self.node)
         self.spinner = threading.Thread(target=self._spin, daemon=True)
 

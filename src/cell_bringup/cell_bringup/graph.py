@@ -20,12 +20,12 @@ from typing import Any, TypeVar
 import rclpy
 from rclpy.action import get_action_server_names_and_types_by_node
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from cell_bringup.errors import GraphTimeoutError
 from cell_common.calls import BlockingCalls
+from cell_common.executors import single_threaded_executor
 from cell_common.qos import LATCHED_QOS
 
 POLL_PERIOD_S = 0.05
@@ -58,7 +58,7 @@ class GraphProbe:
         # A leading underscore hides the node from `ros2 node list`.
         self.node = rclpy.create_node(
             f'_{name}_{os.getpid()}', context=self.context, start_parameter_services=False)
-        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor = single_threaded_executor(self.context)
         self._executor.add_node(self.node)
         self.calls = BlockingCalls(self.node, self._executor)
         self.spin_errors: list[str] = []  # tracebacks of callbacks that raised (see _spin)

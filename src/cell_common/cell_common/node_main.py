@@ -40,9 +40,12 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.context import Context
+from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Task
+
+from cell_common.executors import multi_threaded_executor, single_threaded_executor
 
 # The launcher's pid in a node it started (set by cell_bringup.process, which names it alike).
 PARENT_PID_VARIABLE = 'CELL_LAUNCHER_PID'
@@ -77,9 +80,9 @@ class _HandOverPool:
         return future
 
 
-def threaded_executor(num_threads: int | None = None) -> MultiThreadedExecutor:
-    """A MultiThreadedExecutor without its busy loop (see _HandOverPool)."""
-    executor = MultiThreadedExecutor(num_threads=num_threads)
+def threaded_executor(num_threads: int | None = None, context: Context | None = None) -> MultiThreadedExecutor:
+    """A MultiThreadedExecutor without its busy loop (see _HandOverPool), with the cheaper wait."""
+    executor = multi_threaded_executor(num_threads, context)
     executor._executor = _HandOverPool(executor._executor)  # type: ignore[assignment]
     return executor
 
@@ -110,7 +113,7 @@ def keep_freed_memory() -> bool:
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
-             make_executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
+             make_executor: Callable[[], Executor] = single_threaded_executor) -> None:
     """``rclpy.init``, build the node, spin it with a new executor, and always clean up."""
     _watch_launcher()
     rclpy.init(args=args)
