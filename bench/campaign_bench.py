@@ -6,6 +6,9 @@ raw signal in the bag) but the clock: ``--rtf max`` (the devices pace the clock,
 and ``--rtf 40``. Per phase, from the run folder: the campaign's wall time (summary.json's, from start
 to report), seconds per hole, CPU seconds of every process summed, the messages the recorder wrote and
 lost, and whether holes.csv is the same byte for byte (it should: the speed changes nothing but time).
+Each phase also prints the CPU time the hypervisor took from this machine meanwhile (steal, from
+/proc/stat): on this shared host it was 40 % during a max phase of 286 s, where the same campaign had
+taken 152 s an hour before. Compare phases only at similar steal.
 The third phase, ``CELL_EXECUTOR=rclpy``, is the max phase on rclpy's executors instead of the cell's
 (cell_common.executors): the baseline of what those save. The target (issue #16): the max phase within
 120 s on this machine.
@@ -37,10 +40,12 @@ def run_phase(run_dir: Path, rtf: str, executor: str, args: argparse.Namespace) 
                '--holes', str(args.holes), '--seed', str(args.seed), '--rtf', rtf, '--campaign-id', f'rtf_{rtf}',
                '-o', str(run_dir)]
     began = time.monotonic()
+    cpu_before = cpu_times()
     env = {**child_environment(), EXECUTOR_VARIABLE: executor}
     done = subprocess.run(command, env=env, capture_output=True, text=True,  # noqa: S603
                           timeout=3600, check=False)
     elapsed = time.monotonic() - began
+    cpu_after = cpu_times()
     if done.returncode != 0:
         raise SystemExit(f'cell run --rtf {rtf} failed ({done.returncode}):\n{done.stdout[-3000:]}')
     summary = json.loads((run_dir / 'summary.json').read_text())
@@ -52,7 +57,26 @@ def run_phase(run_dir: Path, rtf: str, executor: str, args: argparse.Namespace) 
         'cpu_s': round(sum(summary['node_cpu_s'].values()), 1),
         'recorded_messages': sum(int(c[2]) for c in counts), 'recorder_lost': sum(int(c[3]) for c in counts),
         'holds_dropped': log.count('not renewed'), 'holes_csv': (run_dir / 'holes.csv').read_bytes(),
+        'steal_percent': steal_percent(cpu_before, cpu_after),
     }
+
+
+def cpu_times() -> list[int]:
+    """The machine's CPU times from /proc/stat (user nice system idle iowait irq softirq steal), in ticks;
+    empty where there is no /proc/stat."""
+    try:
+        first = Path('/proc/stat').read_text().splitlines()[0].split()
+    except OSError:
+        return []
+    return [int(value) for value in first[1:9]]
+
+
+def steal_percent(before: list[int], after: list[int]) -> float | None:
+    """The share of the machine's CPU time the hypervisor took between two readings, %."""
+    if len(before) < 8 or len(after) < 8:
+        return None
+    total = sum(after) - sum(before)
+    return round(100.0 * (after[7] - before[7]) / total, 1) if total > 0 else None
 
 
 def main() -> None:
@@ -74,7 +98,7 @@ def main() -> None:
             print(f'   {figures["holes"]} holes in {figures["wall_time_s"]:.1f} s '
                   f'({figures["wall_time_per_hole_s"]:.2f} s per hole), CPU {figures["cpu_s"]:.0f} s, recorder '
                   f'{figures["recorded_messages"]} messages, {figures["recorder_lost"]} lost, '
-                  f'{figures["holds_dropped"]} holds dropped', flush=True)
+                  f'{figures["holds_dropped"]} holds dropped; steal {figures["steal_percent"]} %', flush=True)
     fast, slow, rclpy_executors = phases['max'], phases['40'], phases['max_rclpy']
     holes_csv = fast.pop('holes_csv')
     same = holes_csv == slow.pop('holes_csv') == rclpy_executors.pop('holes_csv')

@@ -155,6 +155,32 @@ class BlockingCalls:
         sent.add_done_callback(ask_result)
         return sent
 
+    def make_clients(self, services: list[tuple[Any, str]], actions: list[tuple[Any, str]], timeout_s: float) -> None:
+        """Make the clients of these services and actions now, and let discovery match them together.
+
+        Each client's first call otherwise waits for its own server and then ``settle_s``, one
+        after the other (a campaign's nine servers: 5.7 s of its start). Here every server is
+        waited for at once, within ``timeout_s``, and settled once; the calls then find settled
+        clients. A server not there in time is left to the call's own wait.
+        """
+        def service_client(key: tuple[Any, str]) -> Any:
+            return self._client(self._service_clients, key, lambda: self.node.create_client(*key))[0]
+
+        def action_client(key: tuple[Any, str]) -> Any:
+            return self._client(self._action_clients, key, lambda: ActionClient(self.node, *key))[0]
+
+        ready: dict[tuple[Any, str], Callable[[], bool]] = {}
+        for key in services:
+            ready[key] = service_client(key).service_is_ready
+        for key in actions:
+            ready[key] = action_client(key).server_is_ready
+        deadline = time.monotonic() + timeout_s
+        while not all(is_ready() for is_ready in ready.values()) and time.monotonic() < deadline:
+            time.sleep(POLL_PERIOD_S)
+        time.sleep(self.settle_s)
+        with self._lock:  # not there yet: its first call waits and settles on its own
+            self._unsettled.update(key for key, is_ready in ready.items() if not is_ready())
+
     def wait_for_action_server(self, action_type: Any, name: str, timeout_s: float) -> bool:
         """Wait (bounded) until an action's server is in the graph; False if it is not in time."""
         key = (action_type, name)

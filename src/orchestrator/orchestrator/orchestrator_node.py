@@ -176,6 +176,9 @@ class RosCellPort:
             ('service', GprTrain, 'gpr/train', GprTrain.Request(model_name='-')),
             ('service', GprReset, 'gpr/reset', GprReset.Request(model_name='-')),
         ]
+        self.calls.make_clients([(i, n) for kind, i, n, _ in harmless if kind == 'service'],
+                                [(i, n) for kind, i, n, _ in harmless if kind == 'action'],
+                                min(10.0, max(deadline - time.monotonic(), 0.1)))
         for kind, interface, name, request in harmless:
             while True:
                 attempt_s = min(10.0, max(deadline - time.monotonic(), 0.1))
