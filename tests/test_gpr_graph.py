@@ -189,7 +189,11 @@ def test_a_killed_node_restarts_from_its_files_and_answers_exactly_as_before(gpr
     gpr.process = gpr.start()
     after = gpr.predict('model1', rows)
     assert after.success, after.message
-    assert (after.mean, after.std_f, after.std_y) == (before.mean, before.std_f, before.std_y)  # bit for bit
+    # The same numbers, to rounding: the restarted process's arrays sit at other addresses, and
+    # torch's MKL rounds differently with the alignment on some CPUs (an AMD EPYC: one std 3e-14
+    # off, relative; MKL_CBWR=AUTO fixed that but made whole campaigns differ run to run).
+    for now, was in ((after.mean, before.mean), (after.std_f, before.std_f), (after.std_y, before.std_y)):
+        assert list(now) == pytest.approx(list(was), rel=1e-12, abs=0.0)
     assert (after.model_version, after.dataset_size) == (1, 25)
     info = gpr.call(GprInfo, 'info', model_name='model1')
     assert info.models[0].dataset_size == 30 and 'reloaded from' in info.models[0].message
