@@ -100,8 +100,8 @@ def main() -> None:
                   f'{figures["recorded_messages"]} messages, {figures["recorder_lost"]} lost, '
                   f'{figures["holds_dropped"]} holds dropped; steal {figures["steal_percent"]} %', flush=True)
     fast, slow, rclpy_executors = phases['max'], phases['40'], phases['max_rclpy']
-    holes_csv = fast.pop('holes_csv')
-    same = holes_csv == slow.pop('holes_csv') == rclpy_executors.pop('holes_csv')
+    tables = [phase.pop('holes_csv') for phase in (fast, slow, rclpy_executors)]
+    same = tables[0] == tables[1] == tables[2]
     ratio = slow['wall_time_s'] / fast['wall_time_s']
     executor_ratio = rclpy_executors['wall_time_s'] / fast['wall_time_s']
     print(f'max: {fast["wall_time_s"]:.1f} s, RTF 40: {slow["wall_time_s"]:.1f} s, {ratio:.2f}x faster; '

@@ -193,3 +193,23 @@ def test_cell_executor_chooses_rclpy_s_own(context: Context, monkeypatch: pytest
     monkeypatch.setenv(EXECUTOR_VARIABLE, 'events')
     with pytest.raises(ValueError, match=r'CELL_EXECUTOR=.events.: give "fast"'):
         single_threaded_executor(context)
+
+
+def test_nodes_added_and_removed(context: Context) -> None:
+    executor = FastSingleThreadedExecutor(context=context)
+    node = Node('coming_and_going', context=context, start_parameter_services=False)
+    try:
+        executor.spin_once(timeout_sec=0.05)  # no node at all
+        ticks: list[int] = []
+        node.create_timer(0.01, lambda: ticks.append(1))
+        executor.add_node(node)
+        _wait_until(lambda: len(ticks) >= 3, executor)
+        executor.remove_node(node)
+        executor.spin_once(timeout_sec=0.05)
+        assert executor._node_entities == {}  # what the removed node held is let go
+        seen = len(ticks)
+        executor.spin_once(timeout_sec=0.1)
+        assert len(ticks) == seen
+    finally:
+        executor.shutdown()
+        node.destroy_node()

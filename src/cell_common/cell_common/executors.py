@@ -156,6 +156,10 @@ class FastWaitMixin:
                 return _runnable(entity, groups)
 
             listed = [(node, self._entities_of(node)) for node in nodes_to_use]
+            cache = self.__dict__.get('_node_entities', {})
+            if len(cache) > len(listed):  # a node was removed: drop what it held
+                kept = {id(node) for node in nodes_to_use}
+                self._node_entities = {k: v for k, v in cache.items() if k in kept}
             # QoS events (see the module doc) at most every EVENTS_EVERY_S; a wait without them
             # ends by then, so that an idle node still looks at them.
             now = time.monotonic()
