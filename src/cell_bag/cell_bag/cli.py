@@ -145,7 +145,8 @@ def cmd_bag_play(args: argparse.Namespace) -> int:
     options = PlayOptions(rate=args.rate, loop=args.loop, topics=tuple(args.topics), exclude=args.exclude_topics,
                           regex=args.regex, remap=remap, clock_hz=args.clock, start_offset_s=args.start_offset,
                           playback_duration_s=args.playback_duration, start_paused=args.start_paused,
-                          wait_for_subscribers_s=args.wait_for_subscribers)
+                          wait_for_subscribers_s=args.wait_for_subscribers,
+                          wait_for_all_acked_s=args.wait_for_all_acked / 1000.0)
     options.check()
     reader = BagReader(args.bag)
     ros = _RosNode(args.node_name, args.ros_args)
@@ -235,6 +236,9 @@ def parser() -> argparse.ArgumentParser:
     play.add_argument('--wait-for-subscribers', type=float, nargs='?', const=60.0, default=0.0, metavar='S',
                       help='start once every played topic (and /clock) has a matched subscriber, waiting at '
                            'most S seconds (default 60 when given without a value)')
+    play.add_argument('--wait-for-all-acked', type=float, default=5000.0, metavar='MS',
+                      help="as rosbag2's: after the last message, wait at most MS milliseconds for every reliable "
+                           "subscriber to acknowledge every message (0: as long as it takes; default 5000)")
     play.add_argument('--node-name', default='cell_bag_player', help="the player node's name")
     play.set_defaults(func=cmd_bag_play)
     return top

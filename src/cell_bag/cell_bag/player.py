@@ -28,6 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosbag2_interfaces.srv import GetRate, IsPaused, Pause, Resume, SetRate, TogglePaused
 from rosgraph_msgs.msg import Clock
@@ -59,12 +60,17 @@ class PlayOptions:
     playback_duration_s: float = 0.0
     start_paused: bool = False
     wait_for_subscribers_s: float = 0.0
+    # After the last message, how long reliable publishers may take to have every message
+    # acknowledged (rosbag2's --wait-for-all-acked, in ms there; 0: as long as it takes).
+    wait_for_all_acked_s: float = 5.0
 
     def check(self) -> None:
         if not self.rate > 0:
             raise ConfigError(f'--rate must be > 0, got {self.rate}')
-        if min(self.clock_hz, self.start_offset_s, self.playback_duration_s, self.wait_for_subscribers_s) < 0:
-            raise ConfigError('--clock, --start-offset, --playback-duration and --wait-for-subscribers must be >= 0')
+        if min(self.clock_hz, self.start_offset_s, self.playback_duration_s, self.wait_for_subscribers_s,
+               self.wait_for_all_acked_s) < 0:
+            raise ConfigError('--clock, --start-offset, --playback-duration, --wait-for-subscribers and '
+                              '--wait-for-all-acked must be >= 0')
         check_patterns(self.exclude, self.regex)
 
     def selects(self, topic: str) -> bool:
@@ -250,5 +256,20 @@ class Player:
                 self.errors_ns.append(lateness * 1e9)
                 self.published += 1
             if not self.options.loop or self._stop.is_set():
+                self.wait_for_all_acked()
                 return self.published
             self.clock = PlaybackClock(self.first_ns, self.clock.rate, False)
+
+    def wait_for_all_acked(self) -> bool:
+        """Wait (``wait_for_all_acked_s``) until every reliable subscriber acknowledged every message.
+
+        A reliable message still unacknowledged when the player's participant goes is lost to a
+        subscriber that had not taken it yet (a graph test under load lost the last of 21 so).
+        False, with a warning, if some were not acknowledged in time.
+        """
+        limit = self.options.wait_for_all_acked_s
+        timeout = Duration(seconds=-1) if limit == 0 else Duration(nanoseconds=round(limit * 1e9))
+        late = [topic for topic, publisher in self.publishers.items() if not publisher.wait_for_all_acked(timeout)]
+        if late:
+            self.node.get_logger().warning(f'not acknowledged within {limit:g} s on {", ".join(sorted(late))}')
+        return not late

@@ -30,7 +30,8 @@ def test_options_select_and_check() -> None:
     assert not PlayOptions(regex='/cell').selects('/cell/daq/accel_z')
     assert PlayOptions(exclude='image').selects('/cell/camera/image')
     assert PlayOptions().selects('/anything')
-    for bad in (PlayOptions(rate=0), PlayOptions(clock_hz=-1), PlayOptions(regex='(')):
+    for bad in (PlayOptions(rate=0), PlayOptions(clock_hz=-1), PlayOptions(wait_for_all_acked_s=-1),
+                PlayOptions(regex='(')):
         with pytest.raises(ConfigError):
             bad.check()
 
@@ -60,6 +61,8 @@ class FakePublisher:
         self.name, self.node = name, node
         self.topic_name = name
         self.subscriptions = 1
+        self.acked = True
+        self.waited: list[Any] = []  # the timeouts wait_for_all_acked was given
 
     def get_subscription_count(self) -> int:
         return self.subscriptions
@@ -67,6 +70,10 @@ class FakePublisher:
     def publish(self, data: bytes) -> None:
         self.node.sent.append((self.name, data))
         self.node.on_publish()
+
+    def wait_for_all_acked(self, timeout: Any) -> bool:
+        self.waited.append((timeout, len(self.node.sent)))
+        return self.acked
 
 
 class FakeNode:
@@ -77,6 +84,15 @@ class FakeNode:
         self.on_publish: Any = lambda: None
         self.services: list[str] = []
         self.publishers: dict[str, FakePublisher] = {}
+        self.warnings: list[str] = []
+
+    def get_logger(self) -> Any:
+        node = self
+
+        class Logger:
+            def warning(self, text: str) -> None:
+                node.warnings.append(text)
+        return Logger()
 
     def create_publisher(self, _type: Any, name: str, _qos: Any) -> FakePublisher:
         self.publishers[name] = FakePublisher(name, self)
@@ -157,3 +173,16 @@ def test_playback_waits_for_a_subscriber_on_every_topic_and_names_the_ones_witho
     timer.start()
     assert player.play() == len(written)
     assert next(m for m in node.sent if m[0] != '/clock') == ('/renamed', written[0][1])
+
+
+def test_the_end_of_playback_waits_until_every_message_is_acknowledged(tmp_path: Path) -> None:
+    written = two_topic_bag(tmp_path / 'bag')
+    node = FakeNode()
+    player = Player(node, BagReader(tmp_path / 'bag'), PlayOptions(rate=1000.0, wait_for_all_acked_s=2.5))  # type: ignore[arg-type]
+    assert player.play() == len(written)
+    for publisher in (node.publishers['/a'], node.publishers['/b/c']):  # once, after the last message
+        assert [(timeout.nanoseconds, sent) for timeout, sent in publisher.waited] == [(2_500_000_000, len(written))]
+    assert node.warnings == []
+    node.publishers['/b/c'].acked = False
+    assert not player.wait_for_all_acked()
+    assert node.warnings == ['not acknowledged within 2.5 s on /b/c']
