@@ -151,10 +151,6 @@ class FastWaitMixin:
                     executor._tasks = [t for t in executor._tasks if not t[0].done() and not t[0].cancelled()]
 
             groups: dict[int, bool] = {}  # callback group -> free, read once per wake-up
-
-            def runnable(entity: Any, groups: dict[int, bool] = groups) -> bool:
-                return _runnable(entity, groups)
-
             listed = [(node, self._entities_of(node)) for node in nodes_to_use]
             cache = self.__dict__.get('_node_entities', {})
             if len(cache) > len(listed):  # a node was removed: drop what it held
@@ -171,7 +167,6 @@ class FastWaitMixin:
                 left_nsec = max(int((self._events_due - now) * 1e9), 0)
                 wait_nsec = left_nsec if timeout_nsec < 0 else min(timeout_nsec, left_nsec)
             entered: list[Any] = []
-            wait_set = None
             try:
                 subscriptions: list[Any] = []
                 timers: list[Any] = []
@@ -180,13 +175,12 @@ class FastWaitMixin:
                 guards: list[Any] = []
                 events: list[Any] = []
                 waitables: list[Any] = []
-                num_events = 0
                 extra = None
                 for _, entry in listed:
                     for group_list, out in ((entry.subscriptions, subscriptions), (entry.timers, timers),
                                             (entry.clients, clients), (entry.services, services)):
                         for entity, handle, _pointer in group_list:
-                            if runnable(entity):
+                            if _runnable(entity, groups):
                                 try:
                                     handle.__enter__()
                                 except InvalidHandle:
@@ -194,12 +188,12 @@ class FastWaitMixin:
                                 entered.append(handle)
                                 out.append(handle)
                     for gc in entry.guards:
-                        if runnable(gc):
+                        if _runnable(gc, groups):
                             if gc._executor_triggered:
                                 gc.trigger()  # triggered but not handled: wake again for it
                             guards.append(gc)
                     for handler, event in (entry.events if with_events else ()):
-                        if runnable(handler):
+                        if _runnable(handler, groups):
                             try:
                                 event.__enter__()
                             except InvalidHandle:
@@ -207,7 +201,7 @@ class FastWaitMixin:
                             entered.append(event)
                             events.append((handler, event))
                     for waitable in entry.waitables:
-                        if runnable(waitable):
+                        if _runnable(waitable, groups):
                             try:
                                 waitable.__enter__()
                             except InvalidHandle:
@@ -231,14 +225,13 @@ class FastWaitMixin:
                 executor._context.handle.__enter__()
                 entered.append(executor._context.handle)
 
-                num_events = len(events)
                 wait_set = _rclpy.WaitSet(
                     len(subscriptions) + (extra.num_subscriptions if extra else 0),
                     len(guard_handles) + (extra.num_guard_conditions if extra else 0),
                     len(timers) + (extra.num_timers if extra else 0),
                     len(clients) + (extra.num_clients if extra else 0),
                     len(services) + (extra.num_services if extra else 0),
-                    num_events + (extra.num_events if extra else 0),
+                    len(events) + (extra.num_events if extra else 0),
                     executor._context.handle)
                 wait_set.clear_entities()
                 for handle in subscriptions:
