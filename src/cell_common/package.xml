@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
 
+  <test_depend>cell_msgs</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

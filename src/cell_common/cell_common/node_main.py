@@ -3,7 +3,10 @@
 A signal may land at any moment, and each of these ends with exit code 0:
 
 - while the node is still being constructed (it is already visible in the graph then, so a
-  launcher or a test may well stop it there): construction is abandoned;
+  launcher or a test may well stop it there): construction is abandoned. After SIGTERM rclpy
+  shuts the context down and the next entity the constructor makes fails with whatever rcl
+  says (an ActionServer half made raised ValueError in CI), so any error of the constructor
+  once the context is shut down is that shutdown;
 - while spinning: the usual KeyboardInterrupt or ExternalShutdownException;
 - while the executor takes a message: rclpy then raises RuntimeError from the take
   (ros/joint_state_publisher#117); once the context is shut down it is the shutdown, not an
@@ -126,8 +129,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:
-        if not _shut_down_within(SHUTDOWN_RACE_S):
+    except Exception as error:
+        # Any error of a constructor may be the shutdown's; afterwards only a take's RuntimeError.
+        constructing = node is None
+        if not ((constructing or isinstance(error, RuntimeError)) and _shut_down_within(SHUTDOWN_RACE_S)):
             raise
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # also drops a KeyboardInterrupt still pending

@@ -9,6 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 import rclpy
+from cell_msgs.action import Countersink
+from rclpy.action import ActionServer
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -33,6 +35,28 @@ def test_an_interrupt_during_construction_ends_cleanly() -> None:
 
     run_node(make, [])
     assert built and not rclpy.ok()
+
+
+def test_a_shutdown_during_construction_ends_cleanly_whatever_rcl_raises() -> None:
+    """SIGTERM shuts the context down; the next entity fails (an ActionServer with ValueError, CI)."""
+    def make() -> Node:
+        node = Node('half_built_action')
+        rclpy.shutdown()  # what rclpy's SIGTERM handler does, between two entities
+        ActionServer(node, Countersink, 'countersink', lambda goal: Countersink.Result())
+        return node
+
+    run_node(make, [])
+    assert not rclpy.ok()
+
+
+def test_an_error_of_a_constructor_in_a_live_context_is_raised() -> None:
+    def make() -> Node:
+        Node('misconfigured')
+        raise ValueError('a bad parameter')
+
+    with pytest.raises(ValueError, match='a bad parameter'):
+        run_node(make, [])
+    assert not rclpy.ok()
 
 
 def test_an_interrupt_while_spinning_ends_cleanly() -> None:
