@@ -453,6 +453,9 @@ def restarts_text(restarts: list[Restart], began_wall: float) -> str:
     return '; '.join(parts)
 
 
+# How long a new probe waits to see a cell already running in its domain, s: on this machine an
+# idle probe sees a running node 0.24 s after it is made.
+DISCOVERY_S = 1.0
 # How long `cell run --resume` waits for the nodes of the stopped run to leave the graph, s.
 RESUME_GRAPH_GONE_S = 30.0
 
@@ -492,7 +495,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     from cell_common.qos import LATCHED_QOS, RECORD_QOS  # noqa: PLC0415
 
     began = time.monotonic()
-    time.sleep(2.0)  # discovery: let a graph already running in this domain show itself
+    time.sleep(DISCOVERY_S)  # let a graph already running in this domain show itself
     # A resumed run may follow a graph that is still going down (its launcher was killed): a while
     # for its nodes to end, and for the graph to forget them.
     give_up = time.monotonic() + (RESUME_GRAPH_GONE_S if resume else 0.0)

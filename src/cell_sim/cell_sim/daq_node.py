@@ -34,6 +34,7 @@ import threading
 
 import numpy as np
 import numpy.typing as npt
+import scipy.signal  # noqa: F401  # at start, not at the first cut: cell_sim.signals imports it when it filters
 from cell_msgs.msg import SensorBlock, SimCutPhysics
 from rclpy.duration import Duration
 from rclpy.node import Node

@@ -30,7 +30,6 @@ import math
 
 import numpy as np
 import numpy.typing as npt
-from scipy import signal as sps
 
 from cell_sim.geometry import removal_area_mm2
 from cell_sim.process_model import CutOutcome
@@ -102,6 +101,9 @@ def cutting_state(scenario: Scenario, cut: CutOutcome, times_s: Array) -> tuple[
 def _lag(values: Array, rate_hz: float, tau_s: float) -> Array:
     if tau_s <= 0.0:
         return values
+    # scipy.signal takes ~1.1 CPU s to import; the spindle drive uses this module for its timeline only.
+    from scipy import signal as sps  # noqa: PLC0415
+
     alpha = 1.0 - math.exp(-1.0 / (tau_s * rate_hz))
     filtered, _ = sps.lfilter([alpha], [1.0, alpha - 1.0], values, zi=[values[0] * (1.0 - alpha)])
     return np.asarray(filtered)
@@ -109,6 +111,8 @@ def _lag(values: Array, rate_hz: float, tau_s: float) -> Array:
 
 def _resonance(excitation: Array, rate_hz: float, frequency_hz: float, damping: float) -> Array:
     """White-noise excitation through a resonance (a peaking filter of quality 1 / (2 damping))."""
+    from scipy import signal as sps  # noqa: PLC0415 (as in _lag)
+
     frequency_hz = min(frequency_hz, 0.45 * rate_hz)
     b, a = sps.iirpeak(frequency_hz, 1.0 / (2.0 * damping), fs=rate_hz)
     return np.asarray(sps.lfilter(b, a, excitation))
