@@ -47,7 +47,9 @@ def run_phase(run_dir: Path, rtf: str, executor: str, args: argparse.Namespace) 
     elapsed = time.monotonic() - began
     cpu_after = cpu_times()
     if done.returncode != 0:
-        raise SystemExit(f'cell run --rtf {rtf} failed ({done.returncode}):\n{done.stdout[-3000:]}')
+        # cell run's own errors (an existing run folder, a bad option) are on stderr.
+        raise SystemExit(f'cell run --rtf {rtf} failed ({done.returncode}):\n{done.stdout[-3000:]}'
+                         f'{done.stderr[-3000:]}')
     summary = json.loads((run_dir / 'summary.json').read_text())
     log = (run_dir / 'cell.log').read_text(errors='replace')
     counts = [line.split() for line in log.splitlines() if re.match(r'\[recorder\] /\S+\s+\d+\s+\d+$', line)]
