@@ -13,7 +13,7 @@
   SIGTERM, SIGKILL after the config's bounded waits), but the first node of
   the config, which is stopped once all the others have ended: a recorder
   listed first records the graph to its end. One at a time, the eleven
-  nodes of a campaign took 4.2 s to stop, each ~0.3 s; together about 1 s.
+  nodes of a campaign took 4.2 s to stop, each ~0.3 s; together 2.0 s.
 
 The launcher knows the graph only through a probe with ``node_names()`` (see
 ``graph.GraphProbe``), so it is tested without a ROS graph too.
