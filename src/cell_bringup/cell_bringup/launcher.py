@@ -9,11 +9,8 @@
   ``restarts`` (which node, when, its exit code, how long it was down);
 - a ``required`` node that exits for good (at once, or given up on) ends the
   launch (``RequiredNodeExitedError``, naming it);
-- shutdown stops every node at once, as ``ros2 launch`` does (SIGINT,
-  SIGTERM, SIGKILL after the config's bounded waits), but the first node of
-  the config, which is stopped once all the others have ended: a recorder
-  listed first records the graph to its end. One at a time, the eleven
-  nodes of a campaign took 4.2 s to stop, each ~0.3 s; together 2.0 s.
+- shutdown stops the nodes in reverse order: SIGINT, SIGTERM, SIGKILL after
+  the config's bounded waits.
 
 The launcher knows the graph only through a probe with ``node_names()`` (see
 ``graph.GraphProbe``), so it is tested without a ROS graph too.
@@ -27,7 +24,6 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Protocol
 
@@ -209,33 +205,25 @@ class Launcher:
             stop.wait(POLL_PERIOD_S)
 
     def shutdown(self) -> list[StopResult]:
-        """Stop every node at once, the first node of the config last (SIGINT, SIGTERM, SIGKILL after
-        bounded waits); the results in reverse order of start."""
+        """Stop every node in reverse order (SIGINT, SIGTERM, SIGKILL after bounded waits)."""
         with self._lock:
             if self._shutting_down:
                 return self.stop_results
             self._shutting_down = True
-        # Never started, or dead and waiting for its respawn: nothing to stop.
-        live = [node for node in self._nodes if node.process.starts and node.respawn_at is None]
-        first = live[:1] if live and live[0] is self._nodes[0] else []
         results = []
-        for wave in (live[len(first):][::-1], first):
-            if not wave:
-                continue
-            with ThreadPoolExecutor(len(wave)) as pool:
-                stopped = list(pool.map(self._stop, wave))
-            for result in stopped:  # logged in reverse order of start, whichever ended first
-                how = f'after {result.signal}' if result.signal else 'had already exited'
-                self._log(f'[cell launch] stopped {result.name}: exit code {result.returncode}, '
-                          f'{how}, {result.seconds:.2f} s')
-            results += stopped
+        for node in reversed(self._nodes):
+            if node.process.starts == 0 or node.respawn_at is not None:
+                continue  # never started, or dead and waiting for its respawn: nothing to stop
+            result = node.process.stop(
+                sigint_timeout_s=self.config.sigint_timeout_s,
+                sigterm_timeout_s=self.config.sigterm_timeout_s)
+            how = f'after {result.signal}' if result.signal else 'had already exited'
+            self._log(f'[cell launch] stopped {result.name}: exit code {result.returncode}, '
+                      f'{how}, {result.seconds:.2f} s')
+            results.append(result)
         shutil.rmtree(self._parameter_dir, ignore_errors=True)
         self.stop_results = results
         return results
-
-    def _stop(self, node: _Supervised) -> StopResult:
-        return node.process.stop(sigint_timeout_s=self.config.sigint_timeout_s,
-                                 sigterm_timeout_s=self.config.sigterm_timeout_s)
 
     def __enter__(self) -> Launcher:
         self.start()

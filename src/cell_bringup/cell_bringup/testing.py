@@ -152,16 +152,10 @@ class GraphHarness:
 FAKE_NODE_SCRIPT = '''\
 import signal, sys, time
 args = sys.argv[1:sys.argv.index('--ros-args')] if '--ros-args' in sys.argv else sys.argv[1:]
-stop_delay = float(args[args.index('--stop-delay') + 1]) if '--stop-delay' in args else 0.0
-def stop(*_):
-    print('fake node got SIGINT at', time.time(), flush=True)
-    time.sleep(stop_delay)
-    print('fake node stopped at', time.time(), flush=True)
-    sys.exit(0)
 if '--ignore-sigint' in args:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 else:
-    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGINT, lambda *_: sys.exit(0))
 if '--ignore-sigterm' in args:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 print('fake node up, ros args:', sys.argv[len(args) + 1:], flush=True)

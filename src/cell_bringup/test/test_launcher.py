@@ -52,32 +52,6 @@ def test_start_ready_and_shutdown_in_reverse_order(fake_prefix: pathlib.Path) ->
     assert not any(p.running for p in launcher.processes)
 
 
-def stamps(launcher: Launcher, event: str) -> dict[str, float]:
-    """When each fake node printed 'fake node <event> at T' (wall clock, s)."""
-    found = {}
-    for process in launcher.processes:
-        line = next(line for line in process.output().splitlines() if f'fake node {event} at' in line)
-        found[process.name] = float(line.rsplit(' ', 1)[1])
-    return found
-
-
-def test_shutdown_stops_the_nodes_together_and_the_first_one_last(fake_prefix: pathlib.Path) -> None:
-    slow = {'arguments': ['--stop-delay', '0.5']}
-    launcher, probe, log = launcher_with_probe(graph({'name': 'recorder', **slow}, {'name': 'a', **slow},
-                                                     {'name': 'b', **slow}, {'name': 'c', **slow}))
-    with launcher:
-        launcher.wait_ready(probe, 10.0)
-    signalled, stopped = stamps(launcher, 'got SIGINT'), stamps(launcher, 'stopped')
-    others = ['/t/a', '/t/b', '/t/c']
-    # Every other node got its SIGINT before any of them had ended (together, not one by one) ...
-    assert max(signalled[n] for n in others) < min(stopped[n] for n in others)
-    # ... and the first node only once they all had.
-    assert signalled['/t/recorder'] >= max(stopped[n] for n in others)
-    assert [r.name for r in launcher.stop_results] == ['/t/c', '/t/b', '/t/a', '/t/recorder']
-    assert [line.split()[3] for line in log if 'stopped /t/' in line] == ['/t/c:', '/t/b:', '/t/a:', '/t/recorder:']
-    assert all(r.clean and r.signal == 'SIGINT' for r in launcher.stop_results)
-
-
 def test_ready_timeout_names_the_missing_node(fake_prefix: pathlib.Path) -> None:
     launcher, probe, _ = launcher_with_probe(graph({'name': 'a'}, {'name': 'late'}))
     probe.hidden = {'/t/late'}
