@@ -17,6 +17,14 @@ A signal may land at any moment, and each of these ends with exit code 0:
   ExternalShutdownException) and then hands the signal on to Python, whose KeyboardInterrupt can
   arrive a moment later, inside the cleanup. So SIGINT is ignored once cleanup begins, and an
   interrupted cleanup step is finished;
+- before rclpy's signal thread is done: on SIGINT Python's KeyboardInterrupt can come first, while
+  rclpy's own thread is still triggering the executors' signal guard conditions and then shutting
+  the context down (rclpy 7.1 does both without a lock against their destruction). A cleanup
+  that destroys the executor under it can free a guard condition the thread is still
+  triggering: the likely cause of an orchestrator's death in CI ("malloc_consolidate():
+  unaligned fastbin chunk detected", SIGABRT 0.08 s after SIGINT; not reproduced in 200 local
+  SIGINTs). So after a KeyboardInterrupt the cleanup first waits (up to ``SHUTDOWN_RACE_S``)
+  for that thread's shutdown, which comes after its triggers;
 - while a callback sleeps on the ROS clock (an action waiting out simulated time, the clock gone
   with its own node): rclpy's signal handler shuts the rcl context down without running the
   Python context's on-shutdown callbacks (``try_shutdown`` skips them once the context is not
@@ -55,7 +63,7 @@ PARENT_PID_VARIABLE = 'CELL_LAUNCHER_PID'
 # How long an orphaned node may take to end cleanly before it ends itself, s.
 ORPHAN_GRACE_S = 10.0
 EXIT_ORPHANED = 70
-# How long a RuntimeError from a take waits for the shutdown that caused it, s.
+# How long a RuntimeError from a take, or a KeyboardInterrupt, waits for the shutdown of its signal, s.
 SHUTDOWN_RACE_S = 1.0
 
 # How long the executor's thread waits for a worker to start the callback it was handed, s.
@@ -127,7 +135,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         executor = make_executor()
         executor.add_node(node)
         executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second SIGINT must not end this wait
+        _shut_down_within(SHUTDOWN_RACE_S)  # rclpy's signal thread first (see the module doc)
+    except ExternalShutdownException:
         pass
     except Exception as error:
         # Any error of a constructor may be the shutdown's; afterwards only a take's RuntimeError.

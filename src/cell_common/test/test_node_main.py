@@ -72,6 +72,30 @@ def test_an_interrupt_while_spinning_ends_cleanly() -> None:
     assert not rclpy.ok()
 
 
+def test_the_cleanup_after_an_interrupt_waits_for_the_signal_threads_shutdown() -> None:
+    """On SIGINT Python's KeyboardInterrupt can come before rclpy's signal thread has triggered the
+    executors' guard conditions and shut the context down: the executor is destroyed only after."""
+    context_ok_at_shutdown: list[bool] = []
+
+    class Recording(SingleThreadedExecutor):
+        def shutdown(self, timeout_sec: float | None = None) -> bool:
+            context_ok_at_shutdown.append(rclpy.ok())
+            return super().shutdown(timeout_sec)
+
+    class Interrupted(Node):
+        def __init__(self) -> None:
+            super().__init__('interrupted_early')
+            self.create_timer(0.01, self._tick)
+
+        def _tick(self) -> None:
+            threading.Timer(0.3, rclpy.try_shutdown).start()  # the signal thread's shutdown, late
+            raise KeyboardInterrupt
+
+    began = time.monotonic()
+    run_node(Interrupted, [], Recording)
+    assert context_ok_at_shutdown == [False] and time.monotonic() - began < 5.0
+
+
 def test_a_runtime_error_of_a_live_node_is_raised() -> None:
     class Broken(Node):
         def __init__(self) -> None:

@@ -44,6 +44,6 @@ def cut_interlock(*, target_mm: float, panel: int, hole: int, limits_mm: tuple[f
     if master.pivot != RobotStatus.PIVOT_TOOL:
         return codes.PIVOT_NOT_IN_TOOL, 'the pivot is not in TOOL position'
     if (panel, hole) != (master.panel, master.hole) or (panel, hole) != (slave.panel, slave.hole):
-        return codes.FAULT, (f'the goal is for panel {panel} hole {hole} but the robots are at '
+        return codes.WRONG_HOLE, (f'the goal is for panel {panel} hole {hole} but the robots are at '
                              f'{master.panel}/{master.hole} (master) and {slave.panel}/{slave.hole} (slave)')
     return None

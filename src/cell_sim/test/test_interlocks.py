@@ -43,8 +43,8 @@ def test_a_ready_cell_may_cut() -> None:
     ({'master__pivot': RobotStatus.PIVOT_MOVING}, CODES.PIVOT_NOT_IN_TOOL, 'TOOL'),
     ({'master__moving': True}, CODES.ROBOTS_MOVING, 'master robot is moving'),
     ({'slave__moving': True}, CODES.ROBOTS_MOVING, 'slave robot is moving'),
-    ({'hole': 8}, CODES.FAULT, 'the goal is for panel 2 hole 8'),
-    ({'slave__hole': 9}, CODES.FAULT, '2/9 (slave)'),
+    ({'hole': 8}, CODES.WRONG_HOLE, 'the goal is for panel 2 hole 8'),
+    ({'slave__hole': 9}, CODES.WRONG_HOLE, '2/9 (slave)'),
 ])
 def test_each_interlock_has_its_code_and_message(kwargs: dict[str, object], code: int, words: str) -> None:
     refusal = check(**kwargs)  # type: ignore[arg-type]

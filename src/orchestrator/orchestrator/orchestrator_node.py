@@ -219,10 +219,11 @@ class RosCellPort:
         goal = Countersink.Goal(record_id=record_id, panel=panel, hole=hole, cut=cut, target_depth_mm=target_mm)
         result = self._action('cut', Countersink, 'spindle_drive/countersink', goal, 'cut_timeout_s')
         # The interlocks refuse before the tool moves; they judge from the robots' latest status,
-        # which can trail the robots by a moment (seen: ROBOTS_MOVING right after the clamp).
+        # which can trail the robots by a moment (seen: ROBOTS_MOVING right after the clamp, and
+        # WRONG_HOLE from a respawned slave's status not yet heard of).
         codes = Countersink.Result
         self._check('cut', result, codes, (codes.NOT_CLAMPED, codes.SLAVE_NOT_IN_CONTACT, codes.PIVOT_NOT_IN_TOOL,
-                                           codes.ROBOTS_MOVING, codes.CUT_RUNNING))
+                                           codes.ROBOTS_MOVING, codes.CUT_RUNNING, codes.WRONG_HOLE))
 
     def features(self, record_id: str) -> Features:
         message = self.node.wait_features(record_id, self._timeout('features_timeout_s'))
