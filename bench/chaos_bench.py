@@ -2,7 +2,7 @@
 figures; the last line is one JSON object.
 
 - baseline: ``cell run --panels P --holes H`` without kills (its wall time is the reference);
-- nodes: the same campaign with every node of the cell but the clock killed with SIGKILL once, in
+- nodes: the same campaign with every node of the cell killed with SIGKILL once, in
   a seeded order at seeded moments: the feed drive while a cut runs, the camera and the inspector
   during an inspection, the gpr service during a refit (the orchestrator's latched state says
   when), the others at any moment. A second ``cell bag record`` of the whole graph is killed with
@@ -50,9 +50,10 @@ from cell_common.qos import LATCHED_QOS
 from gpr_service import store
 from orchestrator.procedure import record_id
 
-# Each node but the clock, and the state of the campaign it is killed in ('' any).
+# Each node of the cell, and the state of the campaign it is killed in ('' any).
 TARGETS = {'spindle_drive': 'CUT', 'camera': 'INSPECT', 'inspector': 'INSPECT', 'gpr': 'LEARN',
-           'master_robot': '', 'slave_robot': '', 'daq': '', 'feature_extractor': '', 'orchestrator': ''}
+           'master_robot': '', 'slave_robot': '', 'daq': '', 'feature_extractor': '', 'orchestrator': '',
+           'sim_clock': ''}
 MODEL_FILES = {1: 'model1', 2: 'model2'}
 
 

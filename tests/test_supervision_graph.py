@@ -1,9 +1,10 @@
-"""A campaign survives SIGKILLs: `cell run` whose nodes (every one but the clock, in two campaigns)
-are each killed mid-campaign restarts them, goes on, cuts no hole twice and reports the restarts; a
-`cell run` killed itself goes on with `cell run --resume`."""
+"""A campaign survives SIGKILLs: `cell run` whose nodes (every one of the cell, in two campaigns)
+are each killed mid-campaign restarts them, goes on, cuts no hole twice, never sends the clock back
+and reports the restarts; a `cell run` killed itself goes on with `cell run --resume`."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import re
@@ -39,9 +40,9 @@ def wait_for(predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-de
 
 
 @pytest.mark.parametrize(('nodes', 'gap_s'), [
-    (('gpr', 'spindle_drive', 'orchestrator'), 7.0),
+    (('gpr', 'spindle_drive', 'orchestrator', 'sim_clock'), 7.0),
     (('master_robot', 'camera', 'inspector', 'slave_robot', 'feature_extractor', 'daq'), 4.0),
-], ids=['models_drive_orchestrator', 'robots_sensors_inspection'])
+], ids=['models_drive_orchestrator_clock', 'robots_sensors_inspection'])
 def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path, nodes: tuple[str, ...],
                                                  gap_s: float) -> None:
     run_dir = tmp_path / 'run'
@@ -83,7 +84,11 @@ def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path
     assert [part.split(' at ')[0] for part in summary['node_restarts_detail'].split('; ')] == killed
     # No hole cut twice: each cut of each hole has one depth in the simulator's truth (a restarted
     # drive latches its holes' truth again, so a cut may be there twice, with the same depth).
-    truths = BagReader(run_dir / 'bag').decoded(['/cell/sim/hole_truth'])['/cell/sim/hole_truth']
+    decoded = BagReader(run_dir / 'bag').decoded(['/cell/sim/hole_truth', '/clock'])
+    truths = decoded['/cell/sim/hole_truth']
+    # A restarted clock goes on from its time file: simulated time never goes back.
+    times = [message.clock.sec * 1_000_000_000 + message.clock.nanosec for message in decoded['/clock']]
+    assert times and all(later >= earlier for earlier, later in itertools.pairwise(times))
     depths: dict[tuple[int, int, int], set[float]] = {}
     for truth in truths:
         depths.setdefault((truth.panel, truth.hole, truth.cut), set()).add(truth.depth_mm)

@@ -167,6 +167,8 @@ def campaign_config(options: CampaignOptions, run_dir: Path, *, bag: str = 'bag'
                                     namespace=base.namespace))
     nodes = [_with_parameters(spec, per_node[spec.executable]) if per_node.get(spec.executable) else spec
              for spec in specs]
+    # With its time file the clock goes on where it died: it can be restarted like every other node.
+    nodes = [dataclasses.replace(spec, respawn=True) if spec.executable == 'sim_clock' else spec for spec in nodes]
     return _recorder_and(base, nodes, options, run_dir, bag)
 
 
@@ -181,6 +183,7 @@ def node_parameters(options: CampaignOptions, run_dir: Path, *, start_time_s: fl
                  if options.scenario_file else ''}
     per_node: dict[str, dict[str, Any]] = {
         'sim_clock': {'real_time_factor': options.real_time_factor, 'start_time_s': start_time_s,
+                      'time_file': str(run_dir / 'sim' / 'clock.txt'),
                       **(MAX_CLOCK if options.real_time_factor == RTF_MAX else {})},
         # Blocks of 16384 samples (640 ms of vibration at 25.6 kHz, 16 ms of wall time at RTF 40):
         # a sixteenth of the messages, the same samples. The DAQ holds the clock at every block's

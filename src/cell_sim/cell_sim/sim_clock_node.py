@@ -13,11 +13,19 @@ simulated wait is such a hold, so simulated durations stay exact while their
 wall time shrinks to a message's round trip. With nothing held (the graph
 computes) it moves ``max_step_s`` per tick. Every tick republishes the time,
 held or not, so a node that acts on /clock always gets one.
+
+With ``time_file`` the clock can be restarted (cell_sim.clock_restart): it writes each time there
+before publishing it and, started on an existing file, goes on from that time (or
+``start_time_s``, if later). At ``real_time_factor: 0`` a clock so restarted stands still for
+``REJOIN_S`` first: the holds that stand are renewed every ``RENEW_PERIOD_S``, and moving on before
+it has heard them all could pass one. A watchdog (``watchdog_s``) ends a clock whose ticks stop, so
+that a launcher restarts it.
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 from cell_msgs.msg import ClockHold
 from rcl_interfaces.msg import SetParametersResult
@@ -28,12 +36,15 @@ from rosgraph_msgs.msg import Clock
 
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
-from cell_sim.clock_holds import HOLDS_QOS, HOLDS_TOPIC, HoldTable, next_time_ns
+from cell_sim.clock_holds import HOLDS_QOS, HOLDS_TOPIC, RENEW_PERIOD_S, HoldTable, next_time_ns
+from cell_sim.clock_restart import TimeFile, TimeFileError, Watchdog
 
 MAX_REAL_TIME_FACTOR = 10_000.0
 MIN_REAL_TIME_FACTOR = 0.01
 # A clock held this long (wall time, s) at --rtf max says who holds it.
 HELD_WARNING_S = 2.0
+# A restarted clock at --rtf max hears the standing holds' renewals this long (wall, s) before it moves.
+REJOIN_S = 4 * RENEW_PERIOD_S
 
 
 class SimClock(Node):
@@ -59,6 +70,14 @@ class SimClock(Node):
         self.declare_parameter(
             'start_time_s', 0.0,
             descriptor('Simulated time at start, s.', (0.0, 1.0e9), read_only=True))
+        self.declare_parameter(
+            'time_file', '',
+            descriptor('File the clock keeps its time in, to go on from it when restarted (empty: none).',
+                       read_only=True))
+        self.declare_parameter(
+            'watchdog_s', 10.0,
+            descriptor('A clock whose ticks stop this long (wall time, s) ends itself (exit code 1) to be '
+                       'restarted; 0: never.', (0.0, 600.0), read_only=True))
         if self.get_parameter('use_sim_time').value:
             raise ValueError('sim_clock is the time source: it cannot run with use_sim_time')
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -67,6 +86,20 @@ class SimClock(Node):
         self._real_time_factor = float(self.get_parameter('real_time_factor').value)
         self._sim_time_ns = int(float(self.get_parameter('start_time_s').value) * 1e9)
         self._last_wall_ns = time.monotonic_ns()
+        self._rejoin_until_ns = 0
+        time_file = str(self.get_parameter('time_file').value)
+        self._time_file = TimeFile(Path(time_file)) if time_file else None
+        if self._time_file is not None:
+            try:
+                kept_ns = self._time_file.read()
+            except TimeFileError as error:
+                raise SystemExit(f'sim_clock: cannot go on from its time file: {error}') from error
+            if kept_ns is not None and kept_ns > self._sim_time_ns:
+                self._sim_time_ns = kept_ns
+                self._rejoin_until_ns = self._last_wall_ns + int(REJOIN_S * 1e9)
+                self.get_logger().info(f'went on from {time_file} at {kept_ns / 1e9:.3f} s (simulated)')
+        watchdog_s = float(self.get_parameter('watchdog_s').value)
+        self._watchdog = Watchdog(watchdog_s) if watchdog_s > 0.0 else None
         self._max_step_ns = round(float(self.get_parameter('max_step_s').value) * 1e9)
         self._holds = HoldTable(float(self.get_parameter('hold_lease_s').value))
         self._held_since_ns = self._last_wall_ns
@@ -76,6 +109,15 @@ class SimClock(Node):
         period_s = 1.0 / float(self.get_parameter('publish_rate_hz').value)
         self._timer = self.create_timer(period_s, self._tick)
         self.create_subscription(ClockHold, HOLDS_TOPIC, self._on_hold, HOLDS_QOS)
+        if self._watchdog is not None:
+            self._watchdog.feed()
+
+    def destroy_node(self) -> None:
+        if self._watchdog is not None:
+            self._watchdog.stop()
+        if self._time_file is not None:
+            self._time_file.close()
+        super().destroy_node()
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:
@@ -96,7 +138,7 @@ class SimClock(Node):
     def _on_hold(self, message: ClockHold) -> None:
         self._holds.update(message.holder, message.until.sec * 1_000_000_000 + message.until.nanosec,
                            release=message.release, wall_s=time.monotonic())
-        if self._real_time_factor == 0.0:
+        if self._real_time_factor == 0.0 and not self._rejoining(time.monotonic_ns()):
             self._advance_held()
 
     def _advance_held(self) -> None:
@@ -107,9 +149,16 @@ class SimClock(Node):
             self._held_since_ns = time.monotonic_ns()
             self._publish()
 
+    def _rejoining(self, wall_ns: int) -> bool:
+        return wall_ns < self._rejoin_until_ns
+
     def _tick(self) -> None:
         wall_ns = time.monotonic_ns()
-        if self._real_time_factor == 0.0:
+        if self._watchdog is not None:
+            self._watchdog.feed()
+        if self._real_time_factor == 0.0 and self._rejoining(wall_ns):
+            self._held_since_ns = wall_ns
+        elif self._real_time_factor == 0.0:
             for holder in self._holds.expire(wall_ns / 1e9):
                 self.get_logger().warning(f'hold of {holder} not renewed in {self._holds.lease_s:g} s: dropped')
             moved = next_time_ns(self._sim_time_ns, self._holds.earliest_ns(), self._max_step_ns)
@@ -129,6 +178,8 @@ class SimClock(Node):
     def _publish(self) -> None:
         message = Clock()
         message.clock.sec, message.clock.nanosec = divmod(self._sim_time_ns, 1_000_000_000)
+        if self._time_file is not None:
+            self._time_file.write(self._sim_time_ns)
         self._publisher.publish(message)
 
 
