@@ -9,20 +9,21 @@ import itertools
 import pathlib
 import textwrap
 import threading
+import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 from cell_msgs.action import Capture, Clamp, Countersink, Inspect, MoveToHole, SetPivot
-from cell_msgs.msg import CountersinkMeasurement, HoleTruth, SensorBlock
+from cell_msgs.msg import CountersinkMeasurement, HoleTruth, RobotStatus, SensorBlock
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.testing import GraphHarness
-from cell_common.qos import SENSOR_QOS
-from cell_sim.camera_view import gauge_depth_mm
+from cell_common.qos import LATCHED_QOS, SENSOR_QOS
+from cell_sim.camera_view import gauge_depth_mm, render_view
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
 from cell_sim.process_model import ProcessModel
@@ -275,3 +276,53 @@ def test_a_canceled_move_leaves_the_robot_between_holes(cell: Cell) -> None:
     result = probe.action_result(handle, 30.0)
     assert result.code == MoveToHole.Result.CANCELED
     assert cell.act(Clamp, 'master_robot/clamp', clamp=True).code == Clamp.Result.FAULT  # not at a hole
+
+
+def test_a_capture_waits_for_the_truth_of_its_cut(graph: GraphHarness, tmp_path: pathlib.Path) -> None:
+    """A capture images the cut it names, however late that cut's truth comes (a restarted drive's
+    or camera's late-joining reader), and a retake of it likewise; one whose truth never comes
+    images the hole as last known."""
+    namespace = f'/hole{next(NAMESPACES)}'
+    config = tmp_path / 'camera.yaml'
+    config.write_text(textwrap.dedent(f'''
+        namespace: {namespace}
+        parameters: [{{use_sim_time: true}}]
+        nodes:
+          - {{package: cell_sim, executable: sim_clock, parameters: [{{use_sim_time: false, real_time_factor: 4.0}}]}}
+          - {{package: cell_sim, executable: camera}}
+    '''))
+    graph.launch(config)
+    probe = graph.probe
+    probe.wait_for_action(f'{namespace}/camera/capture', 20.0)
+    node = probe.node
+    status = node.create_publisher(RobotStatus, f'{namespace}/master_robot/status', LATCHED_QOS)
+    truths = node.create_publisher(HoleTruth, f'{namespace}/sim/hole_truth', TRUTH_QOS)
+    status.publish(RobotStatus(robot='master', panel=1, hole=5, pivot=RobotStatus.PIVOT_CAMERA, moving=False))
+    truths.publish(HoleTruth(record_id='t_p01_h05_c1', panel=1, hole=5, cut=1, depth_mm=2.05))
+
+    def capture(record_id: str) -> Any:
+        return probe.run_action(Capture, f'{namespace}/camera/capture', Capture.Goal(record_id=record_id),
+                                timeout_s=60.0)
+
+    model = ProcessModel(load_scenario())
+    first = capture('t_p01_h05_c1')
+    assert first.success and bytes(first.image.data) == render_view(model, 1, 5, 1, 2.05).image.tobytes()
+
+    result: list[Any] = []
+    late = threading.Thread(target=lambda: result.append(capture('t_p01_h05_c2')))
+    late.start()
+    time.sleep(1.5)  # the capture is waiting: cut 2's truth is not in
+    assert not result
+    truths.publish(HoleTruth(record_id='t_p01_h05_c2', panel=1, hole=5, cut=2, depth_mm=2.71))
+    late.join(30.0)
+    assert result and result[0].success
+    assert bytes(result[0].image.data) == render_view(model, 1, 5, 2, 2.71).image.tobytes()
+    retake = capture('t_p01_h05_c2_r1')
+    assert bytes(retake.image.data) == render_view(model, 1, 5, 2, 2.71, attempt=1).image.tobytes()
+
+    began = time.monotonic()
+    never = capture('t_p01_h05_c3')  # a cut that never reached the drive: the hole as it is
+    assert never.success and time.monotonic() - began >= 5.0
+    assert bytes(never.image.data) == render_view(model, 1, 5, 2, 2.71, attempt=2).image.tobytes()
+    for entity in (status, truths):
+        node.destroy_publisher(entity)

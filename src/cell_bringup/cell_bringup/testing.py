@@ -117,6 +117,13 @@ class GraphHarness:
         self._stopped.add(id(process))
         return process.stop(sigint_timeout_s=sigint_timeout_s, sigterm_timeout_s=5.0)
 
+    def kill(self, process: NodeProcess, *, timeout_s: float = 10.0) -> None:
+        """SIGKILL one node (a test of a crash) and wait until it is gone; its end is not a problem."""
+        self._stopped.add(id(process))
+        process.send_signal(signal.SIGKILL)
+        if process.wait(timeout_s) is None:
+            raise RuntimeError(f'{process.name} (pid {process.pid}) outlived SIGKILL by {timeout_s:g} s')
+
     def launch(self, config: str | pathlib.Path | GraphConfig, *, wait: bool = True,
                timeout_s: float | None = None) -> Launcher:
         """Start a whole graph config through the launcher; wait until all its nodes are up."""

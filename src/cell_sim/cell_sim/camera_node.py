@@ -25,13 +25,15 @@ and swings the pivot); it is published only when it is captured. Each image's
 random draws (centring, texture, noise) are seeded by the hole, the cut and
 the how-many-th capture of that cut it is.
 
-A respawned drive is a new ``sim/hole_truth`` publisher: it latches every
-hole's truth again, and a reader that joins late gets those samples, and the
-ones published after them, only once the reliable protocol has caught up,
-which took over 2 s in a test (the camera then imaged cut 2 and cut 3 of a hole
-as cut 1, and the hole was cut too deep). So a capture that sees a publisher of
-``sim/hole_truth`` it had not seen at the previous capture waits (at most
-``TRUTH_CATCH_UP_S``) until that publisher's re-latched truths have arrived.
+A capture names the cut it is for (its ``record_id``: the cut's record id, or a
+retake's, ``<record id>_r<k>``), and waits (at most ``TRUTH_WAIT_S``) until the
+hole's truth is that cut's. A truth can come late after a restart: a respawned
+drive latches every hole's truth again, and a reader that joins late gets those
+samples, and the ones published after them, only once the reliable protocol
+has caught up, which took over 2 s in a test (the camera then imaged cut 2 and
+cut 3 of a hole as cut 1, and the hole was cut too deep); a respawned camera's
+own subscription joins late the same way. A capture whose cut's truth never
+comes (a cut that never reached the drive) images the hole as last known.
 """
 
 from __future__ import annotations
@@ -63,32 +65,24 @@ PREFETCH_KEPT = 4
 # How long a capture waits for the master's status to show the pivot at the camera, s (wall time): the
 # SetPivot result and the status topic travel apart, and a capture sent on the result can arrive first.
 STATUS_WAIT_S = 1.0
-# How long a capture waits for a new truth publisher's re-latched truths, s (wall time), and for the
-# quiet after them (the samples published after the re-latched ones follow in the same burst).
-TRUTH_CATCH_UP_S = 5.0
-TRUTH_QUIET_S = 0.1
+# How long a capture waits for the truth of the cut it is for, s (wall time): a truth comes late when
+# the drive was restarted (a late-joining reader got its re-latched truths over 2 s late once) or
+# the camera itself was (its own late-joining subscription).
+TRUTH_WAIT_S = 5.0
 
 
-class TruthPublishers:
-    """Which publishers of ``sim/hole_truth`` a capture has seen, to tell when a new one came.
+def is_for_cut(capture_id: str, cut_record_id: str) -> bool:
+    """Whether a capture is for that cut: its id is the cut's record id, or a retake's (``<id>_r<k>``).
 
-    >>> seen = TruthPublishers()
-    >>> seen.new_one(frozenset({b'drive'}))  # the first capture: the baseline
-    False
-    >>> seen.new_one(frozenset({b'drive'})), seen.new_one(frozenset({b'drive', b'respawned'}))
-    (False, True)
-    >>> seen.new_one(frozenset({b'respawned'}))  # the dead one's lease ran out
-    False
+    >>> is_for_cut('c1_p01_h05_c2', 'c1_p01_h05_c2'), is_for_cut('c1_p01_h05_c2_r1', 'c1_p01_h05_c2')
+    (True, True)
+    >>> is_for_cut('c1_p01_h05_c2', 'c1_p01_h05_c1'), is_for_cut('c1_p01_h05_c2_r1', 'c1_p01_h05_c1')
+    (False, False)
     """
-
-    def __init__(self) -> None:
-        self._known: frozenset[bytes] | None = None
-
-    def new_one(self, publishers: frozenset[bytes]) -> bool:
-        """Whether ``publishers`` holds one not seen at an earlier call (never at the first)."""
-        new = self._known is not None and bool(publishers - self._known)
-        self._known = publishers | (self._known or frozenset())
-        return new
+    if capture_id == cut_record_id:
+        return True
+    retake = capture_id.removeprefix(cut_record_id + '_r')
+    return retake != capture_id and retake.isdigit()
 
 
 def camera_info(width: int, height: int, mm_per_pixel: float) -> CameraInfo:
@@ -114,10 +108,6 @@ class Camera(Node):
             descriptor('Time to expose and transfer an image, s (simulated).', (0.0, 10.0)))
         self._lock = threading.Lock()
         self._truth: dict[tuple[int, int], HoleTruth] = {}
-        self._truth_publishers = TruthPublishers()
-        self._relatched = 0  # truths that arrived again, unchanged (a new drive latching them again)
-        self._relatched_at_last_capture = 0
-        self._truth_arrived_at = 0.0  # time.monotonic() of the last truth
         self._captures: dict[tuple[int, int, int], int] = {}  # (panel, hole, cut) -> images taken
         self._ahead: dict[tuple[int, int, int], Future[tuple[Image, CameraInfo]]] = {}
         self._renderer = ThreadPoolExecutor(max_workers=1, thread_name_prefix='render')
@@ -125,8 +115,7 @@ class Camera(Node):
         self.clock_holds = ClockHolds(self)
         self._image = self.create_publisher(Image, '~/image', qos_profile_sensor_data)
         self._info = self.create_publisher(CameraInfo, '~/camera_info', qos_profile_sensor_data)
-        self._truth_topic = self.create_subscription(HoleTruth, 'sim/hole_truth', self._on_truth,
-                                                     TRUTH_QOS).topic_name
+        self.create_subscription(HoleTruth, 'sim/hole_truth', self._on_truth, TRUTH_QOS)
         self.create_subscription(RobotStatus, 'master_robot/status', self._on_master, LATCHED_QOS)
         self._capture = ActionServer(
             self, Capture, '~/capture', timed(self, self._execute), callback_group=ReentrantCallbackGroup(),
@@ -142,9 +131,6 @@ class Camera(Node):
             # A hole only deepens cut by cut: a restarted drive's re-latched truth of an earlier cut,
             # arriving after a later cut's, must not roll the hole back (a stale image was measured).
             current = self._truth.get((truth.panel, truth.hole))
-            self._truth_arrived_at = time.monotonic()
-            if current is not None and (current.record_id, current.cut) == (truth.record_id, truth.cut):
-                self._relatched += 1
             if current is None or truth.cut >= current.cut:
                 self._truth[truth.panel, truth.hole] = truth
             if truth.aborted or key in self._captures or key in self._ahead:
@@ -196,30 +182,35 @@ class Camera(Node):
         goal_handle.succeed()
         return Capture.Result(success=True, code=codes.OK, message='captured', image=image, camera_info=info)
 
-    def _catch_up_with_a_new_drive(self) -> None:
-        """If a publisher of the truths came since the last capture, wait for its re-latched truths."""
-        infos = self.get_publishers_info_by_topic(self._truth_topic)
-        if not self._truth_publishers.new_one(frozenset(bytes(info.endpoint_gid) for info in infos)):
+    def _wait_for_the_truth_of(self, panel: int, hole: int, record_id: str) -> None:
+        """Wait (bounded) until the hole's truth is that of the cut ``record_id`` names, if it names one.
+
+        Without it a capture after a restart imaged a hole as it was before its last two cuts (the
+        restarted drive's re-latched truths not yet in). A truth that never comes (a cut that never
+        reached the drive) leaves the hole as last known, which is where the tool left it.
+        """
+        if not record_id:
             return
         began = time.monotonic()
-        with self._lock:
-            relatched = self._relatched_at_last_capture
-        caught_up = False
-        while time.monotonic() - began < TRUTH_CATCH_UP_S and self.context.ok():
+        while True:
             with self._lock:
-                caught_up = self._relatched > relatched and time.monotonic() - self._truth_arrived_at >= TRUTH_QUIET_S
-            if caught_up:
+                truth = self._truth.get((panel, hole))
+            if truth is not None and is_for_cut(record_id, truth.record_id):
                 break
-            time.sleep(0.01)
-        self.get_logger().info(f'a new publisher of {self._truth_topic} (a respawned drive): waited '
-                               f'{time.monotonic() - began:.2f} s for its truths'
-                               + ('' if caught_up else ' (none came)'))
+            if time.monotonic() - began >= TRUTH_WAIT_S or not self.context.ok():
+                self.get_logger().warning(
+                    f'no truth of {record_id} came within {TRUTH_WAIT_S:g} s: panel {panel} hole {hole} imaged '
+                    f'as last known ({truth.record_id if truth is not None else "not cut"})')
+                return
+            time.sleep(0.005)
+        waited_s = time.monotonic() - began
+        if waited_s > 0.05:
+            self.get_logger().info(f'waited {waited_s:.2f} s for the truth of {record_id}')
 
     def _render(self, panel: int, hole: int, record_id: str) -> tuple[Image, CameraInfo]:
         """The image of the hole as it is now, stamped now: the one rendered ahead if it is its first."""
-        self._catch_up_with_a_new_drive()
+        self._wait_for_the_truth_of(panel, hole, record_id)
         with self._lock:
-            self._relatched_at_last_capture = self._relatched
             truth = self._truth.get((panel, hole))
             key = (panel, hole, truth.cut if truth is not None else 0)
             attempt = self._captures.get(key, 0)

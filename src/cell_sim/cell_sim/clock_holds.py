@@ -118,6 +118,16 @@ class HoldTable:
             del self._holds[holder]
         return lapsed
 
+    def standing(self) -> dict[str, int]:
+        """Every hold's time, ns, by holder."""
+        return {holder: hold.until_ns for holder, hold in self._holds.items()}
+
+    def restore(self, holds: dict[str, int], *, wall_s: float, stand_s: float) -> None:
+        """Take back holds a clock that died had (its time file's): each stands until its holder renews
+        or releases it, or ``stand_s`` passes (its holder may have released it while no clock listened)."""
+        for holder, until_ns in holds.items():
+            self._holds[holder] = _Hold(until_ns, wall_s + stand_s - self.lease_s)
+
     def earliest_ns(self) -> int | None:
         return min((hold.until_ns for hold in self._holds.values()), default=None)
 

@@ -72,6 +72,21 @@ class _Record:
     streams: dict[str, _Stream]
 
 
+def truncate_record(record: _Record, after_s: float) -> None:
+    """End ``record``'s streams ``after_s`` into it, or just after what is already out.
+
+    A stream whose blocks are already out past ``after_s`` (the abort came late: the clock ran on)
+    keeps one sample more than it published, so that a last block, with ``end_of_record``, still
+    follows; cut at what was out, it would never close (a test waited for its end in vain). A
+    stream already all out is left as it is: its last block closed it.
+    """
+    for stream in record.streams.values():
+        if stream.next_index >= stream.samples.size:
+            continue
+        keep = max(int(after_s * stream.rate_hz), stream.next_index + 1)
+        stream.samples = stream.samples[:keep]
+
+
 def outcome_from_physics(model: ProcessModel, physics: SimCutPhysics) -> CutOutcome:
     """The cut as the signal synthesis needs it, from the simulator's physics message."""
     return CutOutcome(
@@ -146,9 +161,7 @@ class Daq(Node):
 
     @staticmethod
     def _truncate(record: _Record, after_s: float) -> None:
-        for stream in record.streams.values():
-            keep = max(int(after_s * stream.rate_hz), stream.next_index, 1)
-            stream.samples = stream.samples[:keep]
+        truncate_record(record, after_s)
 
     def _on_clock(self, message: Clock) -> None:
         if self._records:

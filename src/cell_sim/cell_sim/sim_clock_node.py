@@ -14,12 +14,17 @@ wall time shrinks to a message's round trip. With nothing held (the graph
 computes) it moves ``max_step_s`` per tick. Every tick republishes the time,
 held or not, so a node that acts on /clock always gets one.
 
-With ``time_file`` the clock can be restarted (cell_sim.clock_restart): it writes each time there
-before publishing it and, started on an existing file, goes on from that time (or
-``start_time_s``, if later). At ``real_time_factor: 0`` a clock so restarted stands still for
-``REJOIN_S`` first: the holds that stand are renewed every ``RENEW_PERIOD_S``, and moving on before
-it has heard them all could pass one. A watchdog (``watchdog_s``) ends a clock whose ticks stop, so
-that a launcher restarts it.
+With ``time_file`` the clock can be restarted (cell_sim.clock_restart): it writes each time there,
+with the holds standing then, before publishing it and, started on an existing file, goes on from
+that time (or ``start_time_s``, if later). At ``real_time_factor: 0`` a clock so restarted must pass
+no hold that stands, and it can hear a hold only once the holder's publisher has matched its
+subscription, which took over 2 s in the cell (a fixed 2 s wait was passed so). So it takes back the
+holds of the file, each standing until its holder renews or releases it or ``REJOIN_MAX_S`` passes
+(released while no clock listened), and it stands still until it has matched as many publishers of
+``/clock_holds`` as the clock that died had (the file says how many) and every one the graph shows,
+and ``REJOIN_QUIET_S`` (two renewals of every hold) has passed since the last match; at most
+``REJOIN_MAX_S``. A watchdog (``watchdog_s``) ends a clock whose
+ticks stop, so that a launcher restarts it.
 """
 
 from __future__ import annotations
@@ -37,14 +42,16 @@ from rosgraph_msgs.msg import Clock
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
 from cell_sim.clock_holds import HOLDS_QOS, HOLDS_TOPIC, RENEW_PERIOD_S, HoldTable, next_time_ns
-from cell_sim.clock_restart import TimeFile, TimeFileError, Watchdog
+from cell_sim.clock_restart import KeptTime, TimeFile, TimeFileError, Watchdog
 
 MAX_REAL_TIME_FACTOR = 10_000.0
 MIN_REAL_TIME_FACTOR = 0.01
 # A clock held this long (wall time, s) at --rtf max says who holds it.
 HELD_WARNING_S = 2.0
-# A restarted clock at --rtf max hears the standing holds' renewals this long (wall, s) before it moves.
-REJOIN_S = 4 * RENEW_PERIOD_S
+# A restarted clock at --rtf max stands this long (wall, s) after its last match of a holds
+# publisher (two renewal periods of the holds), and never longer than REJOIN_MAX_S.
+REJOIN_QUIET_S = 2 * RENEW_PERIOD_S
+REJOIN_MAX_S = 15.0
 
 
 class SimClock(Node):
@@ -86,29 +93,35 @@ class SimClock(Node):
         self._real_time_factor = float(self.get_parameter('real_time_factor').value)
         self._sim_time_ns = int(float(self.get_parameter('start_time_s').value) * 1e9)
         self._last_wall_ns = time.monotonic_ns()
-        self._rejoin_until_ns = 0
+        self._holds = HoldTable(float(self.get_parameter('hold_lease_s').value))
+        self._rejoin_began_ns: int | None = None  # a restarted clock's rejoin, until it is over
+        self._holds_matched = 0
+        self._rejoin_publishers = 0  # the holders' publishers the clock that died had matched
+        self._last_match_ns = self._last_wall_ns
         time_file = str(self.get_parameter('time_file').value)
         self._time_file = TimeFile(Path(time_file)) if time_file else None
         if self._time_file is not None:
             try:
-                kept_ns = self._time_file.read()
+                kept = self._time_file.read()
             except TimeFileError as error:
                 raise SystemExit(f'sim_clock: cannot go on from its time file: {error}') from error
-            if kept_ns is not None and kept_ns > self._sim_time_ns:
-                self._sim_time_ns = kept_ns
-                self._rejoin_until_ns = self._last_wall_ns + int(REJOIN_S * 1e9)
-                self.get_logger().info(f'went on from {time_file} at {kept_ns / 1e9:.3f} s (simulated)')
+            if kept is not None and kept.time_ns > self._sim_time_ns:
+                self._sim_time_ns = kept.time_ns
+                self._holds.restore(kept.holds, wall_s=self._last_wall_ns / 1e9, stand_s=REJOIN_MAX_S)
+                self._rejoin_began_ns = self._last_wall_ns
+                self._rejoin_publishers = kept.publishers
+                self.get_logger().info(f'went on from {time_file} at {kept.time_ns / 1e9:.3f} s (simulated), '
+                                       f'{len(kept.holds)} holds standing, {kept.publishers} holders to hear')
         watchdog_s = float(self.get_parameter('watchdog_s').value)
         self._watchdog = Watchdog(watchdog_s) if watchdog_s > 0.0 else None
         self._max_step_ns = round(float(self.get_parameter('max_step_s').value) * 1e9)
-        self._holds = HoldTable(float(self.get_parameter('hold_lease_s').value))
         self._held_since_ns = self._last_wall_ns
         # rclpy's time source subscribes to /clock best-effort with depth 1.
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self._publisher = self.create_publisher(Clock, '/clock', qos)
         period_s = 1.0 / float(self.get_parameter('publish_rate_hz').value)
         self._timer = self.create_timer(period_s, self._tick)
-        self.create_subscription(ClockHold, HOLDS_TOPIC, self._on_hold, HOLDS_QOS)
+        self._holds_subscription = self.create_subscription(ClockHold, HOLDS_TOPIC, self._on_hold, HOLDS_QOS)
         if self._watchdog is not None:
             self._watchdog.feed()
 
@@ -150,12 +163,30 @@ class SimClock(Node):
             self._publish()
 
     def _rejoining(self, wall_ns: int) -> bool:
-        return wall_ns < self._rejoin_until_ns
+        """Whether a restarted clock is still to hear the standing holds (module docstring)."""
+        if self._rejoin_began_ns is None:
+            return False
+        waited_s = (wall_ns - self._rejoin_began_ns) / 1e9
+        publishers = self.count_publishers(HOLDS_TOPIC)
+        quiet = (wall_ns - self._last_match_ns) / 1e9 >= REJOIN_QUIET_S
+        if quiet and self._holds_matched >= max(1, publishers, self._rejoin_publishers):
+            self.get_logger().info(f'rejoined after {waited_s:.2f} s: {self._holds_matched} publishers of '
+                                   f'{HOLDS_TOPIC} matched, {len(self._holds)} holds standing')
+        elif waited_s >= REJOIN_MAX_S:
+            self.get_logger().warning(f'goes on after {waited_s:.1f} s with {self._holds_matched} of the '
+                                      f'{publishers} publishers of {HOLDS_TOPIC} matched')
+        else:
+            return True
+        self._rejoin_began_ns = None
+        return False
 
     def _tick(self) -> None:
         wall_ns = time.monotonic_ns()
         if self._watchdog is not None:
             self._watchdog.feed()
+        matched = self._holds_subscription.get_publisher_count()
+        if matched != self._holds_matched:
+            self._holds_matched, self._last_match_ns = matched, wall_ns
         if self._real_time_factor == 0.0 and self._rejoining(wall_ns):
             self._held_since_ns = wall_ns
         elif self._real_time_factor == 0.0:
@@ -179,7 +210,7 @@ class SimClock(Node):
         message = Clock()
         message.clock.sec, message.clock.nanosec = divmod(self._sim_time_ns, 1_000_000_000)
         if self._time_file is not None:
-            self._time_file.write(self._sim_time_ns)
+            self._time_file.write(KeptTime(self._sim_time_ns, self._holds.standing(), self._holds_matched))
         self._publisher.publish(message)
 
 

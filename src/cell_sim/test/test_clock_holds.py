@@ -50,3 +50,14 @@ def test_any_hold_time_is_kept_to_the_nanosecond(until_s: float) -> None:
     table = HoldTable(lease_s=1.0)
     table.update('h', round(until_s * S), release=False, wall_s=0.0)
     assert table.earliest_ns() == round(until_s * S)
+
+
+def test_holds_taken_back_by_a_restarted_clock_stand_until_renewed_released_or_their_time_is_up() -> None:
+    table = HoldTable(lease_s=5.0)
+    table.restore({'daq': 30, 'robot': 40, 'camera': 50}, wall_s=100.0, stand_s=15.0)
+    assert table.earliest_ns() == 30
+    table.update('daq', 0, release=True, wall_s=101.0)  # its holder heard again
+    table.update('robot', 45, release=False, wall_s=112.0)
+    assert table.expire(114.9) == [] and table.earliest_ns() == 45
+    assert table.expire(115.1) == ['camera']  # released while no clock listened: lapsed
+    assert table.standing() == {'robot': 45}

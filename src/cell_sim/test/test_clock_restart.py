@@ -9,19 +9,31 @@ from pathlib import Path
 
 import pytest
 
-from cell_sim.clock_restart import TimeFile, TimeFileError
+from cell_sim.clock_restart import KeptTime, TimeFile, TimeFileError
 
 
-def test_a_new_clock_reads_the_last_time_written_even_after_a_longer_one(tmp_path: Path) -> None:
+def test_a_new_clock_reads_the_last_time_and_holds_written_even_after_longer_ones(tmp_path: Path) -> None:
     path = tmp_path / 'sim' / 'clock.txt'
     kept = TimeFile(path)
-    kept.write(123_456_789_012)
-    kept.write(5)  # fixed width: no digits of the longer time are left behind
-    assert TimeFile(path).read() == 5
-    kept.write(2**62)
-    assert TimeFile(path).read() == 2**62
+    kept.write(KeptTime(123_456_789_012, {f'/cell/node{i}/wait#{i}': 10**12 + i for i in range(40)}, 9))
+    kept.write(KeptTime(5, {'/cell/daq/streams': 7}, 1))  # one block: nothing of the longer one left behind
+    assert TimeFile(path).read() == KeptTime(5, {'/cell/daq/streams': 7}, 1)
+    kept.write(KeptTime(2**62, {}))
+    assert TimeFile(path).read() == KeptTime(2**62, {}, 0)
     kept.close()
-    assert path.read_text() == f'{2**62:020d}\n'
+    assert path.stat().st_size == 4096
+
+
+def test_holds_that_do_not_fit_are_left_out_the_latest_first(tmp_path: Path) -> None:
+    holds = {f'/cell/a_node_with_a_long_name_{i:03d}/its_hold#{i}': 1_000_000_000 * (500 - i) for i in range(200)}
+    kept = TimeFile(tmp_path / 'clock.txt')
+    kept.write(KeptTime(1, holds, 3))
+    read = TimeFile(tmp_path / 'clock.txt').read()
+    assert read is not None and read.publishers == 3
+    back = read.holds
+    assert 0 < len(back) < len(holds)
+    assert min(back.values()) == min(holds.values()) and max(back.values()) < max(holds.values())
+    assert all(holds[holder] == until for holder, until in back.items())
 
 
 def test_no_file_is_no_time_and_a_file_that_is_not_a_time_is_an_error(tmp_path: Path) -> None:
@@ -29,6 +41,10 @@ def test_no_file_is_no_time_and_a_file_that_is_not_a_time_is_an_error(tmp_path: 
     for text in ('', 'twelve\n', '-5\n', '12.5\n'):
         (tmp_path / 'bad.txt').write_text(text)
         with pytest.raises(TimeFileError, match='not a time'):
+            TimeFile(tmp_path / 'bad.txt').read()
+    for text in ('5\n[1, 2]\n', '5\n{"holds": {"a": "b"}}\n', '5\n{"holds": \n', '5\n{"publishers": "x"}\n'):
+        (tmp_path / 'bad.txt').write_text(text)
+        with pytest.raises(TimeFileError, match='holds'):
             TimeFile(tmp_path / 'bad.txt').read()
     (tmp_path / 'dir.txt').mkdir()
     with pytest.raises(TimeFileError, match='unreadable'):
