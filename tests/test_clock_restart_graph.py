@@ -75,3 +75,19 @@ def test_a_restarted_clock_goes_on_from_its_time_and_passes_no_standing_hold(gra
     watch.wait_for(lambda t: t > hold_ns, 10.0)
     times = watch.since(0)
     assert all(later >= earlier for earlier, later in itertools.pairwise(times))
+
+
+def test_a_clock_killed_while_it_rejoins_leaves_the_next_as_many_holders_to_hear(graph: GraphHarness,
+                                                                                tmp_path: Path) -> None:
+    time_file = tmp_path / 'sim' / 'clock.txt'
+    kept = TimeFile(time_file)
+    kept.write(KeptTime(50_000_000_000, {'/cell/daq/streams': 52_000_000_000}, publishers=5))
+    kept.close()
+    watch = ClockWatch(graph)
+    clock = graph.start_node('cell_sim', 'sim_clock', parameters=[
+        {'use_sim_time': False, 'real_time_factor': 0.0, 'time_file': str(time_file)}])
+    watch.wait_for(lambda t: t == 50_000_000_000, 20.0)
+    time.sleep(1.0)  # rejoining: of the five holders the file names, none is there to match
+    graph.kill(clock)
+    assert TimeFile(time_file).read() == KeptTime(50_000_000_000, {'/cell/daq/streams': 52_000_000_000},
+                                                  publishers=5), clock.output()

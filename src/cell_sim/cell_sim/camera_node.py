@@ -26,7 +26,7 @@ random draws (centring, texture, noise) are seeded by the hole, the cut and
 the how-many-th capture of that cut it is.
 
 A capture names the cut it is for (its ``record_id``: the cut's record id, or a
-retake's, ``<record id>_r<k>``), and waits (at most ``TRUTH_WAIT_S``) until the
+retake's, ``<record id>_r<k>``: cell_common.capture_ids), and waits (at most ``TRUTH_WAIT_S``) until the
 hole's truth is that cut's. A truth can come late after a restart: a respawned
 drive latches every hole's truth again, and a reader that joins late gets those
 samples, and the ones published after them, only once the reliable protocol
@@ -51,6 +51,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
+from cell_common.capture_ids import is_for_cut
 from cell_common.node_main import keep_freed_memory, run_node, threaded_executor
 from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
@@ -69,20 +70,6 @@ STATUS_WAIT_S = 1.0
 # the drive was restarted (a late-joining reader got its re-latched truths over 2 s late once) or
 # the camera itself was (its own late-joining subscription).
 TRUTH_WAIT_S = 5.0
-
-
-def is_for_cut(capture_id: str, cut_record_id: str) -> bool:
-    """Whether a capture is for that cut: its id is the cut's record id, or a retake's (``<id>_r<k>``).
-
-    >>> is_for_cut('c1_p01_h05_c2', 'c1_p01_h05_c2'), is_for_cut('c1_p01_h05_c2_r1', 'c1_p01_h05_c2')
-    (True, True)
-    >>> is_for_cut('c1_p01_h05_c2', 'c1_p01_h05_c1'), is_for_cut('c1_p01_h05_c2_r1', 'c1_p01_h05_c1')
-    (False, False)
-    """
-    if capture_id == cut_record_id:
-        return True
-    retake = capture_id.removeprefix(cut_record_id + '_r')
-    return retake != capture_id and retake.isdigit()
 
 
 def camera_info(width: int, height: int, mm_per_pixel: float) -> CameraInfo:

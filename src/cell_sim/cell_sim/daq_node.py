@@ -144,7 +144,7 @@ class Daq(Node):
             with self._lock:
                 for record in self._records:
                     if record.physics.record_id == physics.record_id:
-                        self._truncate(record, physics.abort_after_s)
+                        truncate_record(record, physics.abort_after_s)
             return
         signals = synthesize(self.scenario, outcome_from_physics(self.model, physics), self._rates)
         streams = {channel: _Stream(values.astype(np.float32), self._rates[channel])
@@ -158,10 +158,6 @@ class Daq(Node):
             self._records = [record]
         # The pre-trigger part of the record now, and a hold at the next block's time.
         self._publish_due(self.get_clock().now())
-
-    @staticmethod
-    def _truncate(record: _Record, after_s: float) -> None:
-        truncate_record(record, after_s)
 
     def _on_clock(self, message: Clock) -> None:
         if self._records:

@@ -191,7 +191,8 @@ class SimClock(Node):
             self._held_since_ns = wall_ns
         elif self._real_time_factor == 0.0:
             for holder in self._holds.expire(wall_ns / 1e9):
-                self.get_logger().warning(f'hold of {holder} not renewed in {self._holds.lease_s:g} s: dropped')
+                self.get_logger().warning(f'hold of {holder} not renewed in its lease ({self._holds.lease_s:g} s; '
+                                          f'{REJOIN_MAX_S:g} s if taken back at a restart): dropped')
             moved = next_time_ns(self._sim_time_ns, self._holds.earliest_ns(), self._max_step_ns)
             if moved != self._sim_time_ns:
                 self._held_since_ns = wall_ns
@@ -210,7 +211,9 @@ class SimClock(Node):
         message = Clock()
         message.clock.sec, message.clock.nanosec = divmod(self._sim_time_ns, 1_000_000_000)
         if self._time_file is not None:
-            self._time_file.write(KeptTime(self._sim_time_ns, self._holds.standing(), self._holds_matched))
+            # A clock killed again while it rejoins must not leave the next one fewer holders to hear.
+            publishers = max(self._holds_matched, self._rejoin_publishers if self._rejoin_began_ns is not None else 0)
+            self._time_file.write(KeptTime(self._sim_time_ns, self._holds.standing(), publishers))
         self._publisher.publish(message)
 
 

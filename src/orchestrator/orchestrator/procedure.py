@@ -64,6 +64,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from cell_common.capture_ids import retake_id
 from orchestrator.errors import AbortRequestedError, CutLostError, FaultError, JournalError, StepError
 from orchestrator.journal import Journal
 
@@ -782,8 +783,7 @@ class Procedure:
         self._call('pivot to the camera', self.port.pivot, True)
         measurement = Measurement(False, reason='not measured')
         for attempt in range(attempts):
-            measurement = self._call('inspect', self.port.inspect, capture_id if not attempt else
-                                     f'{capture_id}_r{attempt}')
+            measurement = self._call('inspect', self.port.inspect, retake_id(capture_id, attempt))
             if measurement.valid and math.isfinite(measurement.depth_mm):
                 break
             self._log(f'{capture_id}: invalid inspection ({measurement.reason})')
