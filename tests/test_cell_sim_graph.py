@@ -23,6 +23,7 @@ from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.testing import GraphHarness
 from cell_common.qos import LATCHED_QOS, SENSOR_QOS
+from cell_sim.camera_node import TRUTH_WAIT_S
 from cell_sim.camera_view import gauge_depth_mm, render_view
 from cell_sim.devices import TRUTH_QOS
 from cell_sim.geometry import top_diameter_mm
@@ -319,10 +320,14 @@ def test_a_capture_waits_for_the_truth_of_its_cut(graph: GraphHarness, tmp_path:
     assert bytes(result[0].image.data) == render_view(model, 1, 5, 2, 2.71).image.tobytes()
     retake = capture('t_p01_h05_c2_r1')
     assert bytes(retake.image.data) == render_view(model, 1, 5, 2, 2.71, attempt=1).image.tobytes()
+    began = time.monotonic()
+    evaluation = capture('t_p01_h05_c2_eval')  # an evaluation measurement of cut 2: no wait
+    assert evaluation.success and time.monotonic() - began < TRUTH_WAIT_S
+    assert bytes(evaluation.image.data) == render_view(model, 1, 5, 2, 2.71, attempt=2).image.tobytes()
 
     began = time.monotonic()
     never = capture('t_p01_h05_c3')  # a cut that never reached the drive: the hole as it is
-    assert never.success and time.monotonic() - began >= 5.0
-    assert bytes(never.image.data) == render_view(model, 1, 5, 2, 2.71, attempt=2).image.tobytes()
+    assert never.success and time.monotonic() - began >= TRUTH_WAIT_S
+    assert bytes(never.image.data) == render_view(model, 1, 5, 2, 2.71, attempt=3).image.tobytes()
     for entity in (status, truths):
         node.destroy_publisher(entity)

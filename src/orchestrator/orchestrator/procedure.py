@@ -64,7 +64,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from cell_common.capture_ids import retake_id
+from cell_common.capture_ids import capture_id
 from orchestrator.errors import AbortRequestedError, CutLostError, FaultError, JournalError, StepError
 from orchestrator.journal import Journal
 
@@ -683,7 +683,7 @@ class Procedure:
             record.error_mm, record.error_estimated = record.predicted_depth_mm - nominal_mm, True
             if self.config.scored:
                 self._enter(State.INSPECT)
-                evaluation = self._inspect(f'{rid}_eval', attempts=1)
+                evaluation = self._inspect(rid, attempts=1, evaluation=True)
                 record.evaluated = evaluation.valid
                 record.evaluation_depth_mm = evaluation.depth_mm if evaluation.valid else math.nan
                 if evaluation.valid and self.config.protocol == 'paper':  # the measured error corrects
@@ -762,7 +762,8 @@ class Procedure:
     def _measure_and_learn(self, record: CutRecord, features: Features, model: int) -> None:
         """INSPECT and LEARN (table 2 lines 5-6 and 17-18)."""
         self._enter(State.INSPECT)
-        measurement = self._inspect(record.record_id, attempts=1 + self.config.inspection_retries)
+        measurement = self._inspect(record.record_id, attempts=1 + self.config.inspection_retries,
+                                    evaluation=False)
         record.inspected = True
         record.inspection_valid = measurement.valid
         if not measurement.valid:
@@ -778,15 +779,16 @@ class Procedure:
                                                   record.record_id, features, label, fit)
             record.added_to_dataset = True
 
-    def _inspect(self, capture_id: str, *, attempts: int) -> Measurement:
+    def _inspect(self, record_id: str, *, attempts: int, evaluation: bool) -> Measurement:
         """Pivot to the camera, measure (repeating an invalid one), pivot back."""
         self._call('pivot to the camera', self.port.pivot, True)
         measurement = Measurement(False, reason='not measured')
         for attempt in range(attempts):
-            measurement = self._call('inspect', self.port.inspect, retake_id(capture_id, attempt))
+            measurement = self._call('inspect', self.port.inspect,
+                                     capture_id(record_id, attempt=attempt, evaluation=evaluation))
             if measurement.valid and math.isfinite(measurement.depth_mm):
                 break
-            self._log(f'{capture_id}: invalid inspection ({measurement.reason})')
+            self._log(f'{record_id}: invalid inspection ({measurement.reason})')
             measurement = Measurement(False, reason=measurement.reason or 'not a finite depth')
         self._call('pivot to the tool', self.port.pivot, False)
         return measurement
