@@ -22,7 +22,9 @@ usable holes of seed 1's campaign (another scenario seed: other panel offsets an
   grows, on the other core. Both models' held-out figures are printed at every one of those sizes.
 
 JSON: refit_ms_p50, refit_ms_p95, refit_ms_max (warm refits), cold_fits, cold_fit_s_max, cold_fit_s_at_300 (the fast
-schedule; the same with a baseline_ prefix for the baseline, and baseline_heldout_*), predict_ms_p50,
+schedule, while scikit-learn runs on the other core; the same with a baseline_ prefix for the baseline, and
+baseline_heldout_*), cold_fit_s_at_300_alone and cold_fit_s_at_300_one_worker (the other core free: in one
+process, and with the calibration folds in a worker process as the node runs them), predict_ms_p50,
 predict_rtt_ms_p50, predict_rtt_ms_p95, heldout_rmse, heldout_rmse_constant (the training labels'
 mean, a model that learns nothing), heldout_nlpd, heldout_coverage_2sigma, sklearn_fit_ms_p50,
 sklearn_heldout_rmse, sklearn_heldout_nlpd (at the largest sklearn size) with ours at that size
@@ -41,6 +43,7 @@ import multiprocessing
 import tempfile
 import time
 import warnings
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +60,7 @@ from cell_bringup.process import NodeProcess
 from cell_bringup.testing import reserve_domain_id
 from cell_campaign.process_study import simulate_campaign
 from cell_sim.scenario import load_scenario
+from gpr_service.fit_pool import make_fit_pool, warm_up
 from gpr_service.model import GprConfig, GprModel, Prediction, limit_threads
 from orchestrator.features import feature_names
 
@@ -164,12 +168,27 @@ def refit_figures(refits: list[tuple[int, float, bool]]) -> dict[str, float]:
             'cold_fit_s_max': float(cold.max())}
 
 
-def cold_fit_s(config: GprConfig, x_train: np.ndarray, y_train: np.ndarray) -> float:
-    """Seconds of one cold fit of all the training rows (its cross-validation included)."""
+def cold_fit(config: GprConfig, x_train: np.ndarray, y_train: np.ndarray,
+             pool: Executor | None = None) -> tuple[float, GprModel]:
+    """Seconds of one cold fit of all the training rows (its cross-validation included), and the model."""
     model = GprModel('model1', config)
+    model.pool = pool
     began = time.perf_counter()
     model.train([f's{i}' for i in range(len(y_train))], x_train, y_train, [f'f{i:03d}' for i in range(FEATURES)])
-    return time.perf_counter() - began
+    return time.perf_counter() - began, model
+
+
+def cold_fit_with_a_worker(x_train: np.ndarray, y_train: np.ndarray) -> tuple[float, float]:
+    """Seconds of a cold fit with the other core free: in one process, and with its calibration
+    folds in a worker process (the node's ``calibration_processes: 1``); the two fits must agree."""
+    fit_pool = make_fit_pool(1, threads=1)
+    assert fit_pool is not None
+    warm_up(fit_pool)
+    alone_s, alone = cold_fit(GprConfig(**FAST), x_train, y_train)
+    worker_s, with_worker = cold_fit(GprConfig(**FAST), x_train, y_train, fit_pool)
+    fit_pool.shutdown()
+    assert with_worker.state.cv_squares == alone.state.cv_squares, 'a worker changed the calibration'
+    return alone_s, worker_s
 
 
 def heldout_figures(model: GprModel, x_test: np.ndarray, y_test: np.ndarray) -> dict[str, float]:
@@ -196,12 +215,14 @@ def main() -> None:
         sklearn_job = pool.apply_async(sklearn_fits, (x_train, y_train, x_test, sizes))
         model, refits, ours_at = grow(GprConfig(**FAST), x_train, y_train, x_test, sizes, label='fast schedule')
         base_model, base_refits, _ = grow(GprConfig(**BASELINE), x_train, y_train, x_test, sizes, label='baseline')
-        cold_s = {'fast': cold_fit_s(GprConfig(**FAST), x_train, y_train),
-                  'baseline': cold_fit_s(GprConfig(**BASELINE), x_train, y_train)}
+        cold_s = {'fast': cold_fit(GprConfig(**FAST), x_train, y_train)[0],
+                  'baseline': cold_fit(GprConfig(**BASELINE), x_train, y_train)[0]}
         print('waiting for scikit-learn ...', flush=True)
         sklearn: list[dict[str, Any]] = sklearn_job.get()
+    alone_s, worker_s = cold_fit_with_a_worker(x_train, y_train)
     fast, base = refit_figures(refits), refit_figures(base_refits)
     fast['cold_fit_s_at_300'], base['cold_fit_s_at_300'] = cold_s['fast'], cold_s['baseline']
+    fast['cold_fit_s_at_300_alone'], fast['cold_fit_s_at_300_one_worker'] = alone_s, worker_s
     fast_heldout, base_heldout = heldout_figures(model, x_test, y_test), heldout_figures(base_model, x_test, y_test)
 
     predict_times = []
@@ -220,6 +241,8 @@ def main() -> None:
               f'{timing["cold_fit_s_at_300"]:8.2f}s '
               f'{held["heldout_rmse"]:7.4f} '
               f'{held["heldout_nlpd"]:7.3f} {held["heldout_coverage_2sigma"]:6.3f}')
+    print(f'cold fit of 300 rows, the other core free: {alone_s:.2f} s in one process, {worker_s:.2f} s with its '
+          f'calibration folds in one worker process (ratio {worker_s / alone_s:.2f}; the same fit)')
     print(f'fast schedule: {FAST}; ratios to the baseline: warm p50 '
           f'{fast["refit_ms_p50"] / base["refit_ms_p50"]:.3f}, held-out rmse '
           f'{fast_heldout["heldout_rmse"] / base_heldout["heldout_rmse"]:.3f}, nlpd difference '

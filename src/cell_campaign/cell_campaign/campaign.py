@@ -421,23 +421,49 @@ def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Ca
 
 
 class CpuMeter:
-    """CPU seconds (user + system) of each process of a launch, summed over a node's restarts:
-    each pid's latest reading from /proc (a process's last second before it ends is not seen)."""
+    """CPU seconds (user + system) of each process of a launch and its children (the gpr's fit
+    workers), summed over a node's restarts: each pid's latest reading from /proc, at most once a
+    second (a process's last second before it ends is not seen; a sample reads some 200 files)."""
 
     TICKS = os.sysconf('SC_CLK_TCK')
 
     def __init__(self) -> None:
         self._seen: dict[tuple[str, int], float] = {}
         self._began = time.process_time()
+        self._sampled_at = -math.inf
 
-    def sample(self, launcher: Launcher) -> None:
+    def sample(self, launcher: Launcher, *, every_s: float = 1.0) -> None:
+        if time.monotonic() - self._sampled_at < every_s:
+            return
+        self._sampled_at = time.monotonic()
         for process in launcher.processes:
             try:
                 pid = process.pid
-                fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-            except (OSError, RuntimeError, IndexError):  # not started, or gone meanwhile
+            except RuntimeError:  # not started
                 continue
-            self._seen[(process.name.rsplit('/', 1)[-1], pid)] = (int(fields[11]) + int(fields[12])) / self.TICKS
+            name = process.name.rsplit('/', 1)[-1]
+            for each in (pid, *self._children(pid)):
+                seconds = self._cpu_s(each)
+                if seconds is not None:
+                    self._seen[(name, each)] = seconds
+
+    def _cpu_s(self, pid: int) -> float | None:
+        try:
+            fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / self.TICKS
+        except (OSError, IndexError, ValueError):  # gone meanwhile
+            return None
+
+    @staticmethod
+    def _children(pid: int) -> list[int]:
+        """The children any thread of the process started (each thread's list is its own)."""
+        children = []
+        for listing in Path(f'/proc/{pid}/task').glob('*/children'):
+            try:
+                children += [int(child) for child in listing.read_text().split()]
+            except (OSError, ValueError):
+                continue
+        return children
 
     def per_node(self) -> dict[str, float]:
         totals: dict[str, float] = {'cell run': time.process_time() - self._began}
@@ -604,7 +630,7 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
         out(f'\n[cell run] error: {error}')
     finally:
         progress.close()
-        cpu.sample(launcher)
+        cpu.sample(launcher, every_s=0.0)
         results = launcher.shutdown()
         probe.close()
         for signum, handler in previous.items():

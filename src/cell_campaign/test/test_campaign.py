@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -11,7 +14,15 @@ import pytest
 
 from cell_bringup.errors import ConfigError
 from cell_campaign import report
-from cell_campaign.campaign import RTF_MAX, CampaignOptions, campaign_config, hole_rows, node_parameters, rtf_text
+from cell_campaign.campaign import (
+    RTF_MAX,
+    CampaignOptions,
+    CpuMeter,
+    campaign_config,
+    hole_rows,
+    node_parameters,
+    rtf_text,
+)
 
 
 def parameters_of(spec: object) -> dict[str, object]:
@@ -151,3 +162,18 @@ def test_live_on_a_port_in_use_is_refused_before_the_graph_starts() -> None:
         with pytest.raises(ConfigError, match='cannot serve there'):
             CampaignOptions(live=f'127.0.0.1:{port}').check()
     CampaignOptions(live=f'127.0.0.1:{port}').check()  # free again
+
+
+def test_the_cpu_of_a_node_counts_its_children() -> None:
+    """The gpr's fit workers are its children: their CPU is the gpr's."""
+    busy = ('import time\nend = time.process_time() + 0.6\nwhile time.process_time() < end: pass\n'
+            'print(1, flush=True)\ninput()')
+    child = subprocess.Popen([sys.executable, '-c', busy], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None and child.stdout.readline() == '1\n'
+        meter = CpuMeter()
+        meter.sample(SimpleNamespace(processes=[SimpleNamespace(pid=os.getpid(), name='/cell/test')]))
+        assert (meter.per_node()['test'] - os.times().user - os.times().system) >= 0.5
+    finally:
+        child.kill()
+        child.wait(10)

@@ -25,6 +25,8 @@ Behaviour a client can rely on:
   A model whose file is unusable answers every request with the file's error until a Reset, which
   moves the file aside (``*.unusable-<time>``) rather than deleting it. Reset also moves the
   model's good file aside (``*.reset-<time>``).
+- A cold fit's calibration folds run in ``calibration_processes`` worker processes beside the
+  node (gpr_service.fit_pool), started at the first Train; the answers are the same with 0.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from cell_common.parameters import descriptor
 from cell_common.qos import LATCHED_QOS
 
 from . import store
+from .fit_pool import make_fit_pool, warm_up
 from .model import GprConfig, GprError, GprModel, limit_threads
 
 # Model parameters: (name, default, description, range). Defaults are GprConfig's.
@@ -139,7 +142,13 @@ class Gpr(Node):
         self.declare_parameter('threads', 1, descriptor(
             'Threads of torch and the BLAS libraries (1: two models fit side by side on two cores).', (1, 64),
             read_only=True))
-        limit_threads(int(self.get_parameter('threads').value))
+        self.declare_parameter('calibration_processes', 1, descriptor(
+            'Worker processes that fit a cold fit\'s calibration folds beside the node (0: none, all in the '
+            'node; results are the same either way).', (0, 16), read_only=True))
+        threads = int(self.get_parameter('threads').value)
+        limit_threads(threads)
+        self._pool = make_fit_pool(int(self.get_parameter('calibration_processes').value), threads)
+        self._pool_started = False
 
         config_values = {field.name: self.get_parameter(field.name).value for field in fields(GprConfig)
                          if self.has_parameter(field.name)}
@@ -168,11 +177,11 @@ class Gpr(Node):
     def _load(self, name: str) -> Hosted:
         path = store.model_path(self.data_dir, name)
         if not path.exists():
-            return Hosted(GprModel(name, self.config))
+            return Hosted(self._new_model(name))
         try:
             model = store.load(path, name)
         except store.ModelFileError as error:
-            hosted = Hosted(GprModel(name, self.config))
+            hosted = Hosted(self._new_model(name))
             hosted.broken = f'{error}; Reset the model to start afresh (the file is then moved aside)'
             hosted.message = hosted.broken
             self.get_logger().error(f'model {name!r}: {hosted.broken}')
@@ -180,10 +189,21 @@ class Gpr(Node):
         if model.config != self.config:
             self.get_logger().warning(f'model {name!r} was fitted with other parameters ({model.config}); '
                                       f'it keeps them until Reset')
+        model.pool = self._pool
         hosted = Hosted(model)
         hosted.message = f'reloaded from {path}: {model.size} rows, version {model.version}'
         self.get_logger().info(f'model {name!r}: {hosted.message}')
         return hosted
+
+    def _new_model(self, name: str) -> GprModel:
+        model = GprModel(name, self.config)
+        model.pool = self._pool
+        return model
+
+    def destroy_node(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
 
     def _hosted(self, name: str) -> Hosted:
         hosted = self._models.get(name)
@@ -252,6 +272,9 @@ class Gpr(Node):
     def _train(self, name: str, hosted: Hosted, request: GprTrain.Request,
                response: GprTrain.Response) -> GprTrain.Response:
         model = hosted.model
+        if self._pool is not None and not self._pool_started:  # its workers ready by the first cold fit
+            warm_up(self._pool)
+            self._pool_started = True
         before = (model.size, model.version)
         if not request.defer_fit:
             hosted.fitting = True
@@ -329,7 +352,7 @@ class Gpr(Node):
                 kept = store.set_aside(path, stamp) if hosted.broken else path.rename(
                     path.with_name(f'{path.name}.reset-{stamp}'))
                 moved = f'; its file was moved to {kept}'
-            hosted.model = GprModel(request.model_name, self.config)
+            hosted.model = self._new_model(request.model_name)
             hosted.broken = None
             hosted.message = 'reset' + moved
         except OSError as error:

@@ -72,6 +72,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from concurrent.futures import BrokenExecutor, Executor, Future
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -429,6 +430,8 @@ class GprModel:
     def __init__(self, name: str, config: GprConfig | None = None) -> None:
         self.name = name
         self.config = config or GprConfig()
+        # Processes a cold fit's calibration folds may run on (gpr_service.fit_pool; None: this one).
+        self.pool: Executor | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -614,8 +617,10 @@ class GprModel:
         x, y = scaling.tensors(self.x, self.y)
         rng = np.random.default_rng([config.seed, self.size])
         select = cold or state.hyper_working is None or self.size - state.selection_size >= config.selection_every
+        folds: _Folds | None = None
         if select or self.size - state.hyper_size >= config.hyper_every:
             kind = 'cold' if cold else 'warm' if select else 'working'
+            folds = self._folds(scaling) if cold else None  # under way in the pool meanwhile
             hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling, rng=rng,
                                                                   restarts=config.restarts, select=select)
             state.hyper_size = self.size
@@ -626,7 +631,7 @@ class GprModel:
             kind, hyper_all, newly, selected, hyper_working = ('posterior', state.hyper_all, [], state.selected,
                                                                state.hyper_working)
         if cold:
-            state.cv_squares, state.cv_count = self._calibrate(scaling)
+            state.cv_squares, state.cv_count = folds.result() if folds is not None else (0.0, 0)
         prior_rows = config.variance_scale_prior_rows
         count = state.cv_count + state.prequential_count + prior_rows
         if state.cv_count + state.prequential_count:
@@ -649,8 +654,8 @@ class GprModel:
                                      kind)
         return self.last_report
 
-    def _calibrate(self, scaling: _Scaling) -> tuple[float, int]:
-        """The sum of cross-validated squared z-scores and their count (0, 0 with too few rows).
+    def _folds(self, scaling: _Scaling) -> _Folds | None:
+        """The calibration's cross-validation, begun (None with too few rows).
 
         Each fold is predicted by the whole fit, selection included, made again without it: the rows
         a selection was made on cannot judge it (features chosen for the noise of those rows fit
@@ -658,19 +663,13 @@ class GprModel:
         """
         folds = self.config.calibration_folds
         if not folds or self.size < 4 * folds:
-            return 0.0, 0
-        squares = []
+            return None
+        jobs = []
         for fold in range(folds):
             held = np.arange(self.size) % folds == fold
-            x, y = scaling.tensors(self.x[~held], self.y[~held])
-            rng = np.random.default_rng([self.config.seed, self.size, fold])
-            _, _, selected, hyper = _stages(x, y, _FitState(), cold=True, scaling=scaling, rng=rng, restarts=1)
-            model = FittedGp(features=np.array(selected), x_mean=scaling.x_mean, x_std=scaling.x_std,
-                             y_mean=scaling.y_mean, y_std=scaling.y_std, hyper=hyper, x_train=self.x[~held],
-                             y_train=self.y[~held], noise_floor=scaling.floor, version=0)
-            mean, _, std_y = model.predict(self.x[held])
-            squares.append(((self.y[held] - mean) / std_y) ** 2)
-        return float(np.concatenate(squares).sum()), self.size
+            jobs.append(Fold(self.x[~held], self.y[~held], self.x[held], self.y[held], scaling,
+                             (self.config.seed, self.size, fold)))
+        return _Folds(jobs, self.pool)
 
     # ----- persistence (see store.py for the file)
 
@@ -736,6 +735,62 @@ class GprModel:
         if 'last_report' in meta:
             model.last_report = FitReport(**meta['last_report'])
         return model
+
+
+@dataclass(frozen=True)
+class Fold:
+    """One fold of the calibration: the rows it trains on and those it holds out."""
+
+    x_train: np.ndarray
+    y_train: np.ndarray
+    x_held: np.ndarray
+    y_held: np.ndarray
+    scaling: _Scaling
+    seed: tuple[int, ...]
+
+
+def fold_squares(fold: Fold) -> np.ndarray:
+    """Stages A and B fitted cold on a fold's training rows; the held rows' squared z-scores under
+    that fit (a worker process's job, or the node's own)."""
+    scaling = fold.scaling
+    x, y = scaling.tensors(fold.x_train, fold.y_train)
+    rng = np.random.default_rng(list(fold.seed))
+    _, _, selected, hyper = _stages(x, y, _FitState(), cold=True, scaling=scaling, rng=rng, restarts=1)
+    model = FittedGp(features=np.array(selected), x_mean=scaling.x_mean, x_std=scaling.x_std,
+                     y_mean=scaling.y_mean, y_std=scaling.y_std, hyper=hyper, x_train=fold.x_train,
+                     y_train=fold.y_train, noise_floor=scaling.floor, version=0)
+    mean, _, std_y = model.predict(fold.x_held)
+    return np.asarray(((fold.y_held - mean) / std_y) ** 2)
+
+
+class _Folds:
+    """The calibration's folds, handed to a pool at once; :meth:`result` computes here each one no
+    worker has begun (the last first) and waits for the rest. A broken pool costs only time."""
+
+    def __init__(self, jobs: list[Fold], pool: Executor | None) -> None:
+        self._jobs = jobs
+        self._futures: list[Future[np.ndarray] | None] = [None] * len(jobs)
+        if pool is not None:
+            try:
+                self._futures = [pool.submit(fold_squares, job) for job in jobs]
+            except (BrokenExecutor, RuntimeError):  # broken, or shut down with its node
+                self._futures = [None] * len(jobs)
+
+    def result(self) -> tuple[float, int]:
+        """The sum of the held-out squared z-scores and their count."""
+        squares: list[np.ndarray | None] = [None] * len(self._jobs)
+        for index in reversed(range(len(self._jobs))):
+            future = self._futures[index]
+            if future is None or future.cancel():
+                squares[index] = fold_squares(self._jobs[index])
+        for index, future in enumerate(self._futures):
+            if squares[index] is None and future is not None:
+                try:
+                    squares[index] = future.result()
+                except BrokenExecutor:  # the worker died: the fold again, here
+                    squares[index] = fold_squares(self._jobs[index])
+        every = np.concatenate([s for s in squares if s is not None])
+        return float(every.sum()), int(every.size)
 
 
 @dataclass(frozen=True)
