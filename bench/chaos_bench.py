@@ -5,8 +5,9 @@ figures; the last line is one JSON object.
 - nodes: the same campaign with every node of the cell killed with SIGKILL once, in
   a seeded order at seeded moments: the feed drive while a cut runs, the camera and the inspector
   during an inspection, the gpr service during a refit (the orchestrator's latched state says
-  when), the others at any moment. A second ``cell bag record`` of the whole graph is killed with
-  SIGKILL too and recovered with ``cell bag recover``;
+  when), the others (the clock and the campaign's recorder among them) at any moment. A second
+  ``cell bag record`` of the whole graph is killed with SIGKILL too and recovered with
+  ``cell bag recover``;
 - launcher: the same campaign whose ``cell run`` itself is killed with SIGKILL mid-campaign (its
   nodes get SIGTERM from the kernel as its children), then continued with ``cell run --resume``.
 
@@ -53,7 +54,7 @@ from orchestrator.procedure import record_id
 # Each node of the cell, and the state of the campaign it is killed in ('' any).
 TARGETS = {'spindle_drive': 'CUT', 'camera': 'INSPECT', 'inspector': 'INSPECT', 'gpr': 'LEARN',
            'master_robot': '', 'slave_robot': '', 'daq': '', 'feature_extractor': '', 'orchestrator': '',
-           'sim_clock': ''}
+           'sim_clock': '', 'recorder': ''}
 MODEL_FILES = {1: 'model1', 2: 'model2'}
 
 

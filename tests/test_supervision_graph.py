@@ -141,3 +141,42 @@ def test_a_campaign_whose_launcher_was_killed_goes_on_with_resume(ros_domain: in
         learnable = [record_id('cut_off', r['panel'], r['hole'], n) for r in rows
                      if r[f'inspected{n}'] and r[f'inspection_valid{n}'] and r[f'features_valid{n}']]
         assert set(learnable) <= set(dataset)
+
+
+def test_a_campaign_goes_on_through_a_killed_recorder(ros_domain: int, tmp_path: Path) -> None:
+    """The restarted recorder writes a bag of its own (bag_2); the killed one's is recovered at the end,
+    and the hole records published while no recorder listened come to the new one (latched)."""
+    run_dir = tmp_path / 'run'
+    command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', '12',
+               '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals',
+               '--campaign-id', 'recorder', '-o', str(run_dir), '--timeout', '500']
+    process = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    log = run_dir / 'cell.log'
+    try:
+        assert wait_for(lambda: 'started campaign recorder' in (log.read_text() if log.exists() else ''), 180.0)
+        time.sleep(8.0)
+        pid = current_pid(log, 'recorder')
+        assert pid is not None and process.poll() is None
+        os.kill(pid, signal.SIGKILL)
+        out, _ = process.communicate(timeout=600)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    text = log.read_text()
+    assert process.returncode == 0, out[-4000:] + text[-4000:]
+    assert '/cell/recorder exited with code -9' in text and 'respawned /cell/recorder' in text
+    assert 'bag was not closed: recovering it' in out, out[-3000:]
+    assert (run_dir / 'bag' / 'metadata.yaml').exists() and (run_dir / 'bag_2' / 'metadata.yaml').exists()
+    rows = read_holes_csv(run_dir / 'holes.csv')
+    assert [(r['panel'], r['hole']) for r in rows] == [(1, h) for h in range(1, 13)]
+    assert all(r['verdict'] == 'in_tolerance' for r in rows)
+    # Every hole's record is in one bag or the other: those published while no recorder listened came
+    # to the new one, latched.
+    records = [BagReader(run_dir / bag).decoded(['/cell/orchestrator/hole_records'])['/cell/orchestrator/hole_records']
+               for bag in ('bag', 'bag_2')]
+    assert {r.hole for bag in records for r in bag} == set(range(1, 13))
+    assert records[1], 'the new recorder got no hole record'
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    assert summary['node_restarts'] == 1 and summary['node_restarts_detail'].startswith('recorder at ')

@@ -26,6 +26,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from cell_bag.info import info_text
 from cell_bag.reader import BagReader, filter_bag
@@ -110,6 +111,8 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     if args.queue_depth < 1:
         raise ConfigError(f'--queue-depth must be >= 1, got {args.queue_depth}')
     output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+    if args.next_free_name:
+        output = str(next_free_name(Path(output)))
     writer = BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
                            max_bagfile_duration_s=args.max_bag_duration)
     ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
@@ -131,6 +134,23 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     print(recorder.report(), flush=True)
     print(f'[cell bag record] {sum(c.written for c in recorder.counts.values())} messages in {output}', flush=True)
     return EXIT_OK
+
+
+def next_free_name(path: Path) -> Path:
+    """``path`` if it is free, else the first free ``<path>_<k>`` (k = 2, 3, ...).
+
+    >>> import tempfile; root = Path(tempfile.mkdtemp())
+    >>> next_free_name(root / 'bag').name
+    'bag'
+    >>> (root / 'bag').mkdir(); (root / 'bag_2').mkdir(); next_free_name(root / 'bag').name
+    'bag_3'
+    """
+    if not path.exists():
+        return path
+    k = 2
+    while path.with_name(f'{path.name}_{k}').exists():
+        k += 1
+    return path.with_name(f'{path.name}_{k}')
 
 
 def cmd_bag_play(args: argparse.Namespace) -> int:
@@ -212,6 +232,9 @@ def parser() -> argparse.ArgumentParser:
     record.add_argument('--include-hidden-topics', action='store_true',
                         help='record hidden topics too (a name part starting with "_", such as _action/status)')
     record.add_argument('-o', '--output', help='the bag directory to create (default: rosbag2_<date>-<time>)')
+    record.add_argument('--next-free-name', action='store_true',
+                        help='if the output exists (a recorder restarted after a crash), record into the first free '
+                             'OUTPUT_<k>, k = 2, 3, ... (not in rosbag2)')
     record.add_argument('--use-sim-time', action='store_true', help="log times from the graph's /clock")
     record.add_argument('--compression', choices=('none', 'zstd'), default='none', help='MCAP chunk compression')
     record.add_argument('--max-bag-size', type=int, default=0, metavar='BYTES', help='split at this file size')

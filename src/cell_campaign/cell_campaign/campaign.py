@@ -150,11 +150,12 @@ def rtf_text(real_time_factor: float) -> str:
 DAQ_BLOCK_SIZE = 16384
 
 
-def campaign_config(options: CampaignOptions, run_dir: Path, *, bag: str = 'bag',
-                    start_time_s: float = 0.0) -> GraphConfig:
-    """The default graph with the campaign's parameters and a recorder writing ``run_dir/<bag>``.
+def campaign_config(options: CampaignOptions, run_dir: Path, *, start_time_s: float = 0.0) -> GraphConfig:
+    """The default graph with the campaign's parameters and a recorder writing a new bag of ``run_dir``.
 
-    A resumed run records into a new bag of the run folder, its clock starting where the last ended.
+    Each start of the recorder (the run's, a resumed run's, one restarted after a crash) writes a bag
+    of its own: ``bag``, then ``bag_2``, ``bag_3``... (:func:`run_bags`). A resumed run's clock starts
+    where the last bag ended.
     """
     base = load_config(options.config)
     per_node = node_parameters(options, run_dir, start_time_s=start_time_s)
@@ -169,7 +170,7 @@ def campaign_config(options: CampaignOptions, run_dir: Path, *, bag: str = 'bag'
              for spec in specs]
     # With its time file the clock goes on where it died: it can be restarted like every other node.
     nodes = [dataclasses.replace(spec, respawn=True) if spec.executable == 'sim_clock' else spec for spec in nodes]
-    return _recorder_and(base, nodes, options, run_dir, bag)
+    return _recorder_and(base, nodes, options, run_dir)
 
 
 # The simulator's nodes that draw from the campaign's scenario and seed.
@@ -219,18 +220,20 @@ def write_node_parameters(path: Path, namespace: str, per_node: dict[str, dict[s
                     + yaml.safe_dump(document, sort_keys=True), encoding='utf-8')
 
 
-def _recorder_and(base: GraphConfig, nodes: list[NodeSpec], options: CampaignOptions, run_dir: Path,
-                  bag: str) -> GraphConfig:
-    """``base`` with ``nodes`` and, first, a recorder of the whole graph into ``run_dir/<bag>``."""
+def _recorder_and(base: GraphConfig, nodes: list[NodeSpec], options: CampaignOptions, run_dir: Path) -> GraphConfig:
+    """``base`` with ``nodes`` and, first, a recorder of the whole graph into the run's next bag."""
     # Hidden topics too: the actions' goal status, as the interlocks saw it; not their feedback
     # (progress nobody reads back, and load on a campaign timed to the second).
     # Nor the clock's holds (--rtf max): the clock's plumbing, not the cell's.
     exclude = [r'.*/_action/feedback', r'/clock_holds'] + [pattern for wanted, pattern in (
         (options.bag_images, r'.*/camera/image'), (options.bag_raw_signals, r'.*/daq/.*')) if not wanted]
-    arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / bag), '--queue-depth', '2000',
-                 '-x', '|'.join(exclude)]
+    arguments = ['-a', '--include-hidden-topics', '-o', str(run_dir / 'bag'), '--next-free-name',
+                 '--queue-depth', '2000', '-x', '|'.join(exclude)]
+    # Restarted after a crash, it records into a new bag; what was published while it was down is not
+    # in any bag, but the hole records are latched (HOLE_RECORD_QOS) and come again to the new one.
     recorder = make_node_spec({'package': 'cell_bag', 'executable': 'bag_record', 'name': 'recorder',
-                               'arguments': arguments, 'required': True, 'parameters': [{'use_sim_time': True}]},
+                               'arguments': arguments, 'required': True, 'respawn': True,
+                               'parameters': [{'use_sim_time': True}]},
                               namespace=base.namespace)
     # First in, last out: the recorder starts before the cell and stops after it.
     return dataclasses.replace(base, nodes=(recorder, *nodes))
@@ -373,16 +376,32 @@ def run_bags(run_dir: Path) -> list[Path]:
                   key=number)
 
 
+def mend_bags(run_dir: Path, out: Callable[[str], None]) -> list[Path]:
+    """The run's bags, each one a recorder did not close (killed, or killed with its launcher)
+    recovered first: every message of its complete chunks."""
+    from cell_bag.errors import BagError  # noqa: PLC0415
+    from cell_bag.recover import recover  # noqa: PLC0415
+    bags = []
+    for bag in run_bags(run_dir):
+        if not (bag / 'metadata.yaml').exists():
+            out(f'[cell run] {bag.name} was not closed: recovering it')
+            try:
+                out(recover(bag).summary())
+            except BagError as error:  # e.g. a recorder killed before it wrote anything
+                aside = bag.with_name(f'{bag.name}.unusable')
+                bag.rename(aside)
+                out(f'[cell run] {bag.name} left out (moved to {aside.name}): {error}')
+                continue
+        bags.append(bag)
+    return bags
+
+
 def _prepare_resume(run_dir: Path, options: CampaignOptions, out: Callable[[str], None]
                     ) -> tuple[GraphConfig, report.ReportParameters]:
     """Mend the run's bags (a recorder killed with its launcher), and the graph that goes on."""
-    from cell_bag.recover import recover  # noqa: PLC0415
     end_s = 0.0
-    bags = run_bags(run_dir)
+    bags = mend_bags(run_dir, out)
     for bag in bags:
-        if not (bag / 'metadata.yaml').exists():
-            out(f'[cell run] {bag.name} was not closed: recovering it')
-            out(recover(bag).summary())
         metadata = read_metadata(bag)
         end_ns = int(metadata['starting_time']['nanoseconds_since_epoch']) + int(metadata['duration']['nanoseconds'])
         end_s = max(end_s, end_ns / 1e9)
@@ -398,7 +417,7 @@ def _prepare_resume(run_dir: Path, options: CampaignOptions, out: Callable[[str]
     parameters = report.read_run_json(run_dir / 'run.json')
     # Simulated time goes on from the end of the last bag, so the log times of the run only grow.
     start_time_s = float(math.ceil(end_s + 1.0))
-    config = campaign_config(options, run_dir, bag=f'bag_{len(bags) + 1}', start_time_s=start_time_s)
+    config = campaign_config(options, run_dir, start_time_s=start_time_s)
     write_node_parameters(run_dir / NODE_PARAMETERS_FILE, config.namespace,
                           node_parameters(options, run_dir, start_time_s=start_time_s))
     return config, parameters
@@ -521,7 +540,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     from cell_msgs.srv import StartCampaign  # noqa: PLC0415
     from std_srvs.srv import Trigger  # noqa: PLC0415
 
-    from cell_common.qos import LATCHED_QOS, RECORD_QOS  # noqa: PLC0415
+    from cell_common.qos import HOLE_RECORD_QOS, LATCHED_QOS  # noqa: PLC0415
 
     began = time.monotonic()
     time.sleep(DISCOVERY_S)  # let a graph already running in this domain show itself
@@ -545,7 +564,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     probe.node.create_subscription(
         HoleRecord, f'{namespace}/orchestrator/hole_records',
         lambda record: holes_recorded.add((record.panel, record.hole)) if record.campaign_id == campaign_id else None,
-        RECORD_QOS)
+        HOLE_RECORD_QOS)
     _start(probe, namespace, StartCampaign.Request(campaign_id=campaign_id, resume=resume), progress)
     orchestrator, resumed = f'{namespace}/orchestrator', 0
     aborting = False
@@ -648,11 +667,9 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
         parameters = dataclasses.replace(parameters, restarts=len(launcher.restarts),
                                          restarts_detail=restarts_text(launcher.restarts, began_wall))
         out(f'[cell run] node restarts: {parameters.restarts_detail}')
-    bags = run_bags(run_dir)
-    unclosed = [bag.name for bag in bags if not (bag / 'metadata.yaml').exists()]
-    if unclosed or not bags:
-        out(f'[cell run] {", ".join(unclosed) or "no bag"} in {run_dir}: not closed, nothing to report '
-            '(see cell.log)')
+    bags = mend_bags(run_dir, out)  # a recorder restarted after a crash left its bag open
+    if not bags:
+        out(f'[cell run] no bag in {run_dir}: nothing to report (see cell.log)')
         return 1
     # A resumed run adds this start's CPU to that of the starts before (their run.json).
     now = cpu.per_node()

@@ -39,8 +39,9 @@ def test_the_campaign_graph_records_every_topic_first_and_passes_the_options(tmp
     names = [spec.executable for spec in config.nodes]
     assert names[0] == 'bag_record' and 'orchestrator' in names and len(names) == 11
     recorder = config.nodes[0]
-    assert recorder.required and recorder.name == 'recorder'
-    assert recorder.arguments[:4] == ('-a', '--include-hidden-topics', '-o', str(tmp_path / 'bag'))
+    assert recorder.required and recorder.respawn and recorder.name == 'recorder'
+    # Each start of it (a respawn after a crash, a resumed run) records into a bag of its own.
+    assert recorder.arguments[:5] == ('-a', '--include-hidden-topics', '-o', str(tmp_path / 'bag'), '--next-free-name')
     assert recorder.arguments[recorder.arguments.index('-x') + 1] == r'.*/_action/feedback|/clock_holds'
     by_name = {spec.executable: parameters_of(spec) for spec in config.nodes}
     assert by_name['sim_clock']['real_time_factor'] == 25.0
@@ -177,3 +178,18 @@ def test_the_cpu_of_a_node_counts_its_children() -> None:
     finally:
         child.kill()
         child.wait(10)
+
+
+def test_a_bag_no_recorder_closed_is_recovered_and_one_that_cannot_be_is_set_aside(tmp_path: Path) -> None:
+    from cell_bag.writer import BagWriter  # noqa: PLC0415
+    from cell_campaign.campaign import mend_bags, run_bags  # noqa: PLC0415
+    BagWriter(tmp_path / 'bag').close()  # closed: kept as it is
+    open_bag = BagWriter(tmp_path / 'bag_2')  # a recorder killed mid-run: no metadata.yaml
+    open_bag._stream.flush()  # its header on disk, as a killed recorder leaves it
+    (tmp_path / 'bag_3').mkdir()  # killed before it wrote anything
+    lines: list[str] = []
+    bags = mend_bags(tmp_path, lines.append)
+    assert [bag.name for bag in bags] == ['bag', 'bag_2'] == [bag.name for bag in run_bags(tmp_path)]
+    assert (tmp_path / 'bag_2' / 'metadata.yaml').exists() and (tmp_path / 'bag_3.unusable').is_dir()
+    assert any('bag_2 was not closed: recovering it' in line for line in lines)
+    assert any('bag_3 left out (moved to bag_3.unusable)' in line for line in lines), lines

@@ -11,6 +11,10 @@ LATCHED_QOS = QoSProfile(
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
 # One message per cut or hole (features, hole records) that its reader waits for: reliable, queued.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
+# The hole records, the campaign's result: queued as RECORD_QOS and latched, the last 100, so that a
+# recorder restarted after a crash (or a live view) gets those published while it was down.
+HOLE_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # How long an action server keeps a finished goal, s of its node's clock (simulated time). Its result
 # waits that long for a late client, and the goal stays in every message of the action's status

@@ -41,7 +41,7 @@ from cell_common.calls import BlockingCalls, CallInterruptedError, PeerLostError
 from cell_common.errors import GraphTimeoutError
 from cell_common.node_main import run_node
 from cell_common.parameters import descriptor
-from cell_common.qos import LATCHED_QOS, RECORD_QOS
+from cell_common.qos import HOLE_RECORD_QOS, LATCHED_QOS, RECORD_QOS
 from orchestrator.errors import AbortRequestedError, CutLostError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
@@ -341,7 +341,7 @@ class Orchestrator(Node):
         self._late_features = 0
 
         self._state_publisher = self.create_publisher(CellState, '~/state', LATCHED_QOS)
-        self._hole_records = self.create_publisher(HoleRecord, '~/hole_records', RECORD_QOS)
+        self._hole_records = self.create_publisher(HoleRecord, '~/hole_records', HOLE_RECORD_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(CutFeatures, 'feature_extractor/features', self._on_features, RECORD_QOS)
         self.create_service(StartCampaign, '~/start', self._on_start)
