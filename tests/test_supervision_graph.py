@@ -39,6 +39,30 @@ def wait_for(predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-de
     return False
 
 
+def run_with_kills(run_dir: Path, campaign: str, holes: int, kills: list[tuple[float, str]]) -> tuple[int, str, str]:
+    """A 1-panel `cell run` whose nodes are killed (SIGKILL) once it started, each ``gap_s`` after the
+    last: its exit code, its output and its log."""
+    command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', str(holes),
+               '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals',
+               '--campaign-id', campaign, '-o', str(run_dir), '--timeout', '500']
+    process = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    log = run_dir / 'cell.log'
+    try:
+        assert wait_for(lambda: f'started campaign {campaign}' in (log.read_text() if log.exists() else ''), 180.0)
+        for gap_s, node in kills:
+            time.sleep(gap_s)
+            pid = current_pid(log, node)
+            assert pid is not None and process.poll() is None
+            os.kill(pid, signal.SIGKILL)
+        out, _ = process.communicate(timeout=600)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    return process.returncode, out, log.read_text()
+
+
 @pytest.mark.parametrize(('nodes', 'gap_s'), [
     (('gpr', 'spindle_drive', 'orchestrator', 'sim_clock'), 7.0),
     (('master_robot', 'camera', 'inspector', 'slave_robot', 'feature_extractor', 'daq'), 4.0),
@@ -46,28 +70,9 @@ def wait_for(predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-de
 def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path, nodes: tuple[str, ...],
                                                  gap_s: float) -> None:
     run_dir = tmp_path / 'run'
-    command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', '14',
-               '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals',
-               '--campaign-id', 'chaos', '-o', str(run_dir), '--timeout', '500']
-    process = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
-    log = run_dir / 'cell.log'
-    killed = []
-    try:
-        assert wait_for(lambda: 'started campaign chaos' in (log.read_text() if log.exists() else ''), 180.0)
-        for node in nodes:
-            time.sleep(gap_s)
-            pid = current_pid(log, node)
-            assert pid is not None and process.poll() is None
-            os.kill(pid, signal.SIGKILL)
-            killed.append(node)
-        out, _ = process.communicate(timeout=600)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-    text = log.read_text()
-    assert process.returncode == 0, out[-4000:] + text[-4000:]
+    code, out, text = run_with_kills(run_dir, 'chaos', 14, [(gap_s, node) for node in nodes])
+    killed = list(nodes)
+    assert code == 0, out[-4000:] + text[-4000:]
     for node in killed:
         assert f'/cell/{node} exited with code -9' in text and f'respawned /cell/{node}' in text
     rows = read_holes_csv(run_dir / 'holes.csv')
@@ -147,25 +152,8 @@ def test_a_campaign_goes_on_through_a_killed_recorder(ros_domain: int, tmp_path:
     """The restarted recorder writes a bag of its own (bag_2); the killed one's is recovered at the end,
     and the hole records published while no recorder listened come to the new one (latched)."""
     run_dir = tmp_path / 'run'
-    command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', '12',
-               '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals',
-               '--campaign-id', 'recorder', '-o', str(run_dir), '--timeout', '500']
-    process = subprocess.Popen(command, env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True)
-    log = run_dir / 'cell.log'
-    try:
-        assert wait_for(lambda: 'started campaign recorder' in (log.read_text() if log.exists() else ''), 180.0)
-        time.sleep(8.0)
-        pid = current_pid(log, 'recorder')
-        assert pid is not None and process.poll() is None
-        os.kill(pid, signal.SIGKILL)
-        out, _ = process.communicate(timeout=600)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
-    text = log.read_text()
-    assert process.returncode == 0, out[-4000:] + text[-4000:]
+    code, out, text = run_with_kills(run_dir, 'recorder', 12, [(8.0, 'recorder')])
+    assert code == 0, out[-4000:] + text[-4000:]
     assert '/cell/recorder exited with code -9' in text and 'respawned /cell/recorder' in text
     assert 'bag was not closed: recovering it' in out, out[-3000:]
     assert (run_dir / 'bag' / 'metadata.yaml').exists() and (run_dir / 'bag_2' / 'metadata.yaml').exists()
