@@ -30,6 +30,8 @@ C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-valid
    are pooled too (a requested label tests the scale: the procedure asks by the std, not by the
    error). Measured (bench/active_learning_bench.py, seeds 0-4): the cross-validation alone fails
    20 of the 60 campaign checks, with the prior 11, with the prior and prequential scores 12.
+   The folds are independent fits: with a ``pool`` (gpr_service.fit_pool) they run in worker
+   processes while stage A and B fit the whole dataset here, with the same result.
 
 Predictions carry two standard deviations: ``std_f`` of the latent function (eq. 13, the part
 that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. The
