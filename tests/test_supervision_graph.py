@@ -40,8 +40,8 @@ def wait_for(predicate, timeout_s: float) -> bool:  # type: ignore[no-untyped-de
 
 
 def run_with_kills(run_dir: Path, campaign: str, holes: int, kills: list[tuple[float, str]]) -> tuple[int, str, str]:
-    """A 1-panel `cell run` whose nodes are killed (SIGKILL) once it started, each ``gap_s`` after the
-    last: its exit code, its output and its log."""
+    """A 1-panel `cell run` whose nodes are killed (SIGKILL) once it started, each of ``kills`` (gap in s,
+    node) that long after the one before: its exit code, its output and its log."""
     command = [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', str(holes),
                '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals',
                '--campaign-id', campaign, '-o', str(run_dir), '--timeout', '500']

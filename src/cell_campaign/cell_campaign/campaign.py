@@ -317,6 +317,22 @@ def _wait_recorder(probe: Any, namespace: str, timeout_s: float) -> None:
     probe.wait_until(subscribed, timeout_s, 'the recorder did not subscribe to the campaign topics')
 
 
+def _wait_respawned_recorder(launcher: Launcher, probe: Any, namespace: str, out: Callable[[str], None]) -> None:
+    """A recorder restarted near the end of the campaign: its respawn (the launcher's back-off) and its
+    subscriptions, so that the latched hole records reach its bag before the graph stops."""
+    deadline = time.monotonic() + 60.0
+    while any(r.name == f'{namespace}/recorder' and r.restarted_at is None for r in launcher.restarts):
+        if time.monotonic() > deadline:
+            out('[cell run] the recorder did not come back within 60 s: the last holes may be in no bag')
+            return
+        launcher.poll()
+        time.sleep(0.1)
+    try:
+        _wait_recorder(probe, namespace, 60.0)
+    except GraphTimeoutError as error:
+        out(f'[cell run] {error}: the last holes may be in no bag')
+
+
 def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.ReportParameters]:
     options.check()
     campaign_id = options.campaign_id or time.strftime('c%Y%m%d_%H%M%S')
@@ -379,19 +395,19 @@ def run_bags(run_dir: Path) -> list[Path]:
 def mend_bags(run_dir: Path, out: Callable[[str], None]) -> list[Path]:
     """The run's bags, each one a recorder did not close (killed, or killed with its launcher)
     recovered first: every message of its complete chunks."""
-    from cell_bag.errors import BagError  # noqa: PLC0415
+    from cell_bag.cli import next_free_name  # noqa: PLC0415
     from cell_bag.recover import recover  # noqa: PLC0415
     bags = []
     for bag in run_bags(run_dir):
+        if not (bag / 'metadata.yaml').exists() and not any(bag.glob('*.mcap')):
+            # A recorder killed before it wrote anything: nothing to recover, nothing to report.
+            aside = next_free_name(bag.with_name(f'{bag.name}.unusable'))
+            bag.rename(aside)
+            out(f'[cell run] {bag.name} holds no data file: left out (moved to {aside.name})')
+            continue
         if not (bag / 'metadata.yaml').exists():
             out(f'[cell run] {bag.name} was not closed: recovering it')
-            try:
-                out(recover(bag).summary())
-            except BagError as error:  # e.g. a recorder killed before it wrote anything
-                aside = bag.with_name(f'{bag.name}.unusable')
-                bag.rename(aside)
-                out(f'[cell run] {bag.name} left out (moved to {aside.name}): {error}')
-                continue
+            out(recover(bag).summary())
         bags.append(bag)
     return bags
 
@@ -583,6 +599,8 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
             _start(probe, namespace, StartCampaign.Request(campaign_id=campaign_id, resume=True), progress)
         state = progress.state
         if state is not None and state.campaign_id == campaign_id and state.state_name in FINAL_STATES:
+            if any(r.name == f'{namespace}/recorder' for r in launcher.restarts):
+                _wait_respawned_recorder(launcher, probe, namespace, out)
             _wait_records(holes_recorded, state.holes_done, out)
             return state
         over = time.monotonic() - began > options.timeout_s
@@ -689,11 +707,7 @@ def _write_record(run_dir: Path, namespace: str, parameters: report.ReportParame
         truths += bag_truths
     records = latest_per_hole(records)
     rows = hole_rows(records, truths)
-    steps: dict[str, tuple[int, float]] = {}
-    for bag in run_bags(run_dir):  # each start's orchestrator accounts for its own steps
-        for step, (calls, seconds) in read_step_times(bag, namespace).items():
-            before = steps.get(step, (0, 0.0))
-            steps[step] = (before[0] + calls, before[1] + seconds)
+    steps = read_step_times(run_bags(run_dir), namespace)  # each orchestrator accounts for its own steps
     parameters = dataclasses.replace(
         parameters, step_wall_s={k: v[1] for k, v in steps.items()}, step_calls={k: v[0] for k, v in steps.items()})
     report.write_holes_csv(run_dir / 'holes.csv', rows)

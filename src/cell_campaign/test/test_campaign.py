@@ -192,4 +192,30 @@ def test_a_bag_no_recorder_closed_is_recovered_and_one_that_cannot_be_is_set_asi
     assert [bag.name for bag in bags] == ['bag', 'bag_2'] == [bag.name for bag in run_bags(tmp_path)]
     assert (tmp_path / 'bag_2' / 'metadata.yaml').exists() and (tmp_path / 'bag_3.unusable').is_dir()
     assert any('bag_2 was not closed: recovering it' in line for line in lines)
-    assert any('bag_3 left out (moved to bag_3.unusable)' in line for line in lines), lines
+    assert any('bag_3 holds no data file: left out (moved to bag_3.unusable)' in line for line in lines), lines
+
+
+def test_step_times_count_each_orchestrator_once_across_bags(tmp_path: Path) -> None:
+    """Running totals: one orchestrator over two bags (a recorder restarted) counts once; a restarted
+    orchestrator's totals (they fall back) add to the earlier one's."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: PLC0415
+    from rclpy.serialization import serialize_message  # noqa: PLC0415
+
+    from cell_bag.layout import TopicInfo  # noqa: PLC0415
+    from cell_bag.writer import BagWriter  # noqa: PLC0415
+    from cell_campaign.run_records import read_step_times  # noqa: PLC0415
+
+    def reading(cuts: int, seconds: float) -> bytes:
+        status = DiagnosticStatus(name='/cell/orchestrator', values=[KeyValue(key='step cut',
+                                                                              value=f'{cuts} {seconds}')])
+        return serialize_message(DiagnosticArray(status=[status]))
+
+    bags = {'bag': [(2, 0.2), (5, 0.5)], 'bag_2': [(7, 0.7), (1, 0.1), (3, 0.3)]}  # a restart in bag_2
+    for name, readings in bags.items():
+        writer = BagWriter(tmp_path / name)
+        writer.add_topic(TopicInfo('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'))
+        for i, (cuts, seconds) in enumerate(readings):
+            writer.write('/diagnostics', reading(cuts, seconds), log_time_ns=i + 1)
+        writer.close()
+    calls, seconds = read_step_times([tmp_path / 'bag', tmp_path / 'bag_2'])['cut']
+    assert calls == 7 + 3 and seconds == pytest.approx(0.7 + 0.3)

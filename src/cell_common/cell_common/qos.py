@@ -12,7 +12,7 @@ SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=
 # One message per cut or hole (features, hole records) that its reader waits for: reliable, queued.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
 # The hole records, the campaign's result: queued as RECORD_QOS and latched, the last 100, so that a
-# recorder restarted after a crash (or a live view) gets those published while it was down.
+# recorder restarted after a crash gets those published while it was down (volatile readers match too).
 HOLE_RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

@@ -5,8 +5,9 @@ cross-validation folds: five fits that need nothing of one another nor of the fi
 dataset, some 60 % of a cold fit's time. Python threads do not run them side by side (a fit is
 mostly Python-side work under the GIL: two threads took 1.63 s for what one took in 1.68), so
 they go to processes. The node's own thread fits the whole dataset meanwhile and then takes back
-the folds no worker has begun (model.py's ``_Folds``), so a worker that is slow to start, or one
-fewer core, costs nothing but the parallelism.
+the folds still waiting for a worker (model.py's ``_Folds``), so a worker that is slow to start, or
+one fewer core, costs nothing but the parallelism; a worker that dies, only time (the pool starts
+again at the next cold fit and says so).
 
 Every result is the same wherever it is computed (same code, same seeds, a worker limits its
 threads as the node does): a campaign's decisions do not depend on this.
@@ -24,7 +25,10 @@ import os
 import signal
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
 
 from gpr_service.model import limit_threads
 
@@ -32,15 +36,42 @@ from gpr_service.model import limit_threads
 PARENT_CHECK_S = 0.5
 
 
-def make_fit_pool(processes: int, threads: int) -> ProcessPoolExecutor | None:
+class FitPool(Executor):
+    """A ``ProcessPoolExecutor`` of spawned workers that starts again when a worker died: the first
+    submit after that gets a new pool (``on_restart`` is told), the fits that were under way fall
+    back to the node's own process (model.py)."""
+
+    def __init__(self, processes: int, threads: int, on_restart: Callable[[str], None] | None = None) -> None:
+        self._processes, self._threads, self._on_restart = processes, threads, on_restart
+        self._pool = self._make()
+        self.restarts = 0
+
+    def _make(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context('spawn'),
+                                   initializer=_start_worker, initargs=(os.getpid(), self._threads))
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        try:
+            return self._pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool as error:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool, self.restarts = self._make(), self.restarts + 1
+            if self._on_restart is not None:
+                self._on_restart(f'a fit worker died ({error}): new workers started')
+            return self._pool.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
+def make_fit_pool(processes: int, threads: int, on_restart: Callable[[str], None] | None = None) -> FitPool | None:
     """A pool of ``processes`` workers (None for 0: everything in the node's own process)."""
     if processes <= 0:
         return None
-    return ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context('spawn'),
-                               initializer=_start_worker, initargs=(os.getpid(), threads))
+    return FitPool(processes, threads, on_restart)
 
 
-def warm_up(pool: ProcessPoolExecutor) -> None:
+def warm_up(pool: Executor) -> None:
     """Start the workers now (their imports take some 2 CPU s), not at the first cold fit."""
     pool.submit(os.getpid)
 

@@ -147,7 +147,8 @@ class Gpr(Node):
             'node; results are the same either way).', (0, 16), read_only=True))
         threads = int(self.get_parameter('threads').value)
         limit_threads(threads)
-        self._pool = make_fit_pool(int(self.get_parameter('calibration_processes').value), threads)
+        self._pool = make_fit_pool(int(self.get_parameter('calibration_processes').value), threads,
+                                   self.get_logger().warning)
         self._pool_started = False
 
         config_values = {field.name: self.get_parameter(field.name).value for field in fields(GprConfig)

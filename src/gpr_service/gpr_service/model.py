@@ -623,8 +623,13 @@ class GprModel:
         if select or self.size - state.hyper_size >= config.hyper_every:
             kind = 'cold' if cold else 'warm' if select else 'working'
             folds = self._folds(scaling) if cold else None  # under way in the pool meanwhile
-            hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling, rng=rng,
-                                                                  restarts=config.restarts, select=select)
+            try:
+                hyper_all, newly, selected, hyper_working = _stages(x, y, state, cold=cold, scaling=scaling,
+                                                                      rng=rng, restarts=config.restarts, select=select)
+            except BaseException:
+                if folds is not None:
+                    folds.cancel()
+                raise
             state.hyper_size = self.size
             if select:
                 state.selection_size = self.size
@@ -766,8 +771,10 @@ def fold_squares(fold: Fold) -> np.ndarray:
 
 
 class _Folds:
-    """The calibration's folds, handed to a pool at once; :meth:`result` computes here each one no
-    worker has begun (the last first) and waits for the rest. A broken pool costs only time."""
+    """The calibration's folds, handed to a pool at once; :meth:`result` computes here each one still
+    waiting in the pool (the last first; the pool hands a worker its next one ahead, which cannot be
+    taken back) and waits for the rest. A broken pool costs only time; :meth:`cancel` drops what a
+    failed fit leaves."""
 
     def __init__(self, jobs: list[Fold], pool: Executor | None) -> None:
         self._jobs = jobs
@@ -781,18 +788,27 @@ class _Folds:
     def result(self) -> tuple[float, int]:
         """The sum of the held-out squared z-scores and their count."""
         squares: list[np.ndarray | None] = [None] * len(self._jobs)
-        for index in reversed(range(len(self._jobs))):
-            future = self._futures[index]
-            if future is None or future.cancel():
-                squares[index] = fold_squares(self._jobs[index])
-        for index, future in enumerate(self._futures):
-            if squares[index] is None and future is not None:
-                try:
-                    squares[index] = future.result()
-                except BrokenExecutor:  # the worker died: the fold again, here
+        try:
+            for index in reversed(range(len(self._jobs))):
+                future = self._futures[index]
+                if future is None or future.cancel():
                     squares[index] = fold_squares(self._jobs[index])
+            for index, future in enumerate(self._futures):
+                if squares[index] is None and future is not None:
+                    try:
+                        squares[index] = future.result()
+                    except BrokenExecutor:  # the worker died: the fold again, here
+                        squares[index] = fold_squares(self._jobs[index])
+        finally:
+            self.cancel()
         every = np.concatenate([s for s in squares if s is not None])
         return float(every.sum()), int(every.size)
+
+    def cancel(self) -> None:
+        """Drop the folds still waiting in the pool (a fold under way runs to its end)."""
+        for future in self._futures:
+            if future is not None:
+                future.cancel()
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ import subprocess
 import sys
 import textwrap
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,7 +28,19 @@ def problem(n: int = 40, d: int = 20) -> tuple[np.ndarray, np.ndarray]:
     return x, 2.0 + 0.1 * np.sin(x[:, 3]) + 0.05 * x[:, 7] + 0.005 * rng.normal(size=n)
 
 
-def fit_with(pool: ProcessPoolExecutor | None) -> GprModel:
+class Counting(Executor):
+    """A pool that keeps the futures of what it was given."""
+
+    def __init__(self, pool: Executor) -> None:
+        self.pool, self.futures = pool, []  # type: ignore[var-annotated]
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Future[Any]:
+        future = self.pool.submit(fn, *args, **kwargs)
+        self.futures.append(future)
+        return future
+
+
+def fit_with(pool: Executor | None) -> GprModel:
     x, y = problem()
     model = GprModel('m', CONFIG)
     model.pool = pool
@@ -55,20 +68,28 @@ def same_fit(a: GprModel, b: GprModel) -> None:
 def test_folds_in_a_worker_give_the_fit_of_the_nodes_own_process(pool: ProcessPoolExecutor) -> None:
     assert make_fit_pool(0, threads=1) is None
     warm_up(pool)
+    pool.submit(os.getpid).result(timeout=60)  # the worker is up
     alone = fit_with(None)
     assert alone.last_report is not None and alone.last_report.cold and alone.state.cv_count
-    same_fit(fit_with(pool), alone)
+    counting = Counting(pool)
+    same_fit(fit_with(counting), alone)
+    assert len(counting.futures) == CONFIG.calibration_folds
+    # The pool hands its worker a fold and the next one at once: those two at least ran there.
+    assert sum(f.done() and not f.cancelled() for f in counting.futures) >= 2
 
 
-def test_a_worker_that_dies_costs_only_time(pool: ProcessPoolExecutor) -> None:
-    broken = make_fit_pool(1, threads=1)
+def test_a_worker_that_dies_costs_only_time() -> None:
+    told: list[str] = []
+    broken = make_fit_pool(1, threads=1, on_restart=told.append)
     assert broken is not None
     worker = broken.submit(os.getpid).result(timeout=60)
     os.kill(worker, signal.SIGKILL)
     time.sleep(0.5)
-    same_fit(fit_with(broken), fit_with(None))  # a broken pool: every fold here
+    same_fit(fit_with(broken), fit_with(None))  # a broken pool: started again, the same fit
+    assert broken.restarts == 1 and len(told) == 1 and 'a fit worker died' in told[0]
+    assert broken.submit(os.getpid).result(timeout=60) != worker
     broken.shutdown()
-    same_fit(fit_with(broken), fit_with(None))  # one shut down: likewise
+    same_fit(fit_with(broken), fit_with(None))  # one shut down: every fold here
 
 
 def test_a_worker_ends_when_its_node_is_killed(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -90,9 +111,12 @@ def test_a_worker_ends_when_its_node_is_killed(tmp_path) -> None:  # type: ignor
         node.stdout.close()
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline and os.path.exists(f'/proc/{worker}'):
-        with open(f'/proc/{worker}/stat') as stat:
-            if stat.read().rsplit(')', 1)[1].split()[0] == 'Z':  # ended, not yet reaped
-                break
+        try:
+            with open(f'/proc/{worker}/stat') as stat:
+                if stat.read().rsplit(')', 1)[1].split()[0] == 'Z':  # ended, not yet reaped
+                    break
+        except FileNotFoundError:  # reaped meanwhile
+            break
         time.sleep(0.1)
     else:
         if os.path.exists(f'/proc/{worker}'):
