@@ -79,6 +79,17 @@ class BlockingCalls:
         requests that are safe to repeat, such as queries): a server may answer a new client before
         its response writer has matched the client's reader, and that answer is lost.
         """
+        return self.send(service_type, name, request, timeout_s, interrupted=interrupted,
+                         resend_after_s=resend_after_s)()
+
+    def send(self, service_type: Any, name: str, request: Any, timeout_s: float = 10.0, *,
+             interrupted: Callable[[], bool] | None = None,
+             resend_after_s: float | None = None) -> Callable[[], Any]:
+        """Send a request now; the returned ``wait()`` blocks until its response and returns it.
+
+        For a caller with other work to do meanwhile: the request is on its way when this returns,
+        and ``timeout_s`` bounds everything from now (the wait raises as ``call`` does).
+        """
         key = (service_type, name)
         client, fresh = self._client(self._service_clients, key, lambda: self.node.create_client(service_type, name))
         deadline = time.monotonic() + timeout_s
@@ -90,22 +101,28 @@ class BlockingCalls:
         # The reply writer as DDS names it (rr/<service>Reply, Fast DDS and Cyclone DDS alike).
         alive = self._same_server(client.service_is_ready, 'rr' + self.node.resolve_service_name(name) + 'Reply',
                                   name, no_mangle=True)
-        while True:
-            future = client.call_async(request)
-            attempt_end = deadline if resend_after_s is None else min(deadline, time.monotonic() + resend_after_s)
-            try:
-                return self.wait_future(future, attempt_end, what, interrupted, alive)
-            except PeerLostError:
-                client.remove_pending_request(future)
-                self._unsettled.add(key)  # its successor must discover this client first
-                raise
-            except GraphTimeoutError:
-                client.remove_pending_request(future)
-                if time.monotonic() >= deadline:
+        sent = (client.call_async(request), time.monotonic())
+
+        def wait() -> Any:
+            nonlocal sent
+            while True:
+                future, sent_at = sent
+                attempt_end = deadline if resend_after_s is None else min(deadline, sent_at + resend_after_s)
+                try:
+                    return self.wait_future(future, attempt_end, what, interrupted, alive)
+                except PeerLostError:
+                    client.remove_pending_request(future)
+                    self._unsettled.add(key)  # its successor must discover this client first
                     raise
-            except CellError:
-                client.remove_pending_request(future)
-                raise
+                except GraphTimeoutError:
+                    client.remove_pending_request(future)
+                    if time.monotonic() >= deadline:
+                        raise
+                except CellError:
+                    client.remove_pending_request(future)
+                    raise
+                sent = (client.call_async(request), time.monotonic())
+        return wait
 
     def run_action(self, action_type: Any, name: str, goal: Any, timeout_s: float = 30.0, *,
                    feedback: list[Any] | None = None, interrupted: Callable[[], bool] | None = None) -> Any:

@@ -41,14 +41,16 @@ and drops arrays of megabytes for every image).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any
+from typing import Any, NoReturn
 
 import rclpy
 from rclpy.context import Context
@@ -124,8 +126,13 @@ def keep_freed_memory() -> bool:
 
 
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
-             make_executor: Callable[[], Executor] = single_threaded_executor) -> None:
-    """``rclpy.init``, build the node, spin it with a new executor, and always clean up."""
+             make_executor: Callable[[], Executor] = single_threaded_executor, *,
+             exit_at_once: bool = False) -> None:
+    """``rclpy.init``, build the node, spin it with a new executor, and always clean up.
+
+    ``exit_at_once``: once cleaned up, end the process without the interpreter's finalisation
+    (:func:`exit_now`), for a node that keeps nothing for its exit.
+    """
     _watch_launcher()
     rclpy.init(args=args)
     node: Node | None = None
@@ -148,6 +155,21 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # also drops a KeyboardInterrupt still pending
         _clean_up(executor, node)
+    if exit_at_once:
+        exit_now()
+
+
+def exit_now(code: int = 0) -> NoReturn:
+    """End the process now: stdout and stderr flushed, no atexit handlers, no module teardown.
+
+    A node that imported torch and GPyTorch spends some 0.8 s tearing them down at a normal exit
+    (and joins its fit worker, which tears down its own); a campaign stops its nodes one by one.
+    Only for a node whose state is on disk before it exits (the gpr saves at every Train).
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
 
 
 def _shut_down_within(timeout_s: float) -> bool:

@@ -206,3 +206,30 @@ def test_freed_memory_is_kept_so_new_arrays_do_not_fault_their_pages_in() -> Non
     # 7680 pages: glibc's default gives them back when freed and faults them in again.
     assert faults('default') > 1000
     assert faults('keep') < 100
+
+
+EXITS_AT_ONCE = """
+import atexit, sys
+import rclpy
+from rclpy.node import Node
+from cell_common.node_main import run_node
+class Stops(Node):
+    def __init__(self):
+        super().__init__('exits_at_once')
+        self.create_timer(0.01, rclpy.shutdown)  # as a shutdown by signal: the spin ends
+atexit.register(print, 'the interpreter finalised')
+print('spun', end='')  # buffered: exit_now flushes it
+run_node(Stops, [], exit_at_once=sys.argv[1] == 'yes')
+"""
+
+
+@pytest.mark.parametrize('at_once', [True, False])
+def test_a_node_that_exits_at_once_skips_the_finalisation_and_loses_no_output(at_once: bool) -> None:
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    done = subprocess.run([sys.executable, '-c', EXITS_AT_ONCE, 'yes' if at_once else 'no'], capture_output=True,
+                          text=True, check=False, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith('spun')
+    assert ('the interpreter finalised' in done.stdout) is not at_once

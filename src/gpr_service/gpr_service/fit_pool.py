@@ -14,12 +14,14 @@ threads as the node does): a campaign's decisions do not depend on this.
 
 A worker is started with ``spawn`` (a fresh interpreter: forking a process that runs DDS threads
 is not safe) when the pool is first used, and lives as long as its node: it ignores SIGINT (the
-node stops it) and ends itself within a second of its node's death (a SIGKILLed node's
-``ProcessPoolExecutor`` worker otherwise lives on, as an orphan, for ever).
+node stops it) and ends itself within ``PARENT_CHECK_S`` of its node's death (a SIGKILLed node's
+``ProcessPoolExecutor`` worker otherwise lives on, as an orphan, for ever), without the
+interpreter's teardown.
 """
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing
 import os
 import signal
@@ -33,7 +35,7 @@ from typing import Any
 from gpr_service.model import limit_threads
 
 # How often a worker checks that its node is alive, s.
-PARENT_CHECK_S = 0.5
+PARENT_CHECK_S = 0.1
 
 
 class FitPool(Executor):
@@ -79,6 +81,9 @@ def warm_up(pool: Executor) -> None:
 def _start_worker(parent_pid: int, threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     limit_threads(threads)
+    # A worker has nothing to finalise, and tearing torch down took 0.8 s, during which the node's
+    # launcher waited for the output pipe the worker shares with it: the first atexit step ends it.
+    atexit.register(os._exit, 0)
     threading.Thread(target=_end_with, args=(parent_pid,), name='parent-watch', daemon=True).start()
 
 

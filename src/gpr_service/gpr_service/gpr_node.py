@@ -367,4 +367,5 @@ class Gpr(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(Gpr, args, lambda: threaded_executor(num_threads=4))
+    # Its models are on disk after every Train; its fit worker ends with it (gpr_service.fit_pool).
+    run_node(Gpr, args, lambda: threaded_executor(num_threads=4), exit_at_once=True)

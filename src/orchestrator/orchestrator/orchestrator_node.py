@@ -22,10 +22,12 @@ calls the node's clients, timeouts and feature cache, and the node owns the port
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -241,35 +243,47 @@ class RosCellPort:
             return Measurement(False, reason=measurement.reason or result.message)
         return Measurement(True, float(measurement.depth_mm))
 
-    def _gpr(self, step: str, service_type: Any, name: str, request: Any, *, retryable: bool) -> Any:
+    def _gpr(self, step: str, service_type: Any, name: str, request: Any, *, retryable: bool) -> Callable[[], Any]:
+        """Send a GPR request now; the returned function waits for its (successful) response."""
+        with self._gpr_errors(step):
+            wait = self.calls.send(service_type, name, request, self._timeout('gpr_timeout_s'),
+                                   interrupted=lambda: self.control.abort_requested)
+
+        def answer() -> Any:
+            with self._gpr_errors(step):
+                response = wait()
+            if not response.success:
+                raise StepError(step, response.message, retryable=retryable)
+            return response
+        return answer
+
+    @staticmethod
+    @contextlib.contextmanager
+    def _gpr_errors(step: str) -> Iterator[None]:
         try:
-            response = self.calls.call(service_type, name, request, self._timeout('gpr_timeout_s'),
-                                       interrupted=lambda: self.control.abort_requested)
+            yield
         except CallInterruptedError as error:
             raise AbortRequestedError(str(error)) from error
         except GraphTimeoutError as error:
             raise StepError(step, str(error), retryable=True) from error
-        if not response.success:
-            raise StepError(step, response.message, retryable=retryable)
-        return response
 
     def predict(self, model: int, features: Features) -> Prediction:
         request = GprPredict.Request(model_name=MODEL_NAMES[model], num_features=len(features.values),
                                      features=list(features.values), feature_names=list(features.names))
-        response = self._gpr('predict', GprPredict, 'gpr/predict', request, retryable=True)
+        response = self._gpr('predict', GprPredict, 'gpr/predict', request, retryable=True)()
         return Prediction(float(response.mean[0]), float(response.std_f[0]), float(response.std_y[0]),
                           int(response.dataset_size))
 
-    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> Callable[[], int]:
         request = GprTrain.Request(model_name=MODEL_NAMES[model], sample_ids=[sample_id],
                                    num_features=len(features.values), features=list(features.values),
                                    targets=[depth_mm], feature_names=list(features.names), defer_fit=not fit)
-        response = self._gpr('train', GprTrain, 'gpr/train', request, retryable=False)
-        return int(response.dataset_size)
+        answer = self._gpr('train', GprTrain, 'gpr/train', request, retryable=False)
+        return lambda: int(answer().dataset_size)
 
     def reset_models(self) -> None:
         for name in MODEL_NAMES.values():
-            self._gpr('reset', GprReset, 'gpr/reset', GprReset.Request(model_name=name), retryable=True)
+            self._gpr('reset', GprReset, 'gpr/reset', GprReset.Request(model_name=name), retryable=True)()
 
     def make_safe(self) -> None:
         """Spindle home (a running cut canceled), pressure foot released, pivot at the tool."""

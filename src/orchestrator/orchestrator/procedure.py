@@ -11,8 +11,11 @@ size, every cut is inspected and added (table 2 lines 4-8; the rows are added wi
 until the initial size is reached, then the model is fitted). Afterwards the model predicts;
 the cut is inspected when the prediction's standard deviation (``decision_std``, below) exceeds
 theta (lines 15-17), and every inspected cut with valid signals is added and the model refitted
-before its next prediction (lines 11-13, 18): the gpr service's Train refits before it answers.
-Otherwise the error is estimated from the prediction (line 20). A cut whose signals are not
+before its next prediction (lines 11-13, 18): the gpr service's Train refits before it answers,
+and the procedure waits for that answer before the model's next Predict or Train (and at the
+campaign's end), not at once: the cell moves on to its next cut while the model fits (the wait
+is the ``train_answer`` step of the timings; a lost answer sends the Train again, which a
+model that holds the row answers without a change). Otherwise the error is estimated from the prediction (line 20). A cut whose signals are not
 valid cannot be predicted: it is inspected and never added. A third cut (T3 = T2 - E2) is
 offered when the hole is shallow by more than delta; it has no model and is always inspected.
 
@@ -254,7 +257,11 @@ class CellPort(Protocol):
     def features(self, record_id: str) -> Features: ...
     def inspect(self, capture_id: str) -> Measurement: ...
     def predict(self, model: int, features: Features) -> Prediction: ...
-    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int: ...
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float,
+              fit: bool) -> Callable[[], int]:
+        """Send a Train; the returned function waits for its answer and returns the dataset size."""
+        ...
+
     def reset_models(self) -> None: ...
     def make_safe(self) -> None: ...
 
@@ -401,6 +408,14 @@ class Control:
                 raise AbortRequestedError('abort requested')
 
 
+@dataclasses.dataclass(frozen=True)
+class _Training:
+    """A Train sent and not yet answered: the wait for its answer, and its arguments to send it again."""
+
+    answer: Callable[[], int]
+    train: tuple[int, str, Features, float, bool]
+
+
 class _ManualInspectionError(Exception):
     """The hole cannot go on without a person (the detail names why)."""
 
@@ -448,6 +463,7 @@ class Procedure:
         self.timings: dict[str, tuple[int, float]] = {}
         self._status = Status(State.IDLE)
         self._current: HoleResult | None = None  # the hole in progress
+        self._training: dict[int, _Training] = {}  # each model's Train not answered yet
 
     # -- the campaign
 
@@ -474,6 +490,8 @@ class Procedure:
                     continue
                 result = self._hole(panel, hole, progress.get((panel, hole), _HoleProgress()), resumed=resume)
                 self._finish_hole(result)
+            for model in list(self._training):
+                self._trained(model)
             self.outcome = RunOutcome.DONE
             self._set(State.DONE, panel=0, hole=0, cut=0)
         except AbortRequestedError:
@@ -541,6 +559,9 @@ class Procedure:
 
     def _stop_safely(self, verdict: Verdict, detail: str) -> None:
         """Leave the cell safe; the hole in progress (if any) is recorded with ``verdict``."""
+        if self._training:  # sent, so the gpr learns them all the same; their answers are not awaited
+            self._log(f'stopping before the answer of the Train of model(s) {sorted(self._training)}')
+            self._training.clear()
         try:
             self.port.make_safe()
         except (StepError, AbortRequestedError) as error:
@@ -744,6 +765,7 @@ class Procedure:
         """PREDICT (table 2 line 15-16): True when the model is sure enough to skip the inspection."""
         if not model:
             return False
+        self._trained(model)  # the prediction comes from the fit of every label so far
         record.threshold_mm = self.config.theta_mm(model)
         record.dataset_size = self.dataset_size[model]
         if self.dataset_size[model] < self.config.initial_dataset_size or not features.valid:
@@ -773,11 +795,37 @@ class Procedure:
         record.error_mm = measurement.depth_mm - record.nominal_mm
         if model and features.valid:
             self._enter(State.LEARN)
+            self._trained(model)
             fit = self.dataset_size[model] + 1 >= self.config.initial_dataset_size
             label = measurement.depth_mm - (record.target_mm if self.config.model_target == 'offset' else 0.0)
-            self.dataset_size[model] = self._call(f'train model {model}', self.port.train, model,
-                                                  record.record_id, features, label, fit)
+            train = (model, record.record_id, features, label, fit)
+            answer = self._call(f'train model {model}', self.port.train, *train)
+            # The cell moves on while the model fits: its answer is awaited when the model is next used.
+            self._training[model] = _Training(answer, train)
+            self.dataset_size[model] += 1
             record.added_to_dataset = True
+
+    def _trained(self, model: int) -> None:
+        """Wait for the answer of the model's Train in flight, if any (sent again if it was lost)."""
+        training = self._training.pop(model, None)
+        if training is None:
+            return
+        began = time.monotonic()
+        try:
+            size = training.answer()
+        except StepError as error:
+            if not error.retryable:
+                raise FaultError(f'train model {model}: {error}') from error
+            self._log(f'train model {model}: {error}; retrying')
+
+            def train(*args: Any) -> int:  # sent again and answered: a Train of rows held changes nothing
+                return self.port.train(*args)()
+            size = self._call(f'train model {model}', train, *training.train)
+        finally:
+            self._account('train_answer', began)
+        if size != self.dataset_size[model]:
+            self._log(f'model {model} holds {size} rows where {self.dataset_size[model]} were counted')
+            self.dataset_size[model] = size
 
     def _inspect(self, record_id: str, *, attempts: int, evaluation: bool) -> Measurement:
         """Pivot to the camera, measure (repeating an invalid one), pivot back."""

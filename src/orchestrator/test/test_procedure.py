@@ -118,12 +118,18 @@ class FakeCell:
         return Prediction(features.values[0] + self.prediction_error_mm, std_f, math.hypot(std_f, 0.03),
                           len(self.datasets[model]))
 
-    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float,
+              fit: bool) -> Callable[[], int]:
         self._enter('train', model, sample_id, fit)
-        self.targets.append(depth_mm)
-        assert sample_id not in self.datasets[model]
-        self.datasets[model].append(sample_id)
-        return len(self.datasets[model])
+        if sample_id not in self.datasets[model]:  # a Train sent again after a lost answer
+            self.targets.append(depth_mm)
+            self.datasets[model].append(sample_id)
+        size = len(self.datasets[model])
+
+        def answer() -> int:  # its own call in the log: when the procedure waited for it
+            self._enter('train_answer', model, sample_id)
+            return size
+        return answer
 
     def reset_models(self) -> None:
         self._enter('reset_models')
@@ -188,13 +194,60 @@ def test_the_threshold_decides_both_ways_and_an_inspected_cut_refits_before_the_
     estimated = predicted[1].cuts[0]
     assert estimated.error_estimated and estimated.error_mm == pytest.approx(estimated.predicted_depth_mm - D1)
     assert math.isnan(estimated.measured_depth_mm)
-    # Every Train of model 1 after the initial phase refits (fit=True) before its next Predict.
-    sequence = [call for call in cell.calls if call[0] in ('train', 'predict') and call[1] == 1]
-    after_initial = sequence[3:]
+    # Every Train of model 1 after the initial phase refits (fit=True) and is answered before its
+    # next Predict.
+    sequence = [call for call in cell.calls if call[0] in ('train', 'train_answer', 'predict') and call[1] == 1]
+    after_initial = sequence[6:]
     for index, call in enumerate(after_initial):
         if call[0] == 'train':
-            assert call[3] is True and after_initial[index + 1][0] == 'predict'
+            assert call[3] is True and [c[0] for c in after_initial[index + 1:index + 3]] == ['train_answer', 'predict']
     assert procedure.inspections == {1: 5, 2: 4}
+
+
+def test_the_cell_moves_on_while_a_model_fits_and_the_model_answers_only_from_every_label() -> None:
+    unsure = {(1, 0), (2, 1)}
+    cell = FakeCell(std=lambda model, index: 0.08 if (model, index) in unsure else 0.05)
+    procedure, _, records = run(cell, count=7, protocol='production')
+    assert procedure.outcome == 'done'
+    names = cell.names()
+    trains = [i for i, name in enumerate(names) if name == 'train']
+    assert len(trains) == 3 + 3 + 2 and names.count('train_answer') == len(trains)
+    for index in trains:  # the next cut or hole begins before the Train's answer is awaited
+        assert names[index + 1] in ('clamp', 'move_to_hole'), names[index:index + 3]
+    for model in (1, 2):
+        sent, answered = 0, 0
+        for call in cell.calls:
+            if call[0] == 'train' and call[1] == model:
+                assert sent == answered, 'a Train sent before the previous one of its model was answered'
+                sent += 1
+            elif call[0] == 'train_answer' and call[1] == model:
+                answered += 1
+            elif call[0] == 'predict' and call[1] == model:
+                assert sent == answered, f'model {model} predicted before its Train was answered'
+    assert procedure.dataset_size == {1: 4, 2: 4}
+    assert [cut.dataset_size for cut in records[4].cuts] == [4, 3]
+    # Both models' last Trains are answered before the campaign is done.
+    initial_only = FakeCell()
+    run(initial_only, count=3)
+    assert initial_only.calls[-3:] == [('train', 2, 'c1_p01_h03_c2', True), ('train_answer', 1, 'c1_p01_h03_c1'),
+                                       ('train_answer', 2, 'c1_p01_h03_c2')]
+
+
+def test_a_train_answer_lost_is_sent_again_and_one_refused_faults_the_campaign() -> None:
+    cell = FakeCell()
+    cell.failures['train_answer'] = [StepError('train', 'the server of gpr/train died during the call',
+                                               retryable=True)]
+    procedure, _, records = run(cell, count=4)
+    assert procedure.outcome == 'done' and len(records) == 4
+    assert cell.names().count('train') == 3 + 3 + 1 and cell.datasets[1] == [f'c1_p01_h{h:02d}_c1' for h in (1, 2, 3)]
+    assert procedure.dataset_size == {1: 3, 2: 3}
+
+    refused = FakeCell()
+    refused.failures['train_answer'] = [StepError('train', 'the rows were added but the fit failed',
+                                                  retryable=False)]
+    procedure, _, records = run(refused, count=4)
+    assert procedure.outcome == 'fault' and 'train model 1: ' in procedure.fault_reason
+    assert 'the fit failed' in procedure.fault_reason and refused.names()[-1] == 'make_safe'
 
 
 def test_the_second_target_corrects_the_first_error_with_the_same_perturbation() -> None:

@@ -92,14 +92,17 @@ class InProcessModels:
         return Prediction(float(answer.mean[0]), float(answer.std_f[0]), float(answer.std_y[0]),
                           int(answer.dataset_size))
 
-    def train(self, model: int, sample_id: str, features: Features, depth_mm: float, fit: bool) -> int:
+    def train(self, model: int, sample_id: str, features: Features, depth_mm: float,
+              fit: bool) -> Callable[[], int]:
+        """Train at once (in this process); the answer is the dataset size."""
         from gpr_service.model import GprError  # noqa: PLC0415
         try:
             self.models[model].train([sample_id], np.array(features.values), [depth_mm], list(features.names),
                                      defer_fit=not fit)
         except GprError as error:
             raise StepError('train', str(error), retryable=False) from error
-        return int(self.models[model].size)
+        size = int(self.models[model].size)
+        return lambda: size
 
 
 class ReplayPort(InProcessModels):
