@@ -35,6 +35,9 @@ A node started by the cell's launcher gets SIGTERM from the kernel when the laun
 by SIGKILL); should it still be alive ``ORPHAN_GRACE_S`` later (seen once: a spindle_drive that
 went on spinning), it ends itself with ``os._exit``, so that no node outlives its launcher.
 
+With ``exit_at_once`` (every node of the cell) the process ends by ``os._exit`` once cleaned up,
+without the interpreter's teardown of its modules (:func:`exit_now`).
+
 :func:`keep_freed_memory` makes a node keep the memory it frees (the camera calls it: it makes
 and drops arrays of megabytes for every image).
 """
@@ -162,9 +165,11 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
 def exit_now(code: int = 0) -> NoReturn:
     """End the process now: stdout and stderr flushed, no atexit handlers, no module teardown.
 
-    A node that imported torch and GPyTorch spends some 0.8 s tearing them down at a normal exit
-    (and joins its fit worker, which tears down its own); a campaign stops its nodes one by one.
-    Only for a node whose state is on disk before it exits (the gpr saves at every Train).
+    A normal exit tears every module down: 0.15-0.25 s for a node of the cell, 0.8 s for the gpr's
+    torch and GPyTorch (and as long again for its fit worker, whose output pipe the launcher waits
+    on), and a campaign stops its nodes one by one. Only for a node that keeps nothing for its exit:
+    the cell's nodes write what must outlive them as it happens (the journals fsync'ed, the clock's
+    time file by pwrite, the robots' state by rename, the gpr's models at every Train).
     """
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):

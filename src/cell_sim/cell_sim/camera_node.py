@@ -223,4 +223,4 @@ class Camera(Node):
 
 def main(args: list[str] | None = None) -> None:
     keep_freed_memory()  # a render makes a dozen arrays of megabytes: no page faults for each anew
-    run_node(Camera, args, threaded_executor)
+    run_node(Camera, args, threaded_executor, exit_at_once=True)

@@ -216,4 +216,4 @@ class Daq(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(Daq, args)
+    run_node(Daq, args, exit_at_once=True)

@@ -167,4 +167,4 @@ class MasterRobot(RobotBase):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(MasterRobot, args, threaded_executor)
+    run_node(MasterRobot, args, threaded_executor, exit_at_once=True)

@@ -218,4 +218,4 @@ class SimClock(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(SimClock, args)
+    run_node(SimClock, args, exit_at_once=True)

@@ -55,4 +55,4 @@ class SlaveRobot(RobotBase):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(SlaveRobot, args, threaded_executor)
+    run_node(SlaveRobot, args, threaded_executor, exit_at_once=True)

@@ -246,4 +246,4 @@ def _phase(phases: Timeline, t: float) -> str:
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(SpindleDrive, args, threaded_executor)
+    run_node(SpindleDrive, args, threaded_executor, exit_at_once=True)

@@ -256,4 +256,4 @@ class Inspector(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(Inspector, args)
+    run_node(Inspector, args, exit_at_once=True)

@@ -162,4 +162,4 @@ class FeatureExtractor(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(FeatureExtractor, args)
+    run_node(FeatureExtractor, args, exit_at_once=True)

@@ -564,4 +564,4 @@ class Orchestrator(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node(Orchestrator, args)
+    run_node(Orchestrator, args, exit_at_once=True)
