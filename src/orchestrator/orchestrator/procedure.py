@@ -15,9 +15,10 @@ before its next prediction (lines 11-13, 18): the gpr service's Train refits bef
 and the procedure waits for that answer before the model's next Predict or Train (and at the
 campaign's end), not at once: the cell moves on to its next cut while the model fits (the wait
 is the ``train_answer`` step of the timings; a lost answer sends the Train again, which a
-model that holds the row answers without a change). Otherwise the error is estimated from the prediction (line 20). A cut whose signals are not
-valid cannot be predicted: it is inspected and never added. A third cut (T3 = T2 - E2) is
-offered when the hole is shallow by more than delta; it has no model and is always inspected.
+model that holds the row answers without a change). Otherwise the error is estimated from the
+prediction (line 20). A cut whose signals are not valid cannot be predicted: it is inspected
+and never added. A third cut (T3 = T2 - E2) is offered when the hole is shallow by more than
+delta; it has no model and is always inspected.
 
 What a model predicts is the depth its cut reaches, in mm, with the commanded target as its
 prior mean (``model_target='offset'``): it learns Y_n - T_n (the systematic error B_i plus the
