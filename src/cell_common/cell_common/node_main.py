@@ -56,6 +56,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any, NoReturn
 
 import rclpy
+from rclpy.action import ActionClient, ActionServer
 from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -218,9 +219,20 @@ def _destroy_context() -> None:
         context.destroy()
 
 
+def _destroy_actions(node: Node) -> None:
+    """Destroy the node's action servers and clients, which rclpy's ``destroy_node`` leaves to the
+    garbage collector: they hold the node's handle, and with it the DDS participant, whose goodbye
+    (``_destroy_context``) then waited for the interpreter's teardown. A node ended by
+    :func:`exit_now` without them stayed listed in the graph until its lease ran out."""
+    for waitable in list(node.waitables):
+        if isinstance(waitable, (ActionServer, ActionClient)):
+            waitable.destroy()
+
+
 def _clean_up(executor: Executor | None, node: Node | None) -> None:
     """Shut down executor, node and context; each step is idempotent, so an interrupted one is redone."""
     for step in (_wake_sleepers, executor.shutdown if executor is not None else None,
+                 (lambda: _destroy_actions(node)) if node is not None else None,
                  node.destroy_node if node is not None else None,
                  rclpy.try_shutdown, _destroy_context):
         while step is not None:
