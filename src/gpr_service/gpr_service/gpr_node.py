@@ -81,6 +81,8 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
      (1e-6, 1e6)),
     ('variance_scale_prior_rows', 'Weight of that prior, in squared z-scores (0: the cross-validation alone).',
      (0.0, 1e6)),
+    ('variance_scale_prior_exponent', 'How that prior falls with a cold fit\'s rows: the scale at n rows is '
+     'variance_scale_prior * (n / 43) ** -exponent (0: the same at every size).', (-10.0, 10.0)),
 ]
 
 

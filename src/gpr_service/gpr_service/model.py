@@ -24,7 +24,10 @@ C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-valid
    training rmse 0.016 mm, held out 0.053 mm), which neither the marginal likelihood nor an
    in-sample leave-one-out sees. The cross-validated z-scores are pooled with a prior from the
    cell's history (``variance_scale_prior``, worth ``variance_scale_prior_rows`` of them): 43 rows
-   fix the scale only to a factor of about 1.4, the scale a process needs varies by less. With
+   fix the scale only to a factor of about 1.4, the scale a process needs varies by less. The
+   scale needed falls as a fit has more panels behind it (about as rows ** -0.22 over seeds 20-39,
+   bench/calibration_bench.py ``--trained-panels``); ``variance_scale_prior_exponent`` lets the
+   prior fall so (an option: held-out figures at 300 rows better, the campaign checks worse). With
    ``prequential_calibration`` (an option, not the default)
    every row a Train adds is first scored against the fit that predicted it, and those z-scores
    are pooled too (a requested label tests the scale: the procedure asks by the std, not by the
@@ -94,6 +97,8 @@ LOG_LENGTHSCALE_BOUNDS = (math.log(1e-2), math.log(1e4))
 LOG_OUTPUTSCALE_BOUNDS = (math.log(1e-3), math.log(1e2))
 LENGTHSCALE_PRIOR_SCALE = math.sqrt(3.0)
 LOG_NOISE_BOUNDS = (math.log(1e-12), math.log(4.0))  # above the floor, standardised units
+# The size of the first fits the variance-scale prior was measured on (panel 1 of earlier campaigns).
+PRIOR_REFERENCE_ROWS = 43
 
 
 class GprError(ValueError):
@@ -127,6 +132,10 @@ class GprConfig:
     # 100 rows give the history about two thirds of the weight at the first fit, less as rows come.
     variance_scale_prior: float = 2.68
     variance_scale_prior_rows: float = 100.0
+    # How the history's scale falls as a cold fit has more rows: the prior at n rows is
+    # variance_scale_prior * (n / PRIOR_REFERENCE_ROWS) ** -variance_scale_prior_exponent (0: the
+    # same at every size).
+    variance_scale_prior_exponent: float = 0.0
     warm_maxiter: int = 12
     working_warm_maxiter: int = 30
     cold_maxiter: int = 300
@@ -151,6 +160,10 @@ class GprConfig:
     # A label is a depth (or a depth error) in mm: one beyond this is a unit or sign mistake.
     max_abs_target_mm: float = 100.0
 
+    def variance_scale_prior_at(self, rows: int) -> float:
+        """The history's variance scale for a cold fit of ``rows`` rows."""
+        return self.variance_scale_prior * (max(rows, 1) / PRIOR_REFERENCE_ROWS) ** -self.variance_scale_prior_exponent
+
     def __post_init__(self) -> None:
         checks = [
             (self.min_feature_subset >= 1, 'min_feature_subset must be >= 1'),
@@ -168,6 +181,7 @@ class GprConfig:
             (self.calibration_folds == 0 or self.calibration_folds >= 2, 'calibration_folds must be 0 or >= 2'),
             (0 < self.variance_scale_prior < math.inf and 0 <= self.variance_scale_prior_rows < math.inf,
              'variance_scale_prior must be finite and > 0, variance_scale_prior_rows finite and >= 0'),
+            (math.isfinite(self.variance_scale_prior_exponent), 'variance_scale_prior_exponent must be finite'),
             (self.max_dataset_rows >= self.min_fit_samples, 'max_dataset_rows must be >= min_fit_samples'),
             (self.max_predict_rows >= 1, 'max_predict_rows must be >= 1'),
             (self.max_abs_target_mm > 0.0, 'max_abs_target_mm must be > 0'),
@@ -639,13 +653,7 @@ class GprModel:
                                                                state.hyper_working)
         if cold:
             state.cv_squares, state.cv_count = folds.result() if folds is not None else (0.0, 0)
-        prior_rows = config.variance_scale_prior_rows
-        count = state.cv_count + state.prequential_count + prior_rows
-        if state.cv_count + state.prequential_count:
-            variance_scale = (state.cv_squares + state.prequential_squares
-                              + prior_rows * config.variance_scale_prior) / count
-        else:  # too few rows to calibrate, or a model saved before the sums were kept
-            variance_scale = 1.0 if cold else state.variance_scale
+        variance_scale = self._variance_scale(cold)
         fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,
                           y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=scaling.floor,
                           version=self.version + 1, variance_scale=variance_scale)
@@ -660,6 +668,16 @@ class GprModel:
                                      overlap, fitted.log_marginal_likelihood, fitted.noise_std_mm, variance_scale,
                                      kind)
         return self.last_report
+
+    def _variance_scale(self, cold: bool) -> float:
+        """The calibration's z-scores pooled with the history's prior for the last cold fit's size."""
+        config, state = self.config, self.state
+        if not state.cv_count + state.prequential_count:  # too few rows, or a model saved before the sums
+            return 1.0 if cold else state.variance_scale
+        prior_rows = config.variance_scale_prior_rows
+        prior = config.variance_scale_prior_at(self.size if cold else state.cold_size)
+        return ((state.cv_squares + state.prequential_squares + prior_rows * prior)
+                / (state.cv_count + state.prequential_count + prior_rows))
 
     def _folds(self, scaling: _Scaling) -> _Folds | None:
         """The calibration's cross-validation, begun (None with too few rows).

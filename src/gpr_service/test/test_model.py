@@ -15,6 +15,7 @@ from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
 from gpr_service.model import (
     DTYPE,
+    PRIOR_REFERENCE_ROWS,
     FittedGp,
     GprConfig,
     GprError,
@@ -225,6 +226,24 @@ def test_the_variance_scale_prior_counts_as_so_many_rows_beside_the_cross_valida
         float(before.std_y[0]) * math.sqrt(with_prior.fitted.variance_scale / cv_scale), rel=1e-9)
     with pytest.raises(ValueError, match='variance_scale_prior'):
         GprConfig(variance_scale_prior=0.0)
+
+
+def test_the_variance_scale_prior_falls_with_the_cold_fits_size_by_its_exponent() -> None:
+    config = GprConfig(variance_scale_prior=9.0, variance_scale_prior_exponent=0.5)
+    assert config.variance_scale_prior_at(PRIOR_REFERENCE_ROWS) == pytest.approx(9.0)
+    assert config.variance_scale_prior_at(4 * PRIOR_REFERENCE_ROWS) == pytest.approx(4.5)
+    alone = fitted_model()  # 60 rows
+    falling = fitted_model(variance_scale_prior=9.0, variance_scale_prior_rows=60.0, variance_scale_prior_exponent=0.5)
+    assert falling.fitted is not None
+    assert falling.fitted.variance_scale == pytest.approx(
+        (alone.state.cv_squares + 60 * 9.0 * (60 / PRIOR_REFERENCE_ROWS) ** -0.5) / 120)
+    # A warm refit keeps the prior of the last cold fit's size (the cross-validation's rows).
+    scale = falling.fitted.variance_scale
+    x, y = sparse_problem(61, 30, (3, 11, 17))
+    report = falling.train(['s60'], x[60], y[60:], names(30))
+    assert report is not None and not report.cold and report.variance_scale == pytest.approx(scale)
+    with pytest.raises(ValueError, match='variance_scale_prior_exponent'):
+        GprConfig(variance_scale_prior_exponent=math.inf)
 
 
 def test_a_repeated_train_is_answered_without_change_and_a_conflicting_one_refused() -> None:
