@@ -50,7 +50,7 @@ from cell_common.qos import LATCHED_QOS
 
 from . import store
 from .fit_pool import make_fit_pool, warm_up
-from .model import GprConfig, GprError, GprModel, limit_threads
+from .model import PRIOR_REFERENCE_ROWS, GprConfig, GprError, GprModel, limit_threads
 
 # Model parameters: (name, default, description, range). Defaults are GprConfig's.
 DEFAULTS = GprConfig()
@@ -82,7 +82,7 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
     ('variance_scale_prior_rows', 'Weight of that prior, in squared z-scores (0: the cross-validation alone).',
      (0.0, 1e6)),
     ('variance_scale_prior_exponent', 'How that prior falls with a cold fit\'s rows: the scale at n rows is '
-     'variance_scale_prior * (n / 43) ** -exponent (0: the same at every size).', (-10.0, 10.0)),
+     f'variance_scale_prior * (n / {PRIOR_REFERENCE_ROWS}) ** -exponent (0: the same at every size).', (-10.0, 10.0)),
 ]
 
 
