@@ -22,7 +22,7 @@ of its fall with the rows, ``needed ~ a * (rows / 43) ** -b`` (GprConfig's
 ``variance_scale_prior_exponent``).
 
 Run: tools/in_workspace.sh python bench/calibration_bench.py [--seeds 0,1,2,3,4] [--jobs 2]
-     [--gpr KEY=VALUE] [--trained-panels 1]
+     [--gpr KEY=VALUE] [--trained-panels 1] [--scenario FILE]
 """
 
 from __future__ import annotations
@@ -45,9 +45,11 @@ from orchestrator.procedure import ProcedureConfig
 THETA_MM = ProcedureConfig().theta1_mm
 
 
-def seed_figures(seed: int, gpr: dict[str, Any], trained_panels: list[int]) -> list[dict[str, Any]]:
+def seed_figures(seed: int, gpr: dict[str, Any], trained_panels: list[int],
+                 scenario_path: str | None = None) -> list[dict[str, Any]]:
     limit_threads(1)
-    holes = [h for h in simulate_campaign(load_scenario(None, overrides={'seed': seed}), seed=seed) if h.usable]
+    scenario = load_scenario(scenario_path, overrides={'seed': seed})
+    holes = [h for h in simulate_campaign(scenario, seed=seed) if h.usable]
     panel = np.array([h.panel for h in holes])
     names = feature_names()
     rows = []
@@ -103,12 +105,14 @@ def main() -> None:
     parser.add_argument('--jobs', type=int, default=2, help='seeds at once (one core each)')
     parser.add_argument('--gpr', action='append', default=[], metavar='KEY=VALUE')
     parser.add_argument('--trained-panels', default='1', help='fit on panels 1..K for each K (comma separated)')
+    parser.add_argument('--scenario', default=None, help='a scenario file merged over the default')
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(',')]
     trained = [int(k) for k in args.trained_panels.split(',')]
     gpr = overrides(GprConfig(), args.gpr)
     with concurrent.futures.ProcessPoolExecutor(max(1, args.jobs)) as pool:
-        rows = [row for rows in pool.map(seed_figures, seeds, [gpr] * len(seeds), [trained] * len(seeds))
+        rows = [row for rows in pool.map(seed_figures, seeds, [gpr] * len(seeds), [trained] * len(seeds),
+                                         [args.scenario] * len(seeds))
                 for row in rows]
     print(f'{"seed":>4} {"model":>5} {"panels":>6} {"rows":>4} {"estimated":>9} {"needed":>6} {"ratio":>5} '
           f'{"cov 2sd":>7} {"std_y>theta: estimated":>22} {"needed":>6}')
@@ -127,7 +131,7 @@ def main() -> None:
           f'sd {summary["log_ratio_sd"]:.2f} '
           f'(43 Gaussian residuals alone: 0.22); the needed scale: median {summary["needed_median"]:.2f}, '
           f'sd of its log across seeds and models {summary["log_needed_sd"]:.2f}')
-    print(json.dumps({'seeds': seeds, 'gpr': gpr, **summary, 'rows': rows}))
+    print(json.dumps({'seeds': seeds, 'scenario': args.scenario, 'gpr': gpr, **summary, 'rows': rows}))
 
 
 if __name__ == '__main__':

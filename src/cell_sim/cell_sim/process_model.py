@@ -126,6 +126,10 @@ class ProcessModel:
         rng = np.random.default_rng([scenario.seed, 1])
         self._panel_offsets_mm = rng.normal(0.0, scenario.errors.panel_offset_std_mm,
                                             size=scenario.layout.panels + 1)
+        # A stream of its own, so the panel offsets above stay those of a scenario without batches.
+        batches = np.random.default_rng([scenario.seed, 8])
+        self._panel_stiffness = batches.normal(0.0, scenario.errors.panel_stiffness_std,
+                                               size=scenario.layout.panels + 1)
 
     def site(self, panel: int, hole: int) -> HoleSite:
         """The hole ``hole`` (1-based, row by row) of ``panel`` (1-based)."""
@@ -194,7 +198,8 @@ class ProcessModel:
         # spring-back; the rest of the spring-back (resin, fibre angle) no signal sees.
         local = np.random.default_rng([self.scenario.seed, site.panel, site.hole, 7])
         springback_hole = float(local.normal(0.0, errors.springback_hole_std_mm))
-        stiffness = float(np.clip(local.normal(0.0, errors.stiffness_std) + condition.stiffness_offset, -0.5, 0.5))
+        stiffness = float(np.clip(local.normal(0.0, errors.stiffness_std) + condition.stiffness_offset
+                                  + self._panel_stiffness[site.panel], -0.5, 0.5))
         springback_mm = max(0.0, float(errors.springback_mean_mm + springback_hole
                                        + errors.springback_per_stiffness_mm * stiffness
                                        + hidden.normal(0.0, errors.springback_std_mm)))

@@ -99,6 +99,9 @@ class Errors:
     # energy and AE of the cut and how far the cone springs back (0: uniform material).
     stiffness_std: float = dataclasses.field(default=0.0, metadata=_range(0.0, 0.5))
     springback_per_stiffness_mm: float = dataclasses.field(default=0.0, metadata=_range(0.0, 5.0))
+    # The panel's material batch (cure, fibre volume fraction): a stiffness offset of its own for
+    # every panel, drawn once per campaign, beside any ``panel_conditions`` offset (0: none).
+    panel_stiffness_std: float = dataclasses.field(default=0.0, metadata=_range(0.0, 0.5))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -80,6 +80,7 @@ errors:                            # depth reached Y = T + B_i + L_n + Q_n (+ N_
   cone_contact_std_mm: 0.01        # where a later cut touches the cone of the previous one, std
   stiffness_std: 0.06              # the local laminate's stiffness relative to nominal, std by hole
   springback_per_stiffness_mm: 0.7 # spring-back per unit relative stiffness, mm
+  panel_stiffness_std: 0.0         # the panel's material batch: a stiffness offset per panel, std
 
 dynamics:                          # robot structure as the accelerometers see it
   mode_frequency_hz: 28.0          # first structural mode at nominal compliance, Hz

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cell_sim.process_model import CellWorld, ProcessModel
+from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.scenario import load_scenario
 
 D1, D2, SIGMA_P, TOLERANCE = 2.0, 2.74, 0.25, 0.2
@@ -121,6 +121,22 @@ def test_the_drifted_batch_is_stiffer_and_springs_back_more() -> None:
         return float(np.mean([model.cut(model.site(panel, h), 1, 2.0, engage_depth_mm=0.0).springback_mm
                               for h in range(1, 45)]))
     assert mean_springback(5) > mean_springback(4) + 0.04
+
+
+def test_material_batches_give_each_panel_a_stiffness_of_its_own_and_change_nothing_else() -> None:
+    batches = ProcessModel(load_scenario(overrides={'errors': {'panel_stiffness_std': 0.05}}))
+    plain = ProcessModel(load_scenario())
+    def cuts(model: ProcessModel, panel: int) -> list[CutOutcome]:
+        return [model.cut(model.site(panel, h), 1, 2.0, engage_depth_mm=0.0) for h in range(1, 45)]
+    # AE = batch factor x (1 + stiffness): a panel's batch adds one shift to every hole's stiffness.
+    shifts = [np.mean([b.ae_factor - a.ae_factor for a, b in zip(cuts(plain, p), cuts(batches, p), strict=True)])
+              for p in range(1, 8)]
+    assert 0.02 < np.std(shifts) < 0.1
+    for panel in (1, 4):
+        for a, b in zip(cuts(plain, panel), cuts(batches, panel), strict=True):
+            # The same panel shift for every hole of a panel; every draw but the stiffness's the same.
+            assert b.ae_factor - a.ae_factor == pytest.approx(shifts[panel - 1], abs=1e-9)
+            assert (b.random_mm, b.systematic_mm, b.signal_seed) == (a.random_mm, a.systematic_mm, a.signal_seed)
 
 
 def test_bad_signal_fraction_is_what_the_scenario_says() -> None:
