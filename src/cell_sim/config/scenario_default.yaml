@@ -45,6 +45,7 @@ process:                           # the machining parameters and the feed drive
 # | S: spring-back, stiffness part | elastic recovery of the cone: a stiffer, fibre-rich laminate recovers more | 0.7 x stiffness (stiffness 0.06 std by hole: 0.042 std) | the cut's specific energy (power over removal rate: the stiffer laminate takes more energy per mm^3) and the AE level; the same for the hole's cuts |
 # | S: spring-back, the rest      | resin, fibre angle, and from cut to cut          | mean 0.08; 0.025 std by hole, 0.008 by cut | none (the signals see where the tip went, not where the cone settles) |
 # | batch (panel_conditions)      | a stiffer material batch (panel 5)              | stiffness +0.10: spring-back +0.07 | energy x1.1 x1.1, AE x1.3 x1.1: the specific energy and the AE level show it |
+# | batch of every panel (off)    | cure, fibre volume fraction of each panel's laminate | stiffness 0 std / panel (0.05: spring-back 0.035) | as the laminate's stiffness: specific energy and AE |
 # | N_r: re-clamp                 | the foot re-seats between cuts                  | 0.010 std          | the contact stroke of the later cut |
 # | contact jitter (not a depth)  | the pilot hole's edge: chamfer, burr, resin     | 0.025 std (cut 1), 0.01 (later) | blurs the contact stroke: where cutting starts is not where the surface is |
 # | camera gauge (a reading)      | rim rounding, resin, fraying of the CFRP rim    | 0.024 std radial = 0.020 depth | none (the paper's +-0.05 mm); repeated images of one cut share it |
