@@ -47,9 +47,9 @@ from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
 from cell_bringup.testing import reserve_domain_id
 from cell_campaign.report import read_holes_csv
+from cell_common.capture_ids import record_id
 from cell_common.qos import LATCHED_QOS
 from gpr_service import store
-from orchestrator.procedure import record_id
 
 # Each node of the cell, and the state of the campaign it is killed in ('' any).
 TARGETS = {'spindle_drive': 'CUT', 'camera': 'INSPECT', 'inspector': 'INSPECT', 'gpr': 'LEARN',

@@ -20,8 +20,8 @@ from cell_bag.reader import BagReader
 from cell_bringup.ament import find_executable
 from cell_bringup.process import child_environment
 from cell_campaign.report import read_holes_csv
+from cell_common.capture_ids import record_id
 from gpr_service import store
-from orchestrator.procedure import record_id
 
 
 def current_pid(log: Path, node: str) -> int | None:

@@ -68,7 +68,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from cell_common.capture_ids import capture_id
+from cell_common.capture_ids import capture_id, record_id
 from orchestrator.errors import AbortRequestedError, CutLostError, FaultError, JournalError, StepError
 from orchestrator.journal import Journal
 
@@ -212,11 +212,6 @@ def perturbation_mm(seed: int, panel: int, hole: int, sigma_p_mm: float, limit_s
 def decision_std_mm(config: ProcedureConfig, record: CutRecord) -> float:
     """The predictive std that the threshold rule compares with theta (NaN: no prediction)."""
     return record.predicted_std_y_mm if config.decision_std == 'y' else record.predicted_std_f_mm
-
-
-def record_id(campaign_id: str, panel: int, hole: int, cut: int) -> str:
-    """The acquisition record (and training sample) id of a cut, e.g. ``c1_p02_h13_c1``."""
-    return f'{campaign_id}_p{panel:02d}_h{hole:02d}_c{cut}'
 
 
 # -- what the procedure gets from the cell

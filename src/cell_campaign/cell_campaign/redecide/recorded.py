@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import re
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -19,9 +18,6 @@ from orchestrator.procedure import (
     ProcedureConfig,
     Verdict,
 )
-
-# A record id: <campaign>_p<panel>_h<hole>_c<cut>, then _eval for an evaluation measurement, _r<n> for a retry.
-RECORD_ID = re.compile(r'^(?P<base>.*_p(?P<panel>\d+)_h(?P<hole>\d+)_c(?P<cut>\d+))(?:_eval|_r\d+)*$')
 
 
 class RedecideError(CellError):

@@ -42,7 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from cell_campaign.redecide.recorded import RECORD_ID, RecordedCampaign, RecordedCut, RedecideError
+from cell_campaign.redecide.recorded import RecordedCampaign, RecordedCut, RedecideError
+from cell_common.capture_ids import cut_place
 from orchestrator.errors import StepError
 from orchestrator.procedure import (
     MIN_FEATURE_SUBSET,
@@ -129,10 +130,10 @@ class ReplayPort(InProcessModels):
         return self._base(panel, hole, cut).reached_mm + self.shift_mm(panel, hole, cut)
 
     def _place(self, record_id: str) -> tuple[int, int, int]:
-        match = RECORD_ID.match(record_id)
-        if match is None:
+        place = cut_place(record_id)
+        if place is None:
             raise StepError('replay', f'not a record id: {record_id!r}', retryable=False)
-        return int(match['panel']), int(match['hole']), int(match['cut'])
+        return place[1:]
 
     def features(self, record_id: str) -> Features:
         panel, hole, cut = self._place(record_id)
