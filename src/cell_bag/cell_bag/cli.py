@@ -128,6 +128,7 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
                 print(f'[cell bag record] subscribed to {topic}', flush=True)
             if ros.stop.wait(0.5):
                 break
+        recorder.drain()  # what the subscriptions hold when the stop came
     finally:
         ros.close()
         writer.close()

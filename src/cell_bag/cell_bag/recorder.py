@@ -20,6 +20,7 @@ the subscription matched are not counted as lost.
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, cast
@@ -125,6 +126,21 @@ class Recorder:
                     count.lost += sequence - count.last_sequence - 1
                 if count.last_sequence is None or sequence > count.last_sequence:
                     count.last_sequence = sequence
+
+    def written(self) -> int:
+        with self._lock:
+            return sum(count.written for count in self.counts.values())
+
+    def drain(self, *, quiet_s: float = 0.2, bound_s: float = 2.0) -> None:
+        """Return once nothing new has been written for ``quiet_s`` (or after ``bound_s``), the
+        executor still spinning: a stop asked for while the last messages wait in the subscriptions'
+        queues, or are on their way, takes them into the bag first."""
+        began = last_change = time.monotonic()
+        written = self.written()
+        while (now := time.monotonic()) - last_change < quiet_s and now - began < bound_s:
+            time.sleep(0.02)
+            if (count := self.written()) != written:
+                written, last_change = count, time.monotonic()
 
     def report(self) -> str:
         width = max((len(t) for t in self.counts), default=5)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -79,3 +81,35 @@ def test_gaps_in_the_publishers_sequence_numbers_are_counted_as_lost(tmp_path: P
     report = recorder.report()
     assert '/one' in report and 'not counted (several publishers)' in report
     assert BagReader(tmp_path / 'bag').metadata['message_count'] == 8
+
+
+def test_a_stop_takes_what_is_still_coming_before_the_bag_closes(tmp_path: Path) -> None:
+    node = FakeNode({'/one': 1})
+    writer = BagWriter(tmp_path / 'bag')
+    recorder = Recorder(node, writer, Selection(all=True))  # type: ignore[arg-type]
+    recorder.discover()
+    data = serialize_message(String(data='x'))
+
+    def publish(count: int, every_s: float) -> None:
+        for sequence in range(1, count + 1):
+            time.sleep(every_s)
+            node.callbacks['/one'](data, {'received_timestamp': sequence, 'source_timestamp': sequence,
+                                          'publication_sequence_number': sequence})
+
+    # Messages still arriving for 0.4 s after the stop: the drain waits for them, then 0.2 s of quiet.
+    arriving = threading.Thread(target=publish, args=(20, 0.02))
+    began = time.monotonic()
+    arriving.start()
+    recorder.drain(quiet_s=0.2, bound_s=5.0)
+    waited = time.monotonic() - began
+    assert recorder.written() == 20  # every one in before the drain returned
+    arriving.join()
+    assert 0.55 < waited < 2.0
+    # A stream that never pauses ends the drain at its bound.
+    endless = threading.Thread(target=publish, args=(100, 0.01))
+    began = time.monotonic()
+    endless.start()
+    recorder.drain(quiet_s=0.2, bound_s=0.3)
+    assert time.monotonic() - began < 0.6
+    endless.join()
+    writer.close()

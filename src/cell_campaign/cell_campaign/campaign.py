@@ -444,15 +444,15 @@ RECORDS_WAIT_S = 10.0
 
 
 def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Callable[[str], None]) -> None:
-    """Stop the graph only once the hole records are out: this process has them all, and the recorder,
-    subscribed alike, a moment later (a run on a loaded machine once lost its last record)."""
+    """Stop the graph only once this process has every hole record. The recorder, subscribed alike,
+    may take the last a moment later (a run on a loaded machine once lost its last record): it stops
+    after every other node and drains its subscriptions before it closes the bag (cell_bag.recorder)."""
     give_up = time.monotonic() + RECORDS_WAIT_S
     while len(holes_recorded) < holes_done and time.monotonic() < give_up:
         time.sleep(0.05)
     if len(holes_recorded) < holes_done:
         out(f'[cell run] only {len(holes_recorded)} of {holes_done} hole records arrived within '
             f'{RECORDS_WAIT_S:g} s')
-    time.sleep(1.0)
 
 
 class CpuMeter:
