@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import tempfile
 import threading
@@ -26,16 +25,10 @@ from typing import Any
 
 from cell_bringup.ament import find_executable
 from cell_bringup.process import child_environment
-from cell_bringup.testing import reserve_domain_id
+from cell_bringup.testing import free_port, reserve_domain_id
 from cell_view.ws_client import ClientError, FoxgloveClient
 
 TARGET_IDLE_CORE_PCT = 5.0
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(('127.0.0.1', 0))
-        return int(probe.getsockname()[1])
 
 
 def watch_everything(url: str, stop: threading.Event, counts: dict[str, float]) -> None:

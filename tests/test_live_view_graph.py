@@ -10,7 +10,6 @@ while a client watches it (what keeps an unwatched live view cheap).
 from __future__ import annotations
 
 import re
-import socket
 import time
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,7 @@ from typing import Any
 import pytest
 
 from cell_bringup.graph import GraphProbe
-from cell_bringup.testing import CellCommand
+from cell_bringup.testing import CellCommand, free_port
 from cell_campaign.report import read_holes_csv
 from cell_view.scene import HoleState
 from cell_view.ws_client import ClientError, FoxgloveClient
@@ -26,12 +25,6 @@ from cell_view.ws_client import ClientError, FoxgloveClient
 IMAGE = '/cell/camera/image'
 WATCHED = [IMAGE, '/view/tf', '/view/scene', '/view/cuts', '/view/cell']
 HOLES = 14
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(('127.0.0.1', 0))
-        return int(probe.getsockname()[1])
 
 
 def wait_for_log(log: Path, pattern: str, timeout_s: float) -> re.Match[str]:

@@ -20,6 +20,7 @@ import fcntl
 import os
 import pathlib
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -82,6 +83,13 @@ def reserve_domain_id(lock_dir: pathlib.Path = LOCK_DIR) -> Iterator[int]:
                 os.environ[key] = value
         fcntl.flock(held, fcntl.LOCK_UN)
         held.close()
+
+
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 that nothing listens on now (for a live view of a test's own)."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return int(probe.getsockname()[1])
 
 
 def _describe(result: StopResult, output: str) -> str:
