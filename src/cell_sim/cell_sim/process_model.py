@@ -200,6 +200,8 @@ class ProcessModel:
         springback_hole = float(local.normal(0.0, errors.springback_hole_std_mm))
         stiffness = float(np.clip(local.normal(0.0, errors.stiffness_std) + condition.stiffness_offset
                                   + self._panel_stiffness[site.panel], -0.5, 0.5))
+        # The draw above is scaled, not redrawn: without a spread every draw stays the same.
+        random_mm *= 1.0 + errors.random_spread_per_stiffness * abs(stiffness)
         springback_mm = max(0.0, float(errors.springback_mean_mm + springback_hole
                                        + errors.springback_per_stiffness_mm * stiffness
                                        + hidden.normal(0.0, errors.springback_std_mm)))

@@ -102,6 +102,9 @@ class Errors:
     # The panel's material batch (cure, fibre volume fraction): a stiffness offset of its own for
     # every panel, drawn once per campaign, beside any ``panel_conditions`` offset (0: none).
     panel_stiffness_std: float = dataclasses.field(default=0.0, metadata=_range(0.0, 0.5))
+    # A laminate far from nominal (resin-starved or resin-rich) cuts less predictably: the random
+    # error's std grows by this much per unit of |relative stiffness| (0: the same at every hole).
+    random_spread_per_stiffness: float = dataclasses.field(default=0.0, metadata=_range(0.0, 100.0))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -139,6 +139,19 @@ def test_material_batches_give_each_panel_a_stiffness_of_its_own_and_change_noth
             assert (b.random_mm, b.systematic_mm, b.signal_seed) == (a.random_mm, a.systematic_mm, a.signal_seed)
 
 
+def test_an_off_nominal_laminate_cuts_less_predictably_when_the_scenario_says_so() -> None:
+    spread = ProcessModel(load_scenario(overrides={'errors': {'random_spread_per_stiffness': 10.0}}))
+    plain = ProcessModel(load_scenario())
+    for panel, hole in ((2, 3), (4, 17), (5, 40)):
+        a = plain.cut(plain.site(panel, hole), 1, 2.0, engage_depth_mm=0.0)
+        b = spread.cut(spread.site(panel, hole), 1, 2.0, engage_depth_mm=0.0)
+        # The same draw, scaled by 1 + 10 |stiffness| (the stiffness is seen as the AE's factor).
+        stiffness = a.ae_factor / plain.scenario.condition(panel).ae_factor - 1.0
+        assert b.random_mm == pytest.approx(a.random_mm * (1.0 + 10.0 * abs(stiffness)), rel=1e-9)
+        assert (b.ae_factor, b.systematic_mm, b.contact_stroke_mm) == (a.ae_factor, a.systematic_mm,
+                                                                       a.contact_stroke_mm)
+
+
 def test_bad_signal_fraction_is_what_the_scenario_says() -> None:
     model = ProcessModel(load_scenario(overrides={'signals': {'bad_signal_fraction': 0.2}}))
     kinds = [model.cut(model.site(p, h), c, 2.0, engage_depth_mm=0.0).bad_signal_kind
