@@ -96,15 +96,16 @@ def test_a_stop_takes_what_is_still_coming_before_the_bag_closes(tmp_path: Path)
             node.callbacks['/one'](data, {'received_timestamp': sequence, 'source_timestamp': sequence,
                                           'publication_sequence_number': sequence})
 
-    # Messages still arriving for 0.4 s after the stop: the drain waits for them, then 0.2 s of quiet.
+    # Messages still arriving for 0.4 s after the stop: the drain waits for them, then for its quiet
+    # (0.5 s here, so that a loaded machine's late wake-up of the sender is not taken for the end).
     arriving = threading.Thread(target=publish, args=(20, 0.02))
     began = time.monotonic()
     arriving.start()
-    recorder.drain(quiet_s=0.2, bound_s=5.0)
+    recorder.drain(quiet_s=0.5, bound_s=5.0)
     waited = time.monotonic() - began
     assert recorder.written() == 20  # every one in before the drain returned
     arriving.join()
-    assert 0.55 < waited < 2.0
+    assert 0.85 < waited < 3.0
     # A stream that never pauses ends the drain at its bound.
     endless = threading.Thread(target=publish, args=(100, 0.01))
     began = time.monotonic()
