@@ -3,7 +3,8 @@
 Interfaces (relative to the node's namespace):
 
 - ``~/state`` (cell_msgs/CellState, latched, on every change) and ``~/hole_records``
-  (cell_msgs/HoleRecord, reliable, one per finished hole); ``/diagnostics`` once a wall second;
+  (cell_msgs/HoleRecord, reliable, one per finished hole); ``/diagnostics`` once a wall second
+  and before a final state (the step totals of the report);
 - services ``~/start`` (cell_msgs/StartCampaign), ``~/pause``, ``~/resume`` and ``~/abort``
   (std_srvs/Trigger);
 - clients of ``master_robot/move_to_hole``, ``slave_robot/move_to_hole``, ``master_robot/clamp``,
@@ -390,6 +391,10 @@ class Orchestrator(Node):
 
     def _publish_status(self, status: Status) -> None:
         self._status = status
+        if status.state in (State.DONE, State.FAULT, State.ABORTED):
+            # The final step totals go out before the final state that ends a `cell run`, not up
+            # to a second later with the timer's next reading, which the stopped graph would miss.
+            self._publish_diagnostics()
         message = CellState(
             state=int(status.state), state_name=status.state.name, campaign_id=status.campaign_id,
             panel=status.panel, hole=status.hole, cut=status.cut, holes_done=status.holes_done,
