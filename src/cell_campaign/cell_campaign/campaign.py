@@ -444,15 +444,19 @@ RECORDS_WAIT_S = 10.0
 
 
 def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Callable[[str], None]) -> None:
-    """Stop the graph only once this process has every hole record. The recorder, subscribed alike,
-    may take the last a moment later (a run on a loaded machine once lost its last record): it stops
-    after every other node and drains its subscriptions before it closes the bag (cell_bag.recorder)."""
+    """Stop the graph only once the hole records are out: this process has them all, and the recorder,
+    subscribed alike, a moment later (a run on a loaded machine once lost its last record). The
+    second is needed also for a respawned recorder: its subscription is matched before the records'
+    latched history reaches it, and the orchestrator, which holds that history, stops before the
+    recorder does. (The recorder's drain on its stop takes only what reached it; a wait for every
+    reader's acknowledgement in the orchestrator would be the exact form of this wait.)"""
     give_up = time.monotonic() + RECORDS_WAIT_S
     while len(holes_recorded) < holes_done and time.monotonic() < give_up:
         time.sleep(0.05)
     if len(holes_recorded) < holes_done:
         out(f'[cell run] only {len(holes_recorded)} of {holes_done} hole records arrived within '
             f'{RECORDS_WAIT_S:g} s')
+    time.sleep(1.0)
 
 
 class CpuMeter:
