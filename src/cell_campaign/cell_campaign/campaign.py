@@ -44,10 +44,10 @@ from cell_sim.scenario import ScenarioError, load_scenario
 from gpr_service.model import GprConfig
 from orchestrator.errors import JournalError
 from orchestrator.journal import Journal
-from orchestrator.procedure import HOLES_PER_PANEL, PAPER, PROTOCOLS, State, Verdict
+from orchestrator.procedure import FINAL_STATES, HOLES_PER_PANEL, PAPER, PROTOCOLS, State, Verdict
 
 VERDICTS = {int(v): v.label for v in Verdict}
-FINAL_STATES = frozenset(s.name for s in (State.DONE, State.FAULT, State.ABORTED))  # CellState.state_name
+FINAL_STATE_NAMES = frozenset(s.name for s in FINAL_STATES)  # CellState.state_name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -602,7 +602,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
             progress.state = None
             _start(probe, namespace, StartCampaign.Request(campaign_id=campaign_id, resume=True), progress)
         state = progress.state
-        if state is not None and state.campaign_id == campaign_id and state.state_name in FINAL_STATES:
+        if state is not None and state.campaign_id == campaign_id and state.state_name in FINAL_STATE_NAMES:
             if any(r.name == f'{namespace}/recorder' for r in launcher.restarts):
                 _wait_respawned_recorder(launcher, probe, namespace, out)
             _wait_records(holes_recorded, state.holes_done, out)
@@ -678,7 +678,7 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
             signal.signal(signum, handler)
         log.close()
     code = 0 if final is not None and final.state_name == State.DONE.name else 1
-    if final is not None and final.state_name == 'FAULT':
+    if final is not None and final.state_name == State.FAULT.name:
         out(f'[cell run] the campaign faulted: {final.fault_reason}')
     for result in results:
         if not result.clean:

@@ -202,11 +202,17 @@ class ProcessModel:
                                   + self._panel_stiffness[site.panel], -0.5, 0.5))
         # The draw above is scaled, not redrawn: without a spread every draw stays the same.
         random_mm *= 1.0 + errors.random_spread_per_stiffness * abs(stiffness)
+        # A local defect's scatter is a random material effect of its own (its own stream again).
+        severity = self.defect_severity(site)
+        if severity > 0.0:
+            defect = np.random.default_rng([self.scenario.seed, site.panel, site.hole, cut, 10])
+            random_mm += float(defect.normal(0.0, errors.defect_depth_std_mm * severity))
         springback_mm = max(0.0, float(errors.springback_mean_mm + springback_hole
                                        + errors.springback_per_stiffness_mm * stiffness
                                        + hidden.normal(0.0, errors.springback_std_mm)))
-        energy_factor = condition.energy_factor * variation * (1.0 + stiffness)
-        ae_factor = condition.ae_factor * (1.0 + stiffness)
+        energy_factor = (condition.energy_factor * variation * (1.0 + stiffness)
+                         * (1.0 - errors.defect_energy * severity))
+        ae_factor = condition.ae_factor * (1.0 + stiffness) * (1.0 + errors.defect_ae * severity)
         contact_std = errors.pilot_edge_std_mm if engage_depth_mm <= 0.0 else errors.cone_contact_std_mm
         contact_mm = float(hidden.normal(0.0, contact_std))
         tip_depth = target_mm + systematic_mm + load_mm + random_mm + reclamp_mm
@@ -221,6 +227,14 @@ class ProcessModel:
             # load and the material terms act only once it cuts.
             contact_stroke_mm=engage_depth_mm + contact_mm - systematic_mm - reclamp_mm,
             springback_mm=max(0.0, min(springback_mm, tip_depth - engage_depth_mm)))
+
+    def defect_severity(self, site: HoleSite) -> float:
+        """How bad the hole's local defect is, 0 (none) to 1: the same for all its cuts."""
+        errors = self.scenario.errors
+        if errors.defect_fraction <= 0.0:
+            return 0.0
+        rng = np.random.default_rng([self.scenario.seed, site.panel, site.hole, 9])
+        return float(rng.uniform(0.0, 1.0)) if rng.random() < errors.defect_fraction else 0.0
 
     def rim_offset_mm(self, site: HoleSite, cut: int) -> float:
         """How far outside the cone's geometric edge the rim a camera sees lies after ``cut``, mm.

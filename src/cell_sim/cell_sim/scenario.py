@@ -105,6 +105,14 @@ class Errors:
     # A laminate far from nominal (resin-starved or resin-rich) cuts less predictably: the random
     # error's std grows by this much per unit of |relative stiffness| (0: the same at every hole).
     random_spread_per_stiffness: float = dataclasses.field(default=0.0, metadata=_range(0.0, 100.0))
+    # Local defects (porosity, a resin pocket, an inner delamination) at a fraction of the holes: the
+    # unsupported plies give under the cone, so each cut's depth scatters by ``defect_depth_std_mm``
+    # x the defect's severity (0..1, uniform), and the voids take less energy and the unsupported
+    # fibres break louder: energy x (1 - ``defect_energy`` x severity), AE x (1 + ``defect_ae`` x severity).
+    defect_fraction: float = dataclasses.field(default=0.0, metadata=_range(0.0, 1.0))
+    defect_depth_std_mm: float = dataclasses.field(default=0.0, metadata=_range(0.0, 0.5))
+    defect_energy: float = dataclasses.field(default=0.0, metadata=_range(0.0, 0.9))
+    defect_ae: float = dataclasses.field(default=0.0, metadata=_range(0.0, 5.0))
 
 
 @dataclasses.dataclass(frozen=True)

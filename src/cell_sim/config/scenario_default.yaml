@@ -47,6 +47,7 @@ process:                           # the machining parameters and the feed drive
 # | batch (panel_conditions)      | a stiffer material batch (panel 5)              | stiffness +0.10: spring-back +0.07 | energy x1.1 x1.1, AE x1.3 x1.1: the specific energy and the AE level show it |
 # | batch of every panel (off)    | cure, fibre volume fraction of each panel's laminate | stiffness 0 std / panel (0.05: spring-back 0.035) | as the laminate's stiffness: specific energy and AE |
 # | Q's spread with the laminate (off) | an off-nominal laminate (resin-starved or rich) cuts less predictably | Q std x (1 + 0 x abs(stiffness)) | its size none; the stiffness it grows with, as above |
+# | Q: local defect (off)         | porosity, a resin pocket, an inner delamination at a fraction of the holes: unsupported plies give under the cone | 0 std x severity (0..1), at 0 of the holes | its size none; that it is there: less energy per mm^3, louder AE (x (1 - 0 s), x (1 + 0 s)) |
 # | N_r: re-clamp                 | the foot re-seats between cuts                  | 0.010 std          | the contact stroke of the later cut |
 # | contact jitter (not a depth)  | the pilot hole's edge: chamfer, burr, resin     | 0.025 std (cut 1), 0.01 (later) | blurs the contact stroke: where cutting starts is not where the surface is |
 # | camera gauge (a reading)      | rim rounding, resin, fraying of the CFRP rim    | 0.024 std radial = 0.020 depth | none (the paper's +-0.05 mm); repeated images of one cut share it |
@@ -84,6 +85,10 @@ errors:                            # depth reached Y = T + B_i + L_n + Q_n (+ N_
   springback_per_stiffness_mm: 0.7 # spring-back per unit relative stiffness, mm
   panel_stiffness_std: 0.0         # the panel's material batch: a stiffness offset per panel, std
   random_spread_per_stiffness: 0.0 # Q's std x (1 + this x |stiffness|): off-nominal laminate cuts less predictably
+  defect_fraction: 0.0             # holes with a local defect (porosity, resin pocket, inner delamination)
+  defect_depth_std_mm: 0.0         # its depth scatter per cut at full severity (severity uniform 0..1), mm
+  defect_energy: 0.0               # its energy per mm^3 x (1 - this x severity): voids take less to cut
+  defect_ae: 0.0                   # its AE x (1 + this x severity): unsupported fibres break louder
 
 dynamics:                          # robot structure as the accelerometers see it
   mode_frequency_hz: 28.0          # first structural mode at nominal compliance, Hz

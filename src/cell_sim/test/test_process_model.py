@@ -152,6 +152,33 @@ def test_an_off_nominal_laminate_cuts_less_predictably_when_the_scenario_says_so
                                                                        a.contact_stroke_mm)
 
 
+def test_local_defects_scatter_the_depth_and_show_in_the_energy_and_the_ae() -> None:
+    defects = ProcessModel(load_scenario(overrides={'errors': {
+        'defect_fraction': 0.2, 'defect_depth_std_mm': 0.08, 'defect_energy': 0.4, 'defect_ae': 2.0}}))
+    plain = ProcessModel(load_scenario())
+    severities = [defects.defect_severity(defects.site(p, h)) for p in range(1, 8) for h in range(1, 45)]
+    assert 0.15 < np.mean([s > 0 for s in severities]) < 0.25
+    assert all(0.0 <= s <= 1.0 for s in severities)
+    scatter = []
+    for panel in range(1, 8):
+        for hole in range(1, 45):
+            severity = defects.defect_severity(defects.site(panel, hole))
+            for cut in (1, 2):
+                a = plain.cut(plain.site(panel, hole), cut, 2.0, engage_depth_mm=0.0)
+                b = defects.cut(defects.site(panel, hole), cut, 2.0, engage_depth_mm=0.0)
+                # The hole's own signature, the same for its cuts; a hole without a defect is untouched.
+                assert b.energy_factor == pytest.approx(a.energy_factor * (1 - 0.4 * severity), rel=1e-9)
+                assert b.ae_factor == pytest.approx(a.ae_factor * (1 + 2.0 * severity), rel=1e-9)
+                assert (b.systematic_mm, b.signal_seed, b.contact_stroke_mm) == (
+                    a.systematic_mm, a.signal_seed, a.contact_stroke_mm)
+                if severity == 0.0:
+                    assert b == a
+                else:
+                    scatter.append((b.random_mm - a.random_mm) / severity)
+    # Each cut's extra scatter: N(0, 0.08 x severity), drawn anew for every cut.
+    assert 0.06 < np.std(scatter) < 0.10
+
+
 def test_bad_signal_fraction_is_what_the_scenario_says() -> None:
     model = ProcessModel(load_scenario(overrides={'signals': {'bad_signal_fraction': 0.2}}))
     kinds = [model.cut(model.site(p, h), c, 2.0, engage_depth_mm=0.0).bad_signal_kind

@@ -49,6 +49,7 @@ from orchestrator.errors import AbortRequestedError, CutLostError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
     DECISION_STDS,
+    FINAL_STATES,
     HOLES_PER_PANEL,
     MODEL_TARGETS,
     PAPER,
@@ -391,7 +392,7 @@ class Orchestrator(Node):
 
     def _publish_status(self, status: Status) -> None:
         self._status = status
-        if status.state in (State.DONE, State.FAULT, State.ABORTED):
+        if status.state in FINAL_STATES:
             # The final step totals go out before the final state that ends a `cell run`, not up
             # to a second later with the timer's next reading, which the stopped graph would miss.
             self._publish_diagnostics()

@@ -95,6 +95,9 @@ class State(enum.IntEnum):
     ABORTED = 16
 
 
+# The states a campaign ends in: nothing more happens after one.
+FINAL_STATES = frozenset((State.DONE, State.FAULT, State.ABORTED))
+
 PROTOCOLS = ('paper', 'closed-loop', 'production')
 MODEL_TARGETS = ('depth', 'offset')
 DECISION_STDS = ('y', 'f')
