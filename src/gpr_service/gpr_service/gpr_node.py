@@ -83,6 +83,8 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
      (0.0, 1e6)),
     ('variance_scale_prior_exponent', 'How that prior falls with a cold fit\'s rows: the scale at n rows is '
      f'variance_scale_prior * (n / {PRIOR_REFERENCE_ROWS}) ** -exponent (0: the same at every size).', (-10.0, 10.0)),
+    ('noise_trend', 'Prior std of the weights of a noise variance log-linear in the working features '
+     '(0: the same noise everywhere).', (0.0, 100.0)),
 ]
 
 

@@ -39,7 +39,12 @@ C. **Calibration** (at every cold fit): a ``calibration_folds``-fold cross-valid
 Predictions carry two standard deviations: ``std_f`` of the latent function (eq. 13, the part
 that more labels can reduce) and ``std_y = sqrt(std_f**2 + noise)`` of a new observation. The
 procedure compares std_y with theta by default (what a measurement is likely to differ from the
-prediction by); both are scaled by the calibration.
+prediction by); both are scaled by the calibration. With ``noise_trend`` (an option) the noise in
+std_y varies over the working features, log-linearly (:class:`NoiseTrend`, fitted to the rows'
+leave-one-out residuals): a process whose unseen error is larger where its signals look unusual
+(bench/active_learning_bench.py, seeds 0-14, a scenario with local defects: 36 failed checks of
+180 against 47 without; the default scenario, whose unseen error is the same at every hole: 37
+against 34).
 
 Numerics and conventions:
 
@@ -79,7 +84,7 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import BrokenExecutor, Executor, Future
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import threadpoolctl
@@ -136,6 +141,10 @@ class GprConfig:
     # variance_scale_prior * (n / PRIOR_REFERENCE_ROWS) ** -variance_scale_prior_exponent (0: the
     # same at every size).
     variance_scale_prior_exponent: float = 0.0
+    # A noise that varies with the input (0: the same everywhere, the paper's GP): the noise variance
+    # at x is the fitted one times exp(w . x) over the working features, w fitted to the rows'
+    # leave-one-out residuals with a N(0, noise_trend^2) prior on each weight (see NoiseTrend).
+    noise_trend: float = 0.0
     warm_maxiter: int = 12
     working_warm_maxiter: int = 30
     cold_maxiter: int = 300
@@ -182,6 +191,7 @@ class GprConfig:
             (0 < self.variance_scale_prior < math.inf and 0 <= self.variance_scale_prior_rows < math.inf,
              'variance_scale_prior must be finite and > 0, variance_scale_prior_rows finite and >= 0'),
             (math.isfinite(self.variance_scale_prior_exponent), 'variance_scale_prior_exponent must be finite'),
+            (0.0 <= self.noise_trend < math.inf, 'noise_trend must be finite and >= 0'),
             (self.max_dataset_rows >= self.min_fit_samples, 'max_dataset_rows must be >= min_fit_samples'),
             (self.max_predict_rows >= 1, 'max_predict_rows must be >= 1'),
             (self.max_abs_target_mm > 0.0, 'max_abs_target_mm must be > 0'),
@@ -334,7 +344,7 @@ class FittedGp:
 
     def __init__(self, *, features: np.ndarray, x_mean: np.ndarray, x_std: np.ndarray, y_mean: float,
                  y_std: float, hyper: Hyper, x_train: np.ndarray, y_train: np.ndarray, noise_floor: float,
-                 version: int, variance_scale: float = 1.0) -> None:
+                 version: int, variance_scale: float = 1.0, noise_trend: float = 0.0) -> None:
         self.features = np.asarray(features, np.int64)
         self.x_mean, self.x_std = x_mean[self.features], x_std[self.features]
         self.y_mean, self.y_std = y_mean, y_std
@@ -362,6 +372,9 @@ class FittedGp:
             self._outputscale = self.kernel.outputscale.item()
             self._noise = self.likelihood.noise.item()
             self.variance_scale = variance_scale
+            self.noise_trend = (NoiseTrend.fit(self._x.numpy(), self._alpha.numpy(),
+                                               torch.diagonal(torch.cholesky_inverse(self._chol)).numpy(),
+                                               noise_trend) if noise_trend > 0.0 else None)
 
     def _standardise(self, x: np.ndarray) -> np.ndarray:
         return (x[:, self.features] - self.x_mean) / self.x_std
@@ -377,7 +390,8 @@ class FittedGp:
         mean_mm = mean.numpy() * self.y_std + self.y_mean
         scale = math.sqrt(self.variance_scale) * self.y_std
         std_f = np.sqrt(var_f.numpy()) * scale
-        std_y = np.sqrt(var_f.numpy() + self._noise) * scale
+        noise = self._noise * (self.noise_trend.factor(xs.numpy()) if self.noise_trend is not None else 1.0)
+        std_y = np.sqrt(var_f.numpy() + noise) * scale
         if not (np.all(np.isfinite(mean_mm)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))):
             raise GprError('the prediction is not finite (features far outside the training data?)')
         return mean_mm, std_f, std_y
@@ -385,6 +399,52 @@ class FittedGp:
     @property
     def noise_std_mm(self) -> float:
         return math.sqrt(self._noise * self.variance_scale) * self.y_std
+
+
+@dataclass(frozen=True)
+class NoiseTrend:
+    """How the noise variance grows or falls over the working features: a factor exp(w . x - c).
+
+    Fitted to the training rows' leave-one-out residuals, which an exact GP gives in closed form:
+    the i-th held-out residual over its predictive std, squared, is alpha_i^2 / [K^-1]_ii, and it is
+    chi-squared with one degree of freedom times the true variance over the model's. Its log-linear
+    trend is the maximum a posteriori of that (a gamma GLM with a log link) under a N(0, prior^2) prior
+    on each weight. The constant c makes the factor's mean over the training rows 1: the level of
+    the variance stays the calibration's (the cross-validation), only its shape over the inputs is
+    this. The factor is bounded to [1/20, 20] (after c) and the inputs to +-6 std.
+    """
+
+    weights: np.ndarray
+    offset: float
+
+    BOUND: ClassVar[float] = 20.0
+    REACH: ClassVar[float] = 6.0
+
+    @classmethod
+    def fit(cls, x: np.ndarray, alpha: np.ndarray, inverse_diagonal: np.ndarray, prior: float) -> NoiseTrend:
+        ratio = alpha**2 / np.maximum(inverse_diagonal, 1e-300)
+        z = np.clip(x, -cls.REACH, cls.REACH)
+        d = z.shape[1]
+
+        def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
+            eta = theta[0] + z @ theta[1:]
+            scaled = ratio * np.exp(-eta)
+            # -log p of chi-squared(1) x exp(eta) (shape 1/2), and the prior on the weights
+            value = 0.5 * float(np.sum(scaled + eta)) + 0.5 * float(theta[1:] @ theta[1:]) / prior**2
+            residual = 0.5 * (1.0 - scaled)
+            gradient = np.concatenate([[residual.sum()], z.T @ residual + theta[1:] / prior**2])
+            return value, gradient
+
+        start = np.zeros(d + 1)
+        start[0] = math.log(max(float(ratio.mean()), 1e-12))
+        theta = minimize(objective, start, jac=True, method='L-BFGS-B').x
+        weights = theta[1:]
+        offset = math.log(float(np.mean(np.exp(np.clip(z @ weights, -50.0, 50.0)))))
+        return cls(weights, offset)
+
+    def factor(self, x: np.ndarray) -> np.ndarray:
+        eta = np.clip(x, -self.REACH, self.REACH) @ self.weights - self.offset
+        return np.exp(np.clip(eta, -math.log(self.BOUND), math.log(self.BOUND)))
 
 
 @dataclass
@@ -656,7 +716,7 @@ class GprModel:
         variance_scale = self._variance_scale(cold)
         fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,
                           y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=scaling.floor,
-                          version=self.version + 1, variance_scale=variance_scale)
+                          version=self.version + 1, variance_scale=variance_scale, noise_trend=config.noise_trend)
         overlap = _jaccard(state.selected, selected)
         state.hyper_all, state.hyper_working, state.selected = hyper_all, hyper_working, selected
         state.variance_scale = variance_scale
@@ -756,7 +816,8 @@ class GprModel:
                 features=np.array(fitted['features']), x_mean=state.x_mean, x_std=state.x_std,
                 y_mean=float(fitted['y_mean']), y_std=float(fitted['y_std']), hyper=Hyper.from_state(arrays, 'fitted'),
                 x_train=model.x[:size], y_train=model.y[:size], noise_floor=float(fitted['noise_floor']),
-                version=int(fitted['version']), variance_scale=float(fitted.get('variance_scale', 1.0)))
+                version=int(fitted['version']), variance_scale=float(fitted.get('variance_scale', 1.0)),
+                noise_trend=model.config.noise_trend)
         if 'last_report' in meta:
             model.last_report = FitReport(**meta['last_report'])
         return model
@@ -783,7 +844,8 @@ def fold_squares(fold: Fold) -> np.ndarray:
     _, _, selected, hyper = _stages(x, y, _FitState(), cold=True, scaling=scaling, rng=rng, restarts=1)
     model = FittedGp(features=np.array(selected), x_mean=scaling.x_mean, x_std=scaling.x_std,
                      y_mean=scaling.y_mean, y_std=scaling.y_std, hyper=hyper, x_train=fold.x_train,
-                     y_train=fold.y_train, noise_floor=scaling.floor, version=0)
+                     y_train=fold.y_train, noise_floor=scaling.floor, version=0,
+                     noise_trend=scaling.config.noise_trend)
     mean, _, std_y = model.predict(fold.x_held)
     return np.asarray(((fold.y_held - mean) / std_y) ** 2)
 

@@ -139,6 +139,46 @@ def fitted_model(n: int = 60, d: int = 30, relevant: tuple[int, ...] = (3, 11, 1
     return model
 
 
+def test_a_noise_trend_follows_noise_that_grows_with_an_input_and_keeps_the_mean() -> None:
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(200, 3))
+    # The noise's std grows four-fold along feature 1 (exp(0.7 x1)); feature 0 carries the depth.
+    y = 2.0 + 0.1 * np.sin(x[:, 0]) + 0.02 * np.exp(0.7 * x[:, 1]) * rng.normal(size=200)
+    hyper = Hyper(np.array([1.0, 50.0, 50.0]), 1.0, 0.3)
+    plain = fitted_at(hyper, x, y)
+    trended = FittedGp(features=np.arange(3), x_mean=np.zeros(3), x_std=np.ones(3), y_mean=float(y.mean()),
+                       y_std=float(y.std()), hyper=hyper, x_train=x, y_train=y, noise_floor=1e-6, version=1,
+                       noise_trend=0.5)
+    assert plain.noise_trend is None and trended.noise_trend is not None
+    weights = trended.noise_trend.weights
+    # The variance's log grows by 1.4 per unit of x1; the prior and the mean's own error shrink it.
+    assert 0.7 < weights[1] < 1.6 and abs(weights[0]) < 0.35 and abs(weights[2]) < 0.35
+    probe = np.array([[0.0, -2.0, 0.0], [0.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    mean_plain, std_f_plain, std_y_plain = plain.predict(probe)
+    mean, std_f, std_y = trended.predict(probe)
+    np.testing.assert_array_equal(mean, mean_plain)  # only the noise's shape changes
+    np.testing.assert_array_equal(std_f, std_f_plain)
+    assert std_y[0] < std_y_plain[0] and std_y[2] > std_y_plain[2] and std_y[2] > 3 * std_y[0]
+    # The factor's mean over the training rows is 1 (but where its bound clips it): the calibration
+    # sets the level.
+    assert np.mean(trended.noise_trend.factor(x)) == pytest.approx(1.0, rel=1e-2)
+    # Far outside the data the factor is bounded.
+    assert trended.noise_trend.factor(np.array([[0.0, 1e6, 0.0]]))[0] <= 20.0
+    with pytest.raises(GprError, match='noise_trend must be finite and >= 0'):
+        GprConfig(noise_trend=-1.0)
+
+
+def test_a_model_with_a_noise_trend_predicts_the_same_after_saving() -> None:
+    x, y = sparse_problem(60, 8, (0, 3), seed=4, noise=0.02)
+    model = GprModel('m1', GprConfig(min_feature_subset=3, max_feature_subset=3, calibration_folds=0,
+                                     noise_trend=0.3))
+    model.train([f's{i}' for i in range(60)], x, y, names(8))
+    again = GprModel.from_state(*model.to_state())
+    assert model.fitted is not None and model.fitted.noise_trend is not None
+    for a, b in zip(model.predict(x[:5]).std_y, again.predict(x[:5]).std_y, strict=True):
+        assert a == pytest.approx(b, rel=1e-12)
+
+
 def test_the_isotropic_working_model_has_one_lengthscale_and_still_predicts() -> None:
     model = fitted_model(working_kernel='se')
     assert model.fitted is not None and model.fitted.hyper.lengthscale.size == 1
