@@ -42,9 +42,9 @@ procedure compares std_y with theta by default (what a measurement is likely to 
 prediction by); both are scaled by the calibration. With ``noise_trend`` (an option) the noise in
 std_y varies over the working features, log-linearly (:class:`NoiseTrend`, fitted to the rows'
 leave-one-out residuals): a process whose unseen error is larger where its signals look unusual
-(bench/active_learning_bench.py, seeds 0-14, a scenario with local defects: 36 failed checks of
-180 against 47 without; the default scenario, whose unseen error is the same at every hole: 37
-against 34).
+(bench/active_learning_bench.py, seeds 0-14, scenarios with local defects: 36 and 32 failed
+checks of 180 against 47 and 41 without; the default scenario, whose unseen error is the same at
+every hole: 37 against 34).
 
 Numerics and conventions:
 
