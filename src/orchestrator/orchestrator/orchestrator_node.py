@@ -61,6 +61,7 @@ from orchestrator.procedure import (
     Prediction,
     Procedure,
     ProcedureConfig,
+    RunOutcome,
     State,
     Status,
 )
@@ -101,6 +102,8 @@ TIMEOUT_PARAMETERS = (
 
 # After a peer's restart: time for its first latched status to reach the others, s.
 RESTART_SETTLE_S = 1.0
+# Longest wait for a campaign's worker to return once its final state is set, s (wall).
+FINISHING_S = 10.0
 
 
 class RosCellPort:
@@ -444,7 +447,14 @@ class Orchestrator(Node):
     # -- services
 
     def _running(self) -> bool:
-        return self._worker is not None and self._worker.is_alive()
+        worker, procedure = self._worker, self._procedure
+        if worker is None or not worker.is_alive():
+            return False
+        if procedure is not None and procedure.outcome is not RunOutcome.IDLE:
+            # The final state is published a few lines before the worker returns: a start that
+            # follows it at once must not be refused for a campaign that is over.
+            worker.join(timeout=FINISHING_S)
+        return worker.is_alive()
 
     def _config(self) -> ProcedureConfig:
         value = self.get_parameter
