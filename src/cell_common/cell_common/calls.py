@@ -14,6 +14,10 @@ whose executor spins elsewhere:
   result of an accepted goal is asked for there too, as soon as the goal is accepted, not by one
   more trip to the executor from the caller's thread (two thread hand-overs per action, which on
   loaded cores cost a clamp or a pivot about a third of its wall time);
+- a goal unanswered after ``goal_resend_s`` is sent again under the same goal id: a server that
+  took the first one rejects the copy as a duplicate, and the goal is then found on the action's
+  status topic and adopted (the response to a new client can be lost, like a service's); a goal
+  whose request was lost is simply taken the second time, and never run twice;
 - a call whose server dies while it waits ends at once with PeerLostError instead of running out
   its time: the server has left the graph (DDS missed its lease), or its action's status
   publisher is no longer the one that took the goal (a respawned server is a new process that
@@ -23,14 +27,20 @@ whose executor spins elsewhere:
 from __future__ import annotations
 
 import contextlib
+import functools
 import threading
 import time
+import uuid
+import weakref
 from collections.abc import Callable
 from typing import Any
 
+from action_msgs.msg import GoalStatusArray
 from rclpy.action import ActionClient
+from rclpy.action.client import ClientGoalHandle
 from rclpy.executors import Executor
 from rclpy.node import Node
+from unique_identifier_msgs.msg import UUID
 
 from cell_common.errors import CellError, GraphTimeoutError
 
@@ -39,6 +49,10 @@ SETTLE_S = 0.5
 POLL_PERIOD_S = 0.05
 # Longest wait for the executor's thread to make a client, s.
 CREATE_TIMEOUT_S = 10.0
+# A goal with no response after this long is sent again (same goal id), s.
+GOAL_RESEND_S = 5.0
+# After a rejection: how long the goal's id is looked for on the status topic, s.
+STATUS_WAIT_S = 2.0
 
 
 class CallInterruptedError(CellError):
@@ -49,12 +63,32 @@ class PeerLostError(GraphTimeoutError):
     """The server of a call in flight died: the request or goal will never be answered."""
 
 
+class _StatusKeepingClient(ActionClient):
+    """An ActionClient that keeps the server's last status list, goals of other clients included."""
+
+    latest_status: GoalStatusArray | None = None
+
+    async def execute(self, taken_data: Any) -> None:
+        if 'status' in taken_data:
+            self.latest_status = taken_data['status']
+        await super().execute(taken_data)
+
+    def status_of(self, goal_id: bytes) -> Any:
+        """The server's last GoalStatus of ``goal_id``, or None."""
+        latest = self.latest_status
+        for status in latest.status_list if latest is not None else ():
+            if bytes(status.goal_info.goal_id.uuid) == goal_id:
+                return status
+        return None
+
+
 class BlockingCalls:
     """Bounded blocking calls through ``node``, whose ``executor`` spins in another thread."""
 
-    def __init__(self, node: Node, executor: Executor, *, settle_s: float = SETTLE_S) -> None:
-        self.node, self.executor, self.settle_s = node, executor, settle_s
-        self._action_clients: dict[tuple[Any, str], ActionClient] = {}
+    def __init__(self, node: Node, executor: Executor, *, settle_s: float = SETTLE_S,
+                 goal_resend_s: float = GOAL_RESEND_S) -> None:
+        self.node, self.executor, self.settle_s, self.goal_resend_s = node, executor, settle_s, goal_resend_s
+        self._action_clients: dict[tuple[Any, str], _StatusKeepingClient] = {}
         self._service_clients: dict[tuple[Any, str], Any] = {}
         self._goal_servers: dict[int, tuple[tuple[Any, str], Callable[[], None]]] = {}  # by id(goal handle)
         self._results: dict[bytes, Any] = {}  # result futures asked for on acceptance, by goal id
@@ -139,7 +173,8 @@ class BlockingCalls:
                   feedback: list[Any] | None = None, interrupted: Callable[[], bool] | None = None) -> Any:
         """Send a goal and return its accepted goal handle (for ``action_result`` or ``cancel_goal``)."""
         key = (action_type, name)
-        client, fresh = self._client(self._action_clients, key, lambda: ActionClient(self.node, action_type, name))
+        client, fresh = self._client(self._action_clients, key,
+                                     lambda: _StatusKeepingClient(self.node, action_type, name))
         deadline = time.monotonic() + timeout_s
         if not client.wait_for_server(timeout_sec=timeout_s):
             raise GraphTimeoutError(f'action {name} is not available within {timeout_s:g} s')
@@ -148,20 +183,66 @@ class BlockingCalls:
         on_feedback = (lambda message: feedback.append(message.feedback)) if feedback is not None else None
         status_topic = self.node.resolve_topic_name(name) + '/_action/status'
         alive = self._same_server(client.server_is_ready, status_topic, name)
-        sent = self.in_executor(lambda: self._send_goal_async(client, goal, on_feedback), deadline)
-        try:
-            handle = self.wait_future(sent, deadline, f'action {name} did not answer the goal', interrupted, alive)
-        except PeerLostError:
-            self._unsettled.add(key)  # its successor must discover this client first
-            raise
+        goal_id = UUID(uuid=list(uuid.uuid4().bytes))
+        what = f'action {name} did not answer the goal'
+        sent: Any = None
+        while True:
+            sent = self.in_executor(functools.partial(self._send_goal_async, client, goal, on_feedback, goal_id, sent),
+                                    deadline)
+            try:
+                handle = self.wait_future(sent, min(deadline, time.monotonic() + self.goal_resend_s), what,
+                                          interrupted, alive)
+                break
+            except PeerLostError:
+                self._unsettled.add(key)  # its successor must discover this client first
+                raise
+            except GraphTimeoutError:
+                if time.monotonic() >= deadline:
+                    raise
+            self.node.get_logger().warning(f'action {name}: no response to goal {bytes(goal_id.uuid).hex()} '
+                                           f'in {self.goal_resend_s:g} s: sending it again')
         if not handle.accepted:
-            raise GraphTimeoutError(f'action {name} rejected the goal')
+            handle = self._adopt(client, goal_id, deadline)
+            if handle is None:
+                raise GraphTimeoutError(f'action {name} rejected the goal')
         self._goal_servers[id(handle)] = (key, self._same_server(client.server_is_ready, status_topic, name))
         return handle
 
-    def _send_goal_async(self, client: ActionClient, goal: Any, on_feedback: Callable[[Any], None] | None) -> Any:
-        """In the executor's thread: send the goal, and ask for its result once it is accepted."""
-        sent = client.send_goal_async(goal, feedback_callback=on_feedback)
+    def _adopt(self, client: _StatusKeepingClient, goal_id: UUID, deadline: float) -> Any:
+        """The handle of a goal the server took though its response was lost, or None if it did not.
+
+        A copy of a goal the server holds is rejected as a duplicate; the goal is then on the
+        action's status topic (published on acceptance, latched), and a handle made for its id asks
+        for its result like any other.
+        """
+        key = bytes(goal_id.uuid)
+        end = min(deadline, time.monotonic() + STATUS_WAIT_S)
+        while (status := client.status_of(key)) is None and time.monotonic() < end:
+            time.sleep(POLL_PERIOD_S)
+        if status is None:
+            return None
+
+        def adopt() -> ClientGoalHandle:
+            response = client._action_type.Impl.SendGoalService.Response(accepted=True,
+                                                                         stamp=status.goal_info.stamp)
+            handle = ClientGoalHandle(client, goal_id, response)
+            client._goal_handles[key] = weakref.ref(handle)  # rclpy's own registry: status updates
+            return handle
+        self.node.get_logger().warning(f'goal {key.hex()}: its response was lost; found on the status topic')
+        return self.in_executor(adopt, deadline)
+
+    def _send_goal_async(self, client: ActionClient, goal: Any, on_feedback: Callable[[Any], None] | None,
+                         goal_id: UUID, previous: Any = None) -> Any:
+        """In the executor's thread: send the goal, and ask for its result once it is accepted.
+
+        ``previous``, an unanswered request of the same goal, is dropped first (a late answer to it
+        is then ignored, and rclpy never sees the goal accepted twice), unless its answer just came.
+        """
+        if previous is not None:
+            if previous.done():
+                return previous
+            client._remove_pending_goal_request(previous)
+        sent = client.send_goal_async(goal, feedback_callback=on_feedback, goal_uuid=goal_id)
 
         def ask_result(future: Any) -> None:  # run by the executor before the caller learns of it
             handle = future.result() if future.exception() is None else None
@@ -184,7 +265,7 @@ class BlockingCalls:
             return self._client(self._service_clients, key, lambda: self.node.create_client(*key))[0]
 
         def action_client(key: tuple[Any, str]) -> Any:
-            return self._client(self._action_clients, key, lambda: ActionClient(self.node, *key))[0]
+            return self._client(self._action_clients, key, lambda: _StatusKeepingClient(self.node, *key))[0]
 
         ready: dict[tuple[Any, str], Callable[[], bool]] = {}
         for key in services:
@@ -201,7 +282,7 @@ class BlockingCalls:
     def wait_for_action_server(self, action_type: Any, name: str, timeout_s: float) -> bool:
         """Wait (bounded) until an action's server is in the graph; False if it is not in time."""
         key = (action_type, name)
-        client, _ = self._client(self._action_clients, key, lambda: ActionClient(self.node, action_type, name),
+        client, _ = self._client(self._action_clients, key, lambda: _StatusKeepingClient(self.node, action_type, name),
                                  settle=False)
         return bool(client.wait_for_server(timeout_sec=timeout_s))
 
