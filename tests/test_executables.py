@@ -116,6 +116,14 @@ def test_executable_starts_with_its_interfaces_and_exits_0(
     graph.probe.wait_for_nodes_gone({full_name}, 10.0)
 
 
+def test_a_killed_node_leaves_the_graph_when_its_short_lease_runs_out(graph: GraphHarness) -> None:
+    # No goodbye after SIGKILL: only the lease (5 s in the cell's Fast DDS profile, 20 s by default)
+    # takes the node out of the others' graphs. Measured: 4.6-4.9 s here, 19.8 s with the default.
+    process = graph.start_node('cell_sim', 'sim_clock', namespace='/cell_killed')
+    graph.kill(process)
+    graph.probe.wait_for_nodes_gone({'/cell_killed/sim_clock'}, 10.0)
+
+
 def test_cell_node_runs_a_node_like_ros2_run(probe: GraphProbe) -> None:
     cell = find_executable('cell_campaign', 'cell')
     process = subprocess.Popen(

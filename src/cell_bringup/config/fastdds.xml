@@ -6,6 +6,13 @@
   the socket buffer overflows. A 32 MiB segment carries images between
   processes on one machine; UDP stays on loopback for the rest.
   The cell's tools point FASTRTPS_DEFAULT_PROFILES_FILE here unless it is set.
+
+  A participant that ends without its goodbye (a SIGKILL, or a goodbye lost on
+  a loaded machine: a camera stopped cleanly stayed listed over 10 s in CI)
+  leaves the other participants' graphs when its lease runs out: 5 s here
+  instead of Fast DDS's 20 s, announced every second (on one machine an
+  announcement is not lost to the network, and any message from a participant
+  renews its lease as well).
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -27,6 +34,12 @@
         <transport_id>udp_local</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
+      <builtin>
+        <discovery_config>
+          <leaseDuration><sec>5</sec></leaseDuration>
+          <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
     </rtps>
   </participant>
 </profiles>
