@@ -85,6 +85,8 @@ MODEL_PARAMETERS: list[tuple[str, str, tuple[float, float]]] = [
      f'variance_scale_prior * (n / {PRIOR_REFERENCE_ROWS}) ** -exponent (0: the same at every size).', (-10.0, 10.0)),
     ('noise_trend', 'Prior std of the weights of a noise variance log-linear in the working features '
      '(0: the same noise everywhere).', (0.0, 100.0)),
+    ('hyper_draws', 'Hyperparameter draws (Laplace) each prediction averages over (0: the fitted ones alone).',
+     (0, 64)),
 ]
 
 

@@ -46,6 +46,12 @@ leave-one-out residuals): a process whose unseen error is larger where its signa
 checks of 180 against 47 and 41 without; the default scenario, whose unseen error is the same at
 every hole: 37 against 34).
 
+With ``hyper_draws`` (an option) a prediction averages the posteriors of hyperparameters drawn
+from the Laplace approximation of their posterior around the fitted ones (:func:`laplace_draws`):
+its variance is the draws' mean variance plus the spread of their means, what the uncertainty of
+43 rows' lengthscales adds where the input is unlike the rows. The calibration scores the same
+mixture.
+
 Numerics and conventions:
 
 - float64 on the CPU. Inputs are z-scored with statistics fixed at the first fit of a dataset
@@ -145,6 +151,10 @@ class GprConfig:
     # at x is the fitted one times exp(w . x) over the working features, w fitted to the rows'
     # leave-one-out residuals with a N(0, noise_trend^2) prior on each weight (see NoiseTrend).
     noise_trend: float = 0.0
+    # Average each prediction over this many hyperparameters drawn from the Laplace approximation of
+    # their posterior (0: the fitted ones alone, the paper's GP): at 43 rows the working model's
+    # lengthscales are known to a factor of a few, and one point estimate sets std_f for a campaign.
+    hyper_draws: int = 0
     warm_maxiter: int = 12
     working_warm_maxiter: int = 30
     cold_maxiter: int = 300
@@ -192,6 +202,7 @@ class GprConfig:
              'variance_scale_prior must be finite and > 0, variance_scale_prior_rows finite and >= 0'),
             (math.isfinite(self.variance_scale_prior_exponent), 'variance_scale_prior_exponent must be finite'),
             (0.0 <= self.noise_trend < math.inf, 'noise_trend must be finite and >= 0'),
+            (0 <= self.hyper_draws <= 64, 'hyper_draws must be in 0..64'),
             (self.max_dataset_rows >= self.min_fit_samples, 'max_dataset_rows must be >= min_fit_samples'),
             (self.max_predict_rows >= 1, 'max_predict_rows must be >= 1'),
             (self.max_abs_target_mm > 0.0, 'max_abs_target_mm must be > 0'),
@@ -294,49 +305,130 @@ def negative_objective(kernel: ScaleKernel, likelihood: GaussianLikelihood, x: t
     return (evidence.item() - prior.item()) / n
 
 
+class _Objective:
+    """The negative objective of :func:`negative_objective` as a function of the raw (log)
+    hyperparameters, with its gradient: what L-BFGS-B minimises and the Laplace draws differentiate."""
+
+    def __init__(self, x: torch.Tensor, y: torch.Tensor, noise_floor: float, noise_prior_loc: float, *,
+                 ard: bool) -> None:
+        self.x, self.y = x, y
+        self.kernel, self.likelihood = make_modules(x.shape[1], noise_floor, noise_prior_loc, ard=ard)
+        self.raws = [self.kernel.base_kernel.raw_lengthscale, self.kernel.raw_outputscale,
+                     self.likelihood.noise_covar.raw_noise]
+        self.bounds = ([LOG_LENGTHSCALE_BOUNDS] * self.kernel.base_kernel.raw_lengthscale.numel()
+                       + [LOG_OUTPUTSCALE_BOUNDS, LOG_NOISE_BOUNDS])
+
+    def __call__(self, vector: np.ndarray) -> tuple[float, np.ndarray]:
+        self._load(vector)
+        for raw in self.raws:
+            raw.grad = None
+        try:
+            loss = negative_objective(self.kernel, self.likelihood, self.x, self.y, backward=True)
+        except (NotPSDError, NanError):
+            return 1e10, np.zeros_like(vector)
+        gradient = np.concatenate([raw.grad.reshape(-1).numpy() for raw in self.raws])
+        if not (math.isfinite(loss) and np.all(np.isfinite(gradient))):
+            return 1e10, np.zeros_like(vector)
+        return loss, gradient
+
+    def _load(self, vector: np.ndarray) -> None:
+        with torch.no_grad():
+            offset = 0
+            for raw in self.raws:
+                raw.copy_(torch.as_tensor(vector[offset:offset + raw.numel()], dtype=DTYPE).view_as(raw))
+                offset += raw.numel()
+
+    def vector(self, hyper: Hyper) -> np.ndarray:
+        """The raw vector of ``hyper``, within the bounds."""
+        set_hyper(self.kernel, self.likelihood, hyper)
+        vector = np.concatenate([raw.detach().reshape(-1).numpy() for raw in self.raws])
+        return np.clip(vector, [b[0] for b in self.bounds], [b[1] for b in self.bounds])
+
+    def hyper(self, vector: np.ndarray) -> Hyper:
+        self._load(np.clip(vector, [b[0] for b in self.bounds], [b[1] for b in self.bounds]))
+        return get_hyper(self.kernel, self.likelihood)
+
+
 def fit_hyper(x: torch.Tensor, y: torch.Tensor, starts: list[Hyper], noise_floor: float,
               maxiter: int, *, noise_prior_loc: float = -4.0, ftol: float | None = None) -> tuple[Hyper, float]:
     """Maximise the objective from each start; return the best hyperparameters and objective.
 
     Starts with a single lengthscale fit an isotropic kernel.
     """
-    d = x.shape[1]
-    ard = starts[0].lengthscale.size > 1 or d == 1
-    kernel, likelihood = make_modules(d, noise_floor, noise_prior_loc, ard=ard)
-    raws = [kernel.base_kernel.raw_lengthscale, kernel.raw_outputscale, likelihood.noise_covar.raw_noise]
-    bounds = [LOG_LENGTHSCALE_BOUNDS] * kernel.base_kernel.raw_lengthscale.numel() + [LOG_OUTPUTSCALE_BOUNDS,
-                                                                                      LOG_NOISE_BOUNDS]
-
-    def evaluate(vector: np.ndarray) -> tuple[float, np.ndarray]:
-        with torch.no_grad():
-            offset = 0
-            for raw in raws:
-                raw.copy_(torch.as_tensor(vector[offset:offset + raw.numel()], dtype=DTYPE).view_as(raw))
-                offset += raw.numel()
-        for raw in raws:
-            raw.grad = None
-        try:
-            loss = negative_objective(kernel, likelihood, x, y, backward=True)
-        except (NotPSDError, NanError):
-            return 1e10, np.zeros_like(vector)
-        gradient = np.concatenate([raw.grad.reshape(-1).numpy() for raw in raws])
-        if not (math.isfinite(loss) and np.all(np.isfinite(gradient))):
-            return 1e10, np.zeros_like(vector)
-        return loss, gradient
-
+    ard = starts[0].lengthscale.size > 1 or x.shape[1] == 1
+    objective = _Objective(x, y, noise_floor, noise_prior_loc, ard=ard)
     best: tuple[Hyper, float] | None = None
     for start in starts:
-        set_hyper(kernel, likelihood, start)
-        vector = np.concatenate([raw.detach().reshape(-1).numpy() for raw in raws])
-        vector = np.clip(vector, [b[0] for b in bounds], [b[1] for b in bounds])
-        result = minimize(evaluate, vector, jac=True, method='L-BFGS-B', bounds=bounds,
+        result = minimize(objective, objective.vector(start), jac=True, method='L-BFGS-B', bounds=objective.bounds,
                           options={'maxiter': maxiter} | ({'ftol': ftol} if ftol else {}))
-        value, _ = evaluate(result.x)
+        value, _ = objective(result.x)
         if math.isfinite(value) and value < 1e10 and (best is None or value < best[1]):
-            best = (get_hyper(kernel, likelihood), value)
+            best = (get_hyper(objective.kernel, objective.likelihood), value)
     if best is None:
         raise GprError('every start of the fit failed (the kernel matrix is not positive definite)')
     return best
+
+
+# Step of the central differences of the objective's gradient (raw, log units) for the Laplace draws.
+LAPLACE_STEP = 1e-4
+
+
+def laplace_draws(x: torch.Tensor, y: torch.Tensor, hyper: Hyper, noise_floor: float, noise_prior_loc: float,
+                  *, count: int, seed: Sequence[int]) -> list[Hyper]:
+    """``count`` hyperparameters drawn from the Laplace approximation of their posterior at ``hyper``.
+
+    The Hessian of the negative log posterior in the raw (log) hyperparameters comes from central
+    differences of its closed-form gradient; its eigenvalues are floored at the inverse of the
+    lengthscale prior's variance (the posterior no wider than the prior where the data say
+    nothing, as at a bound). Draws come in antithetic pairs around ``hyper``, within the bounds.
+    """
+    ard = hyper.lengthscale.size > 1 or x.shape[1] == 1
+    objective = _Objective(x, y, noise_floor, noise_prior_loc, ard=ard)
+    centre = objective.vector(hyper)
+    size = centre.size
+    hessian = np.zeros((size, size))
+    for i in range(size):
+        step = np.zeros(size)
+        step[i] = LAPLACE_STEP
+        hessian[i] = (objective(centre + step)[1] - objective(centre - step)[1]) / (2 * LAPLACE_STEP)
+    hessian = 0.5 * (hessian + hessian.T) * x.shape[0]  # the objective is per row
+    values, vectors = np.linalg.eigh(hessian)
+    values = np.maximum(values, 1.0 / LENGTHSCALE_PRIOR_SCALE**2)
+    rng = np.random.default_rng(list(seed))
+    draws = []
+    for _ in range((count + 1) // 2):
+        offset = vectors @ (rng.standard_normal(size) / np.sqrt(values))
+        draws += [objective.hyper(centre + offset), objective.hyper(centre - offset)]
+    return draws[:count]
+
+
+class _Posterior:
+    """The exact GP posterior of standardised rows under one set of hyperparameters."""
+
+    def __init__(self, x: torch.Tensor, z: torch.Tensor, hyper: Hyper, noise_floor: float) -> None:
+        self.kernel, likelihood = make_modules(x.shape[1], noise_floor, ard=hyper.lengthscale.size == x.shape[1])
+        set_hyper(self.kernel, likelihood, hyper)
+        self.kernel.eval()
+        self.x = x
+        with torch.no_grad():
+            n = x.shape[0]
+            covariance = self.kernel.forward(x, x) + likelihood.noise * torch.eye(n, dtype=DTYPE)
+            try:
+                self.chol = psd_safe_cholesky(covariance)
+            except (NotPSDError, NanError) as error:
+                raise GprError(f'the fitted kernel matrix cannot be factorised: {error}') from error
+            self.alpha = torch.cholesky_solve(z.unsqueeze(-1), self.chol).squeeze(-1)
+        self.outputscale = self.kernel.outputscale.item()
+        self.noise = likelihood.noise.item()
+
+    def predict(self, xs: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        """The latent mean and variance (standardised units) at the rows ``xs``."""
+        with torch.no_grad():
+            cross = self.kernel.forward(xs, self.x)
+            mean = cross @ self.alpha
+            v = torch.linalg.solve_triangular(self.chol, cross.T, upper=False)
+            var_f = (self.outputscale - (v * v).sum(0)).clamp_min(0.0)
+        return mean.numpy(), var_f.numpy()
 
 
 class FittedGp:
@@ -344,54 +436,58 @@ class FittedGp:
 
     def __init__(self, *, features: np.ndarray, x_mean: np.ndarray, x_std: np.ndarray, y_mean: float,
                  y_std: float, hyper: Hyper, x_train: np.ndarray, y_train: np.ndarray, noise_floor: float,
-                 version: int, variance_scale: float = 1.0, noise_trend: float = 0.0) -> None:
+                 version: int, variance_scale: float = 1.0, noise_trend: float = 0.0, hyper_draws: int = 0,
+                 noise_prior_loc: float = -4.0) -> None:
         self.features = np.asarray(features, np.int64)
         self.x_mean, self.x_std = x_mean[self.features], x_std[self.features]
         self.y_mean, self.y_std = y_mean, y_std
         self.hyper, self.noise_floor = hyper, noise_floor
         self.version = version
         self.dataset_size = int(x_train.shape[0])
-        self.kernel, self.likelihood = make_modules(len(self.features), noise_floor,
-                                                    ard=hyper.lengthscale.size == len(self.features))
-        set_hyper(self.kernel, self.likelihood, hyper)
-        self.kernel.eval()
+        self.variance_scale = variance_scale
         with torch.no_grad():
             self._x = torch.as_tensor(self._standardise(x_train))
             z = torch.as_tensor((y_train - y_mean) / y_std)
-            n = self._x.shape[0]
-            covariance = self.kernel.forward(self._x, self._x) + self.likelihood.noise * torch.eye(n, dtype=DTYPE)
-            try:
-                self._chol = psd_safe_cholesky(covariance)
-            except (NotPSDError, NanError) as error:
-                raise GprError(f'the fitted kernel matrix cannot be factorised: {error}') from error
-            self._alpha = torch.cholesky_solve(z.unsqueeze(-1), self._chol).squeeze(-1)
-            # log p(y | x) in mm units (the working model's evidence, without the priors)
-            self.log_marginal_likelihood = float(
-                -0.5 * (z @ self._alpha) - torch.log(torch.diagonal(self._chol)).sum()
-                - 0.5 * n * math.log(2 * math.pi) - n * math.log(y_std))
-            self._outputscale = self.kernel.outputscale.item()
-            self._noise = self.likelihood.noise.item()
-            self.variance_scale = variance_scale
-            self.noise_trend = (NoiseTrend.fit(self._x.numpy(), self._alpha.numpy(),
-                                               torch.diagonal(torch.cholesky_inverse(self._chol)).numpy(),
-                                               noise_trend) if noise_trend > 0.0 else None)
+        self._central = _Posterior(self._x, z, hyper, noise_floor)
+        n = self._x.shape[0]
+        chol, alpha = self._central.chol, self._central.alpha
+        # log p(y | x) in mm units (the working model's evidence, without the priors)
+        self.log_marginal_likelihood = float(
+            -0.5 * (z @ alpha) - torch.log(torch.diagonal(chol)).sum()
+            - 0.5 * n * math.log(2 * math.pi) - n * math.log(y_std))
+        self._noise = self._central.noise
+        self.noise_trend = (NoiseTrend.fit(self._x.numpy(), alpha.numpy(),
+                                           torch.diagonal(torch.cholesky_inverse(chol)).numpy(),
+                                           noise_trend) if noise_trend > 0.0 else None)
+        # With hyper_draws the prediction averages the posteriors of hyperparameters drawn around the
+        # fitted ones (GprConfig.hyper_draws); the draws are seeded by the fit, so a restored model
+        # answers the same.
+        self._draws = [_Posterior(self._x, z, draw, noise_floor)
+                       for draw in laplace_draws(self._x, z, hyper, noise_floor, noise_prior_loc, count=hyper_draws,
+                                                 seed=(version, self.dataset_size))] if hyper_draws > 0 else []
 
     def _standardise(self, x: np.ndarray) -> np.ndarray:
         return (x[:, self.features] - self.x_mean) / self.x_std
 
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Mean, std of f and std of y (mm) for the rows of ``x`` (all ``d`` columns)."""
-        with torch.no_grad():
-            xs = torch.as_tensor(self._standardise(np.asarray(x, float)))
-            cross = self.kernel.forward(xs, self._x)
-            mean = cross @ self._alpha
-            v = torch.linalg.solve_triangular(self._chol, cross.T, upper=False)
-            var_f = (self._outputscale - (v * v).sum(0)).clamp_min(0.0)
-        mean_mm = mean.numpy() * self.y_std + self.y_mean
+        xs = torch.as_tensor(self._standardise(np.asarray(x, float)))
+        if self._draws:
+            # The mixture of the draws' posteriors: its variance is their mean variance plus the
+            # spread of their means (what the hyperparameters' uncertainty adds).
+            parts = [posterior.predict(xs) for posterior in self._draws]
+            means = np.stack([mean for mean, _ in parts])
+            mean = means.mean(0)
+            var_f = np.stack([var for _, var in parts]).mean(0) + means.var(0)
+            noise_level = float(np.mean([posterior.noise for posterior in self._draws]))
+        else:
+            mean, var_f = self._central.predict(xs)
+            noise_level = self._noise
+        mean_mm = mean * self.y_std + self.y_mean
         scale = math.sqrt(self.variance_scale) * self.y_std
-        std_f = np.sqrt(var_f.numpy()) * scale
-        noise = self._noise * (self.noise_trend.factor(xs.numpy()) if self.noise_trend is not None else 1.0)
-        std_y = np.sqrt(var_f.numpy() + noise) * scale
+        std_f = np.sqrt(var_f) * scale
+        noise = noise_level * (self.noise_trend.factor(xs.numpy()) if self.noise_trend is not None else 1.0)
+        std_y = np.sqrt(var_f + noise) * scale
         if not (np.all(np.isfinite(mean_mm)) and np.all(np.isfinite(std_f)) and np.all(np.isfinite(std_y))):
             raise GprError('the prediction is not finite (features far outside the training data?)')
         return mean_mm, std_f, std_y
@@ -716,7 +812,8 @@ class GprModel:
         variance_scale = self._variance_scale(cold)
         fitted = FittedGp(features=np.array(selected), x_mean=state.x_mean, x_std=state.x_std, y_mean=y_mean,
                           y_std=y_std, hyper=hyper_working, x_train=self.x, y_train=self.y, noise_floor=scaling.floor,
-                          version=self.version + 1, variance_scale=variance_scale, noise_trend=config.noise_trend)
+                          version=self.version + 1, variance_scale=variance_scale, noise_trend=config.noise_trend,
+                          hyper_draws=config.hyper_draws, noise_prior_loc=scaling.noise_loc)
         overlap = _jaccard(state.selected, selected)
         state.hyper_all, state.hyper_working, state.selected = hyper_all, hyper_working, selected
         state.variance_scale = variance_scale
@@ -817,7 +914,8 @@ class GprModel:
                 y_mean=float(fitted['y_mean']), y_std=float(fitted['y_std']), hyper=Hyper.from_state(arrays, 'fitted'),
                 x_train=model.x[:size], y_train=model.y[:size], noise_floor=float(fitted['noise_floor']),
                 version=int(fitted['version']), variance_scale=float(fitted.get('variance_scale', 1.0)),
-                noise_trend=model.config.noise_trend)
+                noise_trend=model.config.noise_trend, hyper_draws=model.config.hyper_draws,
+                noise_prior_loc=2.0 * math.log(model.config.noise_prior_mm / float(fitted['y_std'])))
         if 'last_report' in meta:
             model.last_report = FitReport(**meta['last_report'])
         return model
@@ -845,7 +943,8 @@ def fold_squares(fold: Fold) -> np.ndarray:
     model = FittedGp(features=np.array(selected), x_mean=scaling.x_mean, x_std=scaling.x_std,
                      y_mean=scaling.y_mean, y_std=scaling.y_std, hyper=hyper, x_train=fold.x_train,
                      y_train=fold.y_train, noise_floor=scaling.floor, version=0,
-                     noise_trend=scaling.config.noise_trend)
+                     noise_trend=scaling.config.noise_trend, hyper_draws=scaling.config.hyper_draws,
+                     noise_prior_loc=scaling.noise_loc)
     mean, _, std_y = model.predict(fold.x_held)
     return np.asarray(((fold.y_held - mean) / std_y) ** 2)
 

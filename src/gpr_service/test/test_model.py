@@ -21,6 +21,7 @@ from gpr_service.model import (
     GprError,
     GprModel,
     Hyper,
+    laplace_draws,
     make_modules,
     negative_objective,
     set_hyper,
@@ -177,6 +178,52 @@ def test_a_model_with_a_noise_trend_predicts_the_same_after_saving() -> None:
     assert model.fitted is not None and model.fitted.noise_trend is not None
     for a, b in zip(model.predict(x[:5]).std_y, again.predict(x[:5]).std_y, strict=True):
         assert a == pytest.approx(b, rel=1e-12)
+
+
+def test_laplace_draws_come_in_pairs_around_the_fit_and_agree_more_with_more_rows() -> None:
+    probe = np.linspace(-2.0, 2.0, 9)[:, None] * np.array([[1.0, 0.0]])
+    spreads = {}
+    for n in (20, 400):
+        x, y = sparse_problem(n, 2, (0,), seed=3, noise=0.02)
+        config = GprConfig(min_feature_subset=2, calibration_folds=0)
+        model = GprModel('m', config)
+        model.train([f's{i}' for i in range(n)], x, y, names(2))
+        fitted = model.fitted
+        assert fitted is not None
+        xs, ys = torch.as_tensor((x - x.mean(0)) / x.std(0)), torch.as_tensor((y - y.mean()) / y.std())
+        draws = laplace_draws(xs, ys, fitted.hyper, fitted.noise_floor, -4.0, count=8, seed=(0,))
+        assert len(draws) == 8
+        logs = np.array([np.log(draw.lengthscale[0]) for draw in draws])
+        # antithetic pairs: their log lengthscales average to the fitted one
+        assert np.mean(logs) == pytest.approx(math.log(fitted.hyper.lengthscale[0]), abs=1e-9)
+        assert np.std(logs) > 0.0
+        means = [FittedGp(features=np.arange(2), x_mean=x.mean(0), x_std=x.std(0), y_mean=float(y.mean()),
+                          y_std=float(y.std()), hyper=draw, x_train=x, y_train=y, noise_floor=fitted.noise_floor,
+                          version=1).predict(probe)[0] for draw in draws]
+        spreads[n] = float(np.mean(np.std(means, axis=0)))
+    # Along the lengthscale-outputscale ridge the draws differ, but their predictions agree the more
+    # rows they are conditioned on.
+    assert spreads[400] < 0.5 * spreads[20]
+
+
+def test_hyper_draws_widen_the_latent_std_and_predict_the_same_after_saving() -> None:
+    x, y = sparse_problem(40, 6, (0, 2), seed=5, noise=0.02)
+    config = GprConfig(min_feature_subset=6, calibration_folds=0)
+    plain, drawn = GprModel('a', config), GprModel('b', GprConfig(**{**config.__dict__, 'hyper_draws': 8}))
+    for model in (plain, drawn):
+        model.train([f's{i}' for i in range(40)], x, y, names(6))
+    probe, _ = sparse_problem(30, 6, (0, 2), seed=6)
+    a, b = plain.predict(probe), drawn.predict(probe)
+    # The same fitted hyperparameters; the mixture adds the spread of the draws' means.
+    assert plain.fitted is not None and drawn.fitted is not None
+    np.testing.assert_array_equal(plain.fitted.hyper.lengthscale, drawn.fitted.hyper.lengthscale)
+    assert np.median(b.std_f / a.std_f) > 1.05
+    assert np.all(np.isfinite(b.std_y)) and np.all(b.std_y >= b.std_f)
+    assert np.max(np.abs(a.mean - b.mean)) < 0.02
+    again = GprModel.from_state(*drawn.to_state())
+    np.testing.assert_allclose(again.predict(probe).std_y, b.std_y, rtol=1e-12)
+    with pytest.raises(GprError, match='hyper_draws'):
+        GprConfig(hyper_draws=-1)
 
 
 def test_the_isotropic_working_model_has_one_lengthscale_and_still_predicts() -> None:
