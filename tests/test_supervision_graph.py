@@ -1,6 +1,7 @@
 """A campaign survives SIGKILLs: `cell run` whose nodes (every one of the cell, in two campaigns)
 are each killed mid-campaign restarts them, goes on, cuts no hole twice, never sends the clock back
-and reports the restarts; a `cell run` killed itself goes on with `cell run --resume`."""
+and reports the restarts; a `cell run` killed itself goes on with `cell run --resume`; one sent SIGTERM
+aborts its campaign and ends every node."""
 
 from __future__ import annotations
 
@@ -168,3 +169,27 @@ def test_a_campaign_goes_on_through_a_killed_recorder(ros_domain: int, tmp_path:
     assert records[1], 'the new recorder got no hole record'
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['node_restarts'] == 1 and summary['node_restarts_detail'].startswith('recorder at ')
+
+
+def test_a_campaign_stopped_by_sigterm_aborts_and_ends_every_node(ros_domain: int, tmp_path: Path) -> None:
+    run_dir = tmp_path / 'run'
+    process = subprocess.Popen(
+        [str(find_executable('cell_campaign', 'cell')), 'run', '--panels', '1', '--holes', '14',
+         '--initial-dataset-size', '10', '--rtf', '30', '--no-images', '--no-raw-signals', '--campaign-id', 'stopped',
+         '-o', str(run_dir)], env=child_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = run_dir / 'cell.log'
+    try:
+        assert wait_for(lambda: 'started campaign stopped' in (log.read_text() if log.exists() else ''), 120.0)
+        time.sleep(3.0)
+        names = ('recorder', 'sim_clock', 'master_robot', 'slave_robot', 'spindle_drive', 'daq', 'camera',
+                 'inspector', 'gpr', 'feature_extractor', 'orchestrator')
+        nodes = [pid for node in names if (pid := current_pid(log, node)) is not None]
+        process.send_signal(signal.SIGTERM)
+        out, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert 'interrupted: aborting the campaign' in out, out[-3000:]
+    assert process.returncode == 1, out[-3000:]  # not a completed campaign
+    assert len(nodes) == len(names) and not any(Path(f'/proc/{pid}').exists() for pid in nodes)

@@ -12,16 +12,14 @@ from __future__ import annotations
 import argparse
 import os
 import pathlib
-import signal
 import sys
-import threading
 from typing import Any
 
 from cell_bringup.ament import find_executable, package_executables, resolve_path
 from cell_bringup.config import GraphConfig, load_config, with_parameter_files
 from cell_bringup.errors import ConfigError, NodeNotReadyError, RequiredNodeExitedError
 from cell_bringup.graph import GraphProbe
-from cell_bringup.launcher import Launcher
+from cell_bringup.launcher import Launcher, StopRequest, stop_on_signals
 from cell_bringup.process import child_environment
 from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_OK
 
@@ -63,9 +61,11 @@ def _print_interfaces(probe: GraphProbe, launcher: Launcher) -> None:
 
 def launch(config: GraphConfig, *, check: bool, ready_timeout_s: float | None) -> int:
     """Run a graph; with ``check``, bring it up, show every node, and shut it down."""
-    stop = threading.Event()
-    previous = {signum: signal.signal(signum, lambda *_: stop.set())
-                for signum in (signal.SIGINT, signal.SIGTERM)}
+    with stop_on_signals() as stop:
+        return _launch(config, stop, check=check, ready_timeout_s=ready_timeout_s)
+
+
+def _launch(config: GraphConfig, stop: StopRequest, *, check: bool, ready_timeout_s: float | None) -> int:
     launcher = Launcher(config)
     code = EXIT_OK
     probe = GraphProbe(name='cell_launch')
@@ -89,8 +89,6 @@ def launch(config: GraphConfig, *, check: bool, ready_timeout_s: float | None) -
     finally:
         results = launcher.shutdown()
         probe.close()
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
     unclean = [r for r in results if not r.clean]
     if unclean and code == EXIT_OK:
         print_error('node(s) did not stop cleanly: ' + ', '.join(

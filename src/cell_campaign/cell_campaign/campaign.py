@@ -24,7 +24,6 @@ import json
 import math
 import os
 import re
-import signal
 import socket
 import threading
 import time
@@ -37,7 +36,7 @@ import yaml
 from cell_bag.reader import read_metadata
 from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, make_node_spec
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
-from cell_bringup.launcher import Launcher, Restart
+from cell_bringup.launcher import Launcher, Restart, StopRequest, stop_on_signals
 from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
 from cell_sim.scenario import ScenarioError, load_scenario
@@ -553,7 +552,7 @@ def _start(probe: Any, namespace: str, request: Any, progress: _Progress) -> Non
 
 
 def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launcher: Launcher, probe: Any,
-           progress: _Progress, stop: threading.Event, out: Callable[[str], None], resume: bool = False,
+           progress: _Progress, stop: StopRequest, out: Callable[[str], None], resume: bool = False,
            known_holes: set[tuple[int, int]] | None = None, cpu: CpuMeter | None = None) -> Any:
     """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
     from cell_msgs.msg import CellState, HoleRecord  # noqa: PLC0415
@@ -649,34 +648,31 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
 
     began_wall = time.time()
     options, campaign_id, run_dir, config, parameters, started_at, known = _setup(options, resume, out)
-    stop = threading.Event()
-    previous = {signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)}
-    log = (run_dir / 'cell.log').open('a', encoding='utf-8')
-    log_lock = threading.Lock()
+    with stop_on_signals() as stop:
+        log = (run_dir / 'cell.log').open('a', encoding='utf-8')
+        log_lock = threading.Lock()
 
-    def to_log(line: str) -> None:
-        with log_lock:
-            log.write(line + '\n')
-            log.flush()
+        def to_log(line: str) -> None:
+            with log_lock:
+                log.write(line + '\n')
+                log.flush()
 
-    launcher = Launcher(config, output=to_log, log=to_log)
-    probe = GraphProbe(name='cell_run')
-    progress = _Progress(stream or sys.stderr)
-    final: Any = None
-    cpu = CpuMeter()
-    try:
-        final = _drive(options, campaign_id, config.namespace, launcher=launcher, probe=probe, progress=progress,
-                       stop=stop, out=out, resume=resume is not None, known_holes=known, cpu=cpu)
-    except CellError as error:
-        out(f'\n[cell run] error: {error}')
-    finally:
-        progress.close()
-        cpu.sample(launcher, every_s=0.0)
-        results = launcher.shutdown()
-        probe.close()
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-        log.close()
+        launcher = Launcher(config, output=to_log, log=to_log)
+        probe = GraphProbe(name='cell_run')
+        progress = _Progress(stream or sys.stderr)
+        final: Any = None
+        cpu = CpuMeter()
+        try:
+            final = _drive(options, campaign_id, config.namespace, launcher=launcher, probe=probe, progress=progress,
+                           stop=stop, out=out, resume=resume is not None, known_holes=known, cpu=cpu)
+        except CellError as error:
+            out(f'\n[cell run] error: {error}')
+        finally:
+            progress.close()
+            cpu.sample(launcher, every_s=0.0)
+            results = launcher.shutdown()
+            probe.close()
+            log.close()
     code = 0 if final is not None and final.state_name == State.DONE.name else 1
     if final is not None and final.state_name == State.FAULT.name:
         out(f'[cell run] the campaign faulted: {final.fault_reason}')
