@@ -68,8 +68,9 @@ class _RosNode:
         from rclpy.parameter import Parameter  # noqa: PLC0415
 
         from cell_common.executors import single_threaded_executor  # noqa: PLC0415
+        from cell_common.stop import SignalStop  # noqa: PLC0415
 
-        self.stop = threading.Event()
+        self.stop = SignalStop()  # not a threading.Event: set from a signal handler (cell_common.stop)
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, lambda *_: self.stop.set())
         self.context = rclpy.Context()

@@ -19,9 +19,10 @@ from cell_bringup.ament import find_executable, package_executables, resolve_pat
 from cell_bringup.config import GraphConfig, load_config, with_parameter_files
 from cell_bringup.errors import ConfigError, NodeNotReadyError, RequiredNodeExitedError
 from cell_bringup.graph import GraphProbe
-from cell_bringup.launcher import Launcher, StopRequest, stop_on_signals
+from cell_bringup.launcher import Launcher
 from cell_bringup.process import child_environment
 from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_OK
+from cell_common.stop import StopRequest, stop_on_signals
 
 
 def print_error(message: str) -> None:

@@ -18,74 +18,24 @@ The launcher knows the graph only through a probe with ``node_names()`` (see
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import shutil
-import signal
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol
 
 from cell_bringup.config import GraphConfig, NodeSpec
 from cell_bringup.errors import NodeNotReadyError, RequiredNodeExitedError
 from cell_bringup.process import NodeProcess, OutputSink, StopResult
+from cell_common.stop import StopRequest
 
 MAX_RESPAWN_DELAY_S = 30.0
 STABLE_RUN_S = 10.0
 RESPAWN_WINDOW_S = 60.0
 POLL_PERIOD_S = 0.05
-
-
-class StopRequest(Protocol):
-    """What the launcher's waits look at to end early: a ``threading.Event`` or a :class:`SignalStop`."""
-
-    def is_set(self) -> bool: ...
-
-    def wait(self, timeout: float | None = None) -> bool: ...
-
-
-class SignalStop:
-    """A stop request that a signal handler may set: setting it takes no lock.
-
-    A Python signal handler runs in the main thread between two bytecodes, which can be inside
-    ``threading.Event.wait`` while that thread holds the Event's lock (Condition.wait calls Python
-    methods with it held); ``Event.set()`` in the handler then waits on that lock forever. A
-    ``cell launch`` that never stopped after SIGTERM in a CI run fits that. ``wait`` sleeps in
-    steps of at most ``POLL_PERIOD_S``.
-    """
-
-    def __init__(self) -> None:
-        self._set = False
-
-    def set(self) -> None:
-        self._set = True
-
-    def is_set(self) -> bool:
-        return self._set
-
-    def wait(self, timeout: float | None = None) -> bool:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while not self._set:
-            left = POLL_PERIOD_S if deadline is None else min(deadline - time.monotonic(), POLL_PERIOD_S)
-            if left <= 0.0:
-                break
-            time.sleep(left)
-        return self._set
-
-
-@contextlib.contextmanager
-def stop_on_signals() -> Iterator[SignalStop]:
-    """A :class:`SignalStop` that SIGINT and SIGTERM set while the block runs; the previous handlers after."""
-    stop = SignalStop()
-    previous = {signum: signal.signal(signum, lambda *_: stop.set()) for signum in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
 
 
 class NodeNamesProbe(Protocol):

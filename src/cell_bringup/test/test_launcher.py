@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import os
 import pathlib
-import signal
 import threading
 import time
 
@@ -12,7 +10,7 @@ import pytest
 
 from cell_bringup.config import GraphConfig, make_node_spec
 from cell_bringup.errors import NodeNotReadyError, RequiredNodeExitedError
-from cell_bringup.launcher import Launcher, SignalStop, stop_on_signals
+from cell_bringup.launcher import Launcher
 
 
 class FakeProbe:
@@ -146,24 +144,3 @@ def test_non_required_node_exit_is_reported_and_launch_ends_when_all_are_gone(
         threading.Thread(target=lambda: (launcher.run(threading.Event()), finished.set())).start()
         assert finished.wait(10.0)
     assert any('/t/once exited with code 0' in line for line in log)
-
-
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_sets_the_stop_and_the_old_handler_comes_back(signum: int) -> None:
-    before = signal.getsignal(signum)
-    with stop_on_signals() as stop:
-        assert not stop.wait(0.01)
-        began = time.monotonic()
-        threading.Timer(0.1, os.kill, (os.getpid(), signum)).start()
-        assert stop.wait(10.0)  # the handler ran in this thread, inside the wait
-        assert time.monotonic() - began < 5.0
-    assert signal.getsignal(signum) is before
-
-
-def test_a_wait_without_timeout_ends_when_another_thread_sets_the_stop() -> None:
-    stop = SignalStop()
-    waited = threading.Thread(target=stop.wait)
-    waited.start()
-    stop.set()
-    waited.join(timeout=5.0)
-    assert not waited.is_alive() and stop.is_set()

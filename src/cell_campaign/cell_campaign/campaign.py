@@ -36,9 +36,10 @@ import yaml
 from cell_bag.reader import read_metadata
 from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, make_node_spec
 from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
-from cell_bringup.launcher import Launcher, Restart, StopRequest, stop_on_signals
+from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
+from cell_common.stop import StopRequest, stop_on_signals
 from cell_sim.scenario import ScenarioError, load_scenario
 from gpr_service.model import GprConfig
 from orchestrator.errors import JournalError
