@@ -118,13 +118,20 @@ class RosCellPort:
 
     def _action(self, step: str, action_type: Any, name: str, goal: Any, timeout: str) -> Any:
         """Run a goal to its end; a refusal or absence before it started is retryable."""
+        return self._result(step, action_type, name, self._send(step, action_type, name, goal, timeout), timeout)
+
+    def _send(self, step: str, action_type: Any, name: str, goal: Any, timeout: str) -> Any:
+        """Send a goal; its accepted handle (for ``_result``)."""
         try:
-            handle = self.calls.send_goal(action_type, name, goal, self._timeout(timeout),
-                                          interrupted=lambda: self.control.abort_requested)
+            return self.calls.send_goal(action_type, name, goal, self._timeout(timeout),
+                                        interrupted=lambda: self.control.abort_requested)
         except CallInterruptedError as error:
             raise AbortRequestedError(str(error)) from error
         except GraphTimeoutError as error:
             raise StepError(step, str(error), retryable=True) from error
+
+    def _result(self, step: str, action_type: Any, name: str, handle: Any, timeout: str) -> Any:
+        """Wait for an accepted goal's result; canceled by an abort or when it runs out of time."""
         if action_type is Countersink:
             self._cut_handle = handle
         try:
@@ -205,9 +212,23 @@ class RosCellPort:
                     self.node.get_logger().info(f'{name} did not answer yet ({error}); again')
 
     def move_to_hole(self, panel: int, hole: int) -> None:
-        for robot, contact in (('slave_robot', True), ('master_robot', False)):
-            result = self._action(f'{robot} move', MoveToHole, f'{robot}/move_to_hole',
-                                  MoveToHole.Goal(panel=panel, hole=hole, contact=contact), 'move_timeout_s')
+        # Both robots travel at once, as a cell's do: neither move waits on the other (the clamp
+        # checks that the slave is in contact). A goal still running when the other fails is canceled.
+        sent: list[tuple[str, Any]] = []
+        try:
+            for robot, contact in (('slave_robot', True), ('master_robot', False)):
+                sent.append((robot, self._send(f'{robot} move', MoveToHole, f'{robot}/move_to_hole',
+                                               MoveToHole.Goal(panel=panel, hole=hole, contact=contact),
+                                               'move_timeout_s')))
+            results: list[tuple[str, Any]] = []
+            while sent:  # a goal whose wait failed was canceled there, if it still ran
+                robot, handle = sent.pop(0)
+                results.append((robot, self._result(f'{robot} move', MoveToHole, f'{robot}/move_to_hole', handle,
+                                                    'move_timeout_s')))
+        finally:
+            for _, handle in sent:
+                self._cancel(handle)
+        for robot, result in results:
             self._check(f'{robot} move', result, MoveToHole.Result, (MoveToHole.Result.BUSY, MoveToHole.Result.CLAMPED))
 
     def clamp(self, clamped: bool) -> None:
