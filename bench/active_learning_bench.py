@@ -17,7 +17,10 @@ larger std_y has the larger mean |error|; +-2 std_y coverage of the non-inspecte
 against the truth, as the report). Beside them, not checked: the mean squared z-score of the
 non-inspected and of the inspected predictions (1 where std_y is right; the inspected were chosen
 for a high std_y, so below 1 there says the high stds overstate the error) and the drifted
-panel's mean std_f over that of panels 2-4 (above 1: an input unlike the training data raised it).
+panel's mean std_f over that of panels 2-4 (above 1: an input unlike the training data raised it),
+and how likely the max-error check is to fail by chance alone if std_y were exactly right (the
+non-inspected errors N(0, std_y^2): 1 - prod(1 - P(|e_i| > limit))), summed over the seeds below
+the table: checks that a calibrated model fails that often cannot all pass with theta = 0.06.
 Then one JSON line with every figure and the count of failed checks. With ``--random-draws K`` each
 seed also runs K campaigns whose inspections are spent at random, at the active policy's budget
 per model among the same predicted cuts (cell redecide's random policy, on the simulator), and
@@ -41,9 +44,11 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from scipy.special import erfc
 
 from cell_campaign.process_study import RATES_HZ, feature_config, gauge_depth_mm
 from cell_campaign.redecide import InProcessModels
+from cell_campaign.report.summary import PAPER_ERROR_LIMIT_MM
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.scenario import Scenario, load_scenario
 from cell_sim.signals import channel_range, synthesize
@@ -56,7 +61,7 @@ SkipInspection = Callable[[int, int, CutRecord], bool]
 NAMES = feature_names()
 DRIFTED_PANEL = 5
 IMAGE_NOISE_MM = 0.003
-MAX_ERROR_MM = {1: 0.2, 2: 0.15}
+MAX_ERROR_MM = PAPER_ERROR_LIMIT_MM
 
 
 class InProcessCell(InProcessModels):
@@ -178,6 +183,8 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
         z2 = {inspected: [((cell.truth[(r.panel, r.hole, m)].depth_mm - c.predicted_depth_mm)
                            / c.predicted_std_y_mm) ** 2 for r, c in predicted if c.inspected == inspected]
               for inspected in (False, True)}
+        # P(some |error| > the limit) if each error were N(0, std_y^2): the max-error check's chance.
+        exceed = erfc(MAX_ERROR_MM[m] / (std_y * math.sqrt(2.0)))
         reference_std_f = [c.predicted_std_f_mm for c in reference_cuts]
         drifted_std_f = [c.predicted_std_f_mm for c in drifted]
         model = {
@@ -189,6 +196,7 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
             'coverage_2std_y_noninspected': float(np.mean(np.abs(error) <= 2 * std_y)) if error.size else None,
             'mean_z2_noninspected': float(np.mean(z2[False])) if z2[False] else None,
             'mean_z2_inspected': float(np.mean(z2[True])) if z2[True] else None,
+            'p_max_error_by_chance': float(1.0 - np.prod(1.0 - exceed)) if std_y.size else None,
             'std_f_drifted_over_reference': (float(np.mean(drifted_std_f) / np.mean(reference_std_f))
                                              if drifted_std_f and reference_std_f else None),
         }
@@ -253,7 +261,7 @@ def main() -> None:
         rows = list(pool.map(functools.partial(campaign, draws=args.random_draws), seeds, [args.panels] * len(seeds),
                              [args.scenario] * len(seeds), [gpr] * len(seeds), [procedure] * len(seeds)))
     print(f'{"seed":>4} {"model":>5} {"reduction":>9} {"after initial, panels 2-":<24} {"drift":>5} {"max|e|":>6} '
-          f'{"|e| low/high std":>16} {"cov":>5} {"z2 non/insp":>11} {"sf drift":>8}  failed')
+          f'{"|e| low/high std":>16} {"cov":>5} {"z2 non/insp":>11} {"sf drift":>8} {"P(max)":>6}  failed')
     for row in rows:
         for m in (1, 2):
             x = row[f'model{m}']
@@ -264,9 +272,15 @@ def main() -> None:
                   f'{drift:>5} {x["max_abs_error_noninspected_mm"] or 0:6.3f} {halves:>16} '
                   f'{x["coverage_2std_y_noninspected"] or 0:5.3f} '
                   f'{x["mean_z2_noninspected"] or 0:5.2f}/{x["mean_z2_inspected"] or 0:<5.2f} '
-                  f'{x["std_f_drifted_over_reference"] or 0:8.2f}  {", ".join(x["failed"])}')
+                  f'{x["std_f_drifted_over_reference"] or 0:8.2f} {x["p_max_error_by_chance"] or 0:6.2f}  '
+                  f'{", ".join(x["failed"])}')
     failed = sum(len(row[f'model{m}']['failed']) for row in rows for m in (1, 2))
     print(f'failed checks: {failed} of {6 * 2 * len(rows)}')
+    for m in (1, 2):
+        failed_max = sum('max_error' in row[f'model{m}']['failed'] for row in rows)
+        by_chance = sum(row[f'model{m}']['p_max_error_by_chance'] or 0.0 for row in rows)
+        print(f'Model {m}: the max-error check failed {failed_max} of {len(rows)}; with errors exactly as '
+              f'std_y says it would fail {by_chance:.1f} of {len(rows)} by chance')
     if args.random_draws:
         print('max |error| of the non-inspected, active against random inspections at the same budget:')
         for m in (1, 2):

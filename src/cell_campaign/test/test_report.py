@@ -218,6 +218,9 @@ def test_inspections_per_panel_the_drifted_panel_and_the_error_by_std_half() -> 
     # Not inspected, by std_y: 0.04 (0.02), 0.05 (0.03) | 0.06 (0.05), 0.07 (0.20).
     assert s['mean_abs_error_noninspected_by_std_half_mm_model1'] == pytest.approx([0.025, 0.125])
     assert s['coverage_2std_y_noninspected_pct_model1'] == pytest.approx(75.0)
+    # Were the four non-inspected errors N(0, std_y^2): P(some |e| > 0.2 mm) = 1 - prod(1 - P(|z| > 0.2 / std_y)),
+    # 5.7e-7, 6.3e-5, 8.6e-4 and 4.27e-3 for std_y 0.04, 0.05, 0.06, 0.07: 0.519 %.
+    assert s['chance_beyond_paper_range_noninspected_pct_model1'] == pytest.approx(0.519, abs=1e-3)
     assert s['coverage_2std_y_pct_model1'] == pytest.approx(100.0 * 6 / 7, abs=1e-3)  # rounded to 1e-3 %
 
 

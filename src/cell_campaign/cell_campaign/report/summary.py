@@ -16,6 +16,8 @@ import numpy as np
 from cell_campaign.report.holes_csv import CUTS, EXCLUDED_VERDICTS, MODELS, ReportParameters, normalize_rows
 from orchestrator.procedure import Verdict
 
+# The paper's non-inspected prediction errors: most within +-0.2 mm (Model 1), +-0.15 mm (Model 2).
+PAPER_ERROR_LIMIT_MM = {1: 0.2, 2: 0.15}
 PAPER = {
     'paper_holes': 304,  # of 308 machined: 4 left out for bad signal quality
     'paper_holes_machined': 308,
@@ -24,8 +26,8 @@ PAPER = {
     'paper_final_dataset_model2': 134,
     'paper_reduction_pct_model1': 49.3,
     'paper_reduction_pct_model2': 55.9,
-    'paper_error_range_noninspected_mm_model1': [-0.2, 0.2],
-    'paper_error_range_noninspected_mm_model2': [-0.15, 0.15],
+    'paper_error_range_noninspected_mm_model1': [-PAPER_ERROR_LIMIT_MM[1], PAPER_ERROR_LIMIT_MM[1]],
+    'paper_error_range_noninspected_mm_model2': [-PAPER_ERROR_LIMIT_MM[2], PAPER_ERROR_LIMIT_MM[2]],
     'paper_final_in_tol_pct': 100.0,  # section 4.3: every final depth within +-0.2 mm of D2 (Fig. 6)
     'paper_inspections_top_half': 165,
     'paper_inspections_bottom_half': 123,
@@ -193,6 +195,11 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
     ratio = np.abs(error[with_std]) / cut.std_y_mm[with_std]
     ratio_non = np.abs(error[with_std & noninspected]) / cut.std_y_mm[with_std & noninspected]
     reference_source, _ = _source_label(cut.reference_source[judged])
+    # How likely some non-inspected |error| beyond the paper's range is by chance alone, were each
+    # error N(0, std_y^2): near 100 %, a largest error beyond it says nothing against the std.
+    limit = PAPER_ERROR_LIMIT_MM[model]
+    std_non = cut.std_y_mm[with_std & noninspected]
+    within = [1.0 - math.erfc(limit / (std * math.sqrt(2.0))) for std in std_non]
     grid, unplaced = _heatmap(campaign, cut.inspected)
     inspections = int(cut.inspected.sum())
     # As the paper counts: over the holes whose signals were usable (its 304 of 308).
@@ -234,6 +241,7 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
         f'max_abs_error_noninspected_mm{m}': _number(abs_noninspected.max()) if abs_noninspected.size else None,
         f'error_range_noninspected_mm{m}': _range(error[noninspected]),
         f'error_range_inspected_mm{m}': _range(error[inspected]),
+        f'chance_beyond_paper_range_noninspected_pct{m}': _pct(1.0 - math.prod(within), 1.0) if within else None,
         f'noninspected_beyond_delta{m}': int((abs_noninspected > delta + _TOLERANCE_EPS_MM).sum()),
         f'rmse_noninspected_mm{m}': _number(np.sqrt(np.mean(abs_noninspected ** 2))) if abs_noninspected.size
         else None,
@@ -361,6 +369,9 @@ def _comparison(summary: Mapping[str, Any]) -> list[tuple[str, str, str]]:
              _fmt(s[f'error_range_noninspected_mm_model{m}'], '.3f', ' mm'),
              _fmt(s[f'paper_error_range_noninspected_mm_model{m}'], '.2f', ' mm (most)')),
             (f'max |error| non-inspected, Model {m}', _fmt(s[f'max_abs_error_noninspected_mm_model{m}'], '.3f', ' mm'),
+             'n/a'),
+            (f'chance of an |error| beyond {PAPER_ERROR_LIMIT_MM[m]:g} mm, were errors '
+             f'as std_y says, Model {m}', _fmt(s[f'chance_beyond_paper_range_noninspected_pct_model{m}'], '.0f', ' %'),
              'n/a'),
             (f'inspections after the initial phase per panel, Model {m}',
              ' '.join(f'{p}:{n}' for p, n in s[f'inspections_after_initial_per_panel_model{m}'].items()) or 'n/a',
