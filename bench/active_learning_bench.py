@@ -19,8 +19,8 @@ non-inspected and of the inspected predictions (1 where std_y is right; the insp
 for a high std_y, so below 1 there says the high stds overstate the error) and the drifted
 panel's mean std_f over that of panels 2-4 (above 1: an input unlike the training data raised it),
 and how likely the max-error check is to fail by chance alone if std_y were exactly right (the
-non-inspected errors N(0, std_y^2): 1 - prod(1 - P(|e_i| > limit))), summed over the seeds below
-the table: checks that a calibrated model fails that often cannot all pass with theta = 0.06.
+non-inspected errors N(0, std_y^2): 1 - prod(1 - P(|e_i| > limit))), and the informative-std
+check's chance to pass with such errors (2000 draws), each summed over the seeds below the table.
 Then one JSON line with every figure and the count of failed checks. With ``--random-draws K`` each
 seed also runs K campaigns whose inspections are spent at random, at the active policy's budget
 per model among the same predicted cuts (cell redecide's random policy, on the simulator), and
@@ -62,6 +62,7 @@ NAMES = feature_names()
 DRIFTED_PANEL = 5
 IMAGE_NOISE_MM = 0.003
 MAX_ERROR_MM = PAPER_ERROR_LIMIT_MM
+INFORMATIVE_DRAWS = 2000
 
 
 class InProcessCell(InProcessModels):
@@ -185,6 +186,10 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
               for inspected in (False, True)}
         # P(some |error| > the limit) if each error were N(0, std_y^2): the max-error check's chance.
         exceed = erfc(MAX_ERROR_MM[m] / (std_y * math.sqrt(2.0)))
+        # And the informative-std check's, by drawing such errors (seeded: the same figure each run).
+        simulated = np.abs(np.random.default_rng(seed).standard_normal((INFORMATIVE_DRAWS, std_y.size))) * std_y
+        informative = (float(np.mean(simulated[:, order[half:]].mean(axis=1)
+                                     > simulated[:, order[:half]].mean(axis=1))) if half else None)
         reference_std_f = [c.predicted_std_f_mm for c in reference_cuts]
         drifted_std_f = [c.predicted_std_f_mm for c in drifted]
         model = {
@@ -197,6 +202,7 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
             'mean_z2_noninspected': float(np.mean(z2[False])) if z2[False] else None,
             'mean_z2_inspected': float(np.mean(z2[True])) if z2[True] else None,
             'p_max_error_by_chance': float(1.0 - np.prod(1.0 - exceed)) if std_y.size else None,
+            'p_informative_by_chance': informative,
             'std_f_drifted_over_reference': (float(np.mean(drifted_std_f) / np.mean(reference_std_f))
                                              if drifted_std_f and reference_std_f else None),
         }
@@ -279,8 +285,11 @@ def main() -> None:
     for m in (1, 2):
         failed_max = sum('max_error' in row[f'model{m}']['failed'] for row in rows)
         by_chance = sum(row[f'model{m}']['p_max_error_by_chance'] or 0.0 for row in rows)
-        print(f'Model {m}: the max-error check failed {failed_max} of {len(rows)}; with errors exactly as '
-              f'std_y says it would fail {by_chance:.1f} of {len(rows)} by chance')
+        failed_informative = sum('informative_std' in row[f'model{m}']['failed'] for row in rows)
+        informative = sum(1.0 - (row[f'model{m}']['p_informative_by_chance'] or 0.0) for row in rows)
+        print(f'Model {m}: the max-error check failed {failed_max} of {len(rows)}, the informative-std check '
+              f'{failed_informative}; with errors exactly as std_y says they would fail {by_chance:.1f} and '
+              f'{informative:.1f} of {len(rows)} by chance')
     if args.random_draws:
         print('max |error| of the non-inspected, active against random inspections at the same budget:')
         for m in (1, 2):
