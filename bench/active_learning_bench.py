@@ -44,11 +44,10 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from scipy.special import erfc
 
 from cell_campaign.process_study import RATES_HZ, feature_config, gauge_depth_mm
 from cell_campaign.redecide import InProcessModels
-from cell_campaign.report.summary import PAPER_ERROR_LIMIT_MM
+from cell_campaign.report.summary import PAPER_ERROR_LIMIT_MM, chance_of_an_error_beyond
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.scenario import Scenario, load_scenario
 from cell_sim.signals import channel_range, synthesize
@@ -184,9 +183,7 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
         z2 = {inspected: [((cell.truth[(r.panel, r.hole, m)].depth_mm - c.predicted_depth_mm)
                            / c.predicted_std_y_mm) ** 2 for r, c in predicted if c.inspected == inspected]
               for inspected in (False, True)}
-        # P(some |error| > the limit) if each error were N(0, std_y^2): the max-error check's chance.
-        exceed = erfc(MAX_ERROR_MM[m] / (std_y * math.sqrt(2.0)))
-        # And the informative-std check's, by drawing such errors (seeded: the same figure each run).
+        # The informative-std check's chance with errors N(0, std_y^2), by drawing them (seeded).
         simulated = np.abs(np.random.default_rng(seed).standard_normal((INFORMATIVE_DRAWS, std_y.size))) * std_y
         informative = (float(np.mean(simulated[:, order[half:]].mean(axis=1)
                                      > simulated[:, order[:half]].mean(axis=1))) if half else None)
@@ -201,7 +198,7 @@ def campaign(seed: int, panels: int, scenario_path: str | None, gpr: dict[str, A
             'coverage_2std_y_noninspected': float(np.mean(np.abs(error) <= 2 * std_y)) if error.size else None,
             'mean_z2_noninspected': float(np.mean(z2[False])) if z2[False] else None,
             'mean_z2_inspected': float(np.mean(z2[True])) if z2[True] else None,
-            'p_max_error_by_chance': float(1.0 - np.prod(1.0 - exceed)) if std_y.size else None,
+            'p_max_error_by_chance': chance_of_an_error_beyond(MAX_ERROR_MM[m], std_y),
             'p_informative_by_chance': informative,
             'std_f_drifted_over_reference': (float(np.mean(drifted_std_f) / np.mean(reference_std_f))
                                              if drifted_std_f and reference_std_f else None),

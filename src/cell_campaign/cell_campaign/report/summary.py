@@ -184,6 +184,15 @@ def _heatmap(campaign: _Campaign, inspected: np.ndarray) -> tuple[np.ndarray, in
     return grid, int((~placed).sum())
 
 
+def chance_of_an_error_beyond(limit_mm: float, std_mm: np.ndarray) -> float | None:
+    """P(some |error| > limit_mm) were each error N(0, std^2): near 1, a largest error beyond the
+    limit says nothing against the std. None without stds."""
+    if not std_mm.size:
+        return None
+    within = [1.0 - math.erfc(limit_mm / (std * math.sqrt(2.0))) for std in std_mm]
+    return 1.0 - math.prod(within)
+
+
 def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
     cut, holes, kept = campaign.cuts[model], campaign.size, ~campaign.excluded
     error = np.where(kept, cut.error_mm, np.nan)
@@ -195,11 +204,7 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
     ratio = np.abs(error[with_std]) / cut.std_y_mm[with_std]
     ratio_non = np.abs(error[with_std & noninspected]) / cut.std_y_mm[with_std & noninspected]
     reference_source, _ = _source_label(cut.reference_source[judged])
-    # How likely some non-inspected |error| beyond the paper's range is by chance alone, were each
-    # error N(0, std_y^2): near 100 %, a largest error beyond it says nothing against the std.
-    limit = PAPER_ERROR_LIMIT_MM[model]
-    std_non = cut.std_y_mm[with_std & noninspected]
-    within = [1.0 - math.erfc(limit / (std * math.sqrt(2.0))) for std in std_non]
+    chance_beyond = chance_of_an_error_beyond(PAPER_ERROR_LIMIT_MM[model], cut.std_y_mm[with_std & noninspected])
     grid, unplaced = _heatmap(campaign, cut.inspected)
     inspections = int(cut.inspected.sum())
     # As the paper counts: over the holes whose signals were usable (its 304 of 308).
@@ -241,7 +246,8 @@ def _model_summary(campaign: _Campaign, model: int) -> dict[str, Any]:
         f'max_abs_error_noninspected_mm{m}': _number(abs_noninspected.max()) if abs_noninspected.size else None,
         f'error_range_noninspected_mm{m}': _range(error[noninspected]),
         f'error_range_inspected_mm{m}': _range(error[inspected]),
-        f'chance_beyond_paper_range_noninspected_pct{m}': _pct(1.0 - math.prod(within), 1.0) if within else None,
+        f'chance_beyond_paper_range_noninspected_pct{m}': _pct(chance_beyond, 1.0) if chance_beyond is not None
+        else None,
         f'noninspected_beyond_delta{m}': int((abs_noninspected > delta + _TOLERANCE_EPS_MM).sum()),
         f'rmse_noninspected_mm{m}': _number(np.sqrt(np.mean(abs_noninspected ** 2))) if abs_noninspected.size
         else None,
