@@ -20,8 +20,8 @@ Exit codes as ``cell``'s: 0 success; 2 a usage or config error; 3 no subscriber 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
-import signal
 import sys
 import threading
 import time
@@ -68,11 +68,10 @@ class _RosNode:
         from rclpy.parameter import Parameter  # noqa: PLC0415
 
         from cell_common.executors import single_threaded_executor  # noqa: PLC0415
-        from cell_common.stop import SignalStop  # noqa: PLC0415
+        from cell_common.stop import stop_on_signals  # noqa: PLC0415
 
-        self.stop = SignalStop()  # not a threading.Event: set from a signal handler (cell_common.stop)
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, lambda *_: self.stop.set())
+        self._signals = contextlib.ExitStack()  # the previous handlers come back at close()
+        self.stop = self._signals.enter_context(stop_on_signals())
         self.context = rclpy.Context()
         rclpy.init(args=['cell', '--ros-args', *ros_args] if ros_args else None, context=self.context,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -101,6 +100,7 @@ class _RosNode:
             self.spinner.join(timeout=5.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+        self._signals.close()
 
 
 def cmd_bag_record(args: argparse.Namespace) -> int:
