@@ -48,6 +48,9 @@ def test_cell_run_writes_a_run_folder_from_its_own_bag(ros_domain: int, tmp_path
     topics = BagReader(run_dir / 'bag').topics
     assert '/cell/orchestrator/hole_records' in topics and '/cell/daq/accel_z' in topics
     assert '/cell/camera/image' not in topics  # --no-images
+    # The last hole's record too: the graph stops only once the recorder has acknowledged them all.
+    records = BagReader(run_dir / 'bag').decoded(['/cell/orchestrator/hole_records'])['/cell/orchestrator/hole_records']
+    assert sorted(r.hole for r in records) == list(range(1, 13))
     assert 'holes in' in out and 'paper' in out
 
     # The studies: the run's bag replayed under the sweep's settings, added to the report.

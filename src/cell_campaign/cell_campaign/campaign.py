@@ -331,6 +331,10 @@ def _wait_respawned_recorder(launcher: Launcher, probe: Any, namespace: str, out
         _wait_recorder(probe, namespace, 60.0)
     except GraphTimeoutError as error:
         out(f'[cell run] {error}: the last holes may be in no bag')
+        return
+    # Matched, but the latched history comes after the match: the orchestrator's wait for every
+    # reader's acknowledgement was over before this reader came.
+    time.sleep(1.0)
 
 
 def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.ReportParameters]:
@@ -444,19 +448,17 @@ RECORDS_WAIT_S = 10.0
 
 
 def _wait_records(holes_recorded: set[tuple[int, int]], holes_done: int, out: Callable[[str], None]) -> None:
-    """Stop the graph only once the hole records are out: this process has them all, and the recorder,
-    subscribed alike, a moment later (a run on a loaded machine once lost its last record). The
-    second is needed also for a respawned recorder: its subscription is matched before the records'
-    latched history reaches it, and the orchestrator, which holds that history, stops before the
-    recorder does. (The recorder's drain on its stop takes only what reached it; a wait for every
-    reader's acknowledgement in the orchestrator would be the exact form of this wait.)"""
+    """Stop the graph only once the hole records are out: this process has them all. The recorder
+    has them too: the orchestrator publishes its final state only once every reader of the records
+    has acknowledged them (the recorder's drain on its stop writes what reached it); a respawned
+    recorder, matched before the records' latched history reached it, is waited for before this
+    (_wait_respawned_recorder)."""
     give_up = time.monotonic() + RECORDS_WAIT_S
     while len(holes_recorded) < holes_done and time.monotonic() < give_up:
         time.sleep(0.05)
     if len(holes_recorded) < holes_done:
         out(f'[cell run] only {len(holes_recorded)} of {holes_done} hole records arrived within '
             f'{RECORDS_WAIT_S:g} s')
-    time.sleep(1.0)
 
 
 class CpuMeter:

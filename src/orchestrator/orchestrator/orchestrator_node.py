@@ -37,6 +37,7 @@ from cell_msgs.msg import CellState, CutFeatures, CutOutcome, HoleRecord
 from cell_msgs.srv import GprPredict, GprReset, GprTrain, StartCampaign
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -104,6 +105,8 @@ TIMEOUT_PARAMETERS = (
 RESTART_SETTLE_S = 1.0
 # Longest wait for a campaign's worker to return once its final state is set, s (wall).
 FINISHING_S = 10.0
+# Longest wait, before the final state goes out, for every reader to acknowledge the hole records, s.
+RECORDS_ACKED_WAIT_S = 5.0
 
 
 class RosCellPort:
@@ -420,6 +423,11 @@ class Orchestrator(Node):
             # The final step totals go out before the final state that ends a `cell run`, not up
             # to a second later with the timer's next reading, which the stopped graph would miss.
             self._publish_diagnostics()
+            # And every reader (the recorder) has every hole record before it: `cell run` stops the
+            # graph on this state, and a recorder's last drain writes only what has reached it.
+            if not self._hole_records.wait_for_all_acked(Duration(seconds=RECORDS_ACKED_WAIT_S)):
+                self.get_logger().warning(f'a reader of the hole records has not acknowledged them all within '
+                                          f'{RECORDS_ACKED_WAIT_S:g} s')
         message = CellState(
             state=int(status.state), state_name=status.state.name, campaign_id=status.campaign_id,
             panel=status.panel, hole=status.hole, cut=status.cut, holes_done=status.holes_done,
