@@ -31,7 +31,8 @@ def print_error(message: str) -> None:
 
 def cmd_node(args: argparse.Namespace) -> int:
     """Replace this process with the node's executable (same pid, signals go straight to it)."""
-    if args.list:
+    # `cell node PKG --list` too: the arguments' REMAINDER takes a --list after the package.
+    if args.list or (args.executable is None and args.arguments == ['--list']):
         print('\n'.join(package_executables(args.package)))
         return EXIT_OK
     if not args.executable:

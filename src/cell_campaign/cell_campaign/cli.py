@@ -166,9 +166,17 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+# The verbs whose own parsers read everything after the verb (argparse's REMAINDER would not
+# take a leading option: `cell bag --help` was an error of the top parser).
+DELEGATED_VERBS = {'redecide': cmd_redecide, 'view': cmd_view, 'bag': cmd_bag}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser().parse_args(argv)
+    if argv and argv[0] in DELEGATED_VERBS:
+        args = argparse.Namespace(func=DELEGATED_VERBS[argv[0]], arguments=argv[1:])
+    else:
+        args = parser().parse_args(argv)
     try:
         return int(args.func(args))
     except CellError as error:

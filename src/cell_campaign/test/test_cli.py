@@ -1,5 +1,5 @@
 """`cell bag ...` refuses bad option values with a clear message and exit 2, before it touches the graph
-or the disk."""
+or the disk; the verbs that parse their own options give their own --help."""
 
 from __future__ import annotations
 
@@ -53,3 +53,20 @@ def test_malformed_options_are_refused_by_the_parser(
         cli.main(arguments)
     assert exited.value.code == cli.EXIT_USAGE
     assert 'error:' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(('verb', 'usage'), [
+    ('bag', 'usage: cell bag'), ('redecide', 'usage: cell redecide'), ('view', 'usage: cell view')])
+def test_the_delegated_verbs_give_their_own_help(
+        capsys: pytest.CaptureFixture[str], verb: str, usage: str) -> None:
+    # `cell --help` sends the reader to `cell bag --help`: it is the verb's help, not an error.
+    with pytest.raises(SystemExit) as exited:
+        cli.main([verb, '--help'])
+    assert exited.value.code == 0
+    assert capsys.readouterr().out.startswith(usage)
+
+
+@pytest.mark.parametrize('arguments', [['node', 'gpr_service', '--list'], ['node', '--list', 'gpr_service']])
+def test_node_lists_a_packages_executables(capsys: pytest.CaptureFixture[str], arguments: list[str]) -> None:
+    assert cli.main(arguments) == 0
+    assert capsys.readouterr().out.split() == ['gpr']
