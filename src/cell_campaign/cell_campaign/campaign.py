@@ -35,10 +35,11 @@ import yaml
 
 from cell_bag.reader import read_metadata
 from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, make_node_spec
-from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
+from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError, NodeNotReadyError
 from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
+from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_OK, EXIT_USAGE
 from cell_common.stop import StopRequest, stop_on_signals
 from cell_sim.scenario import ScenarioError, load_scenario
 from gpr_service.model import GprConfig
@@ -664,19 +665,26 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
         probe = GraphProbe(name='cell_run')
         progress = _Progress(stream or sys.stderr)
         final: Any = None
+        failed = EXIT_NODE_FAILED
         cpu = CpuMeter()
         try:
             final = _drive(options, campaign_id, config.namespace, launcher=launcher, probe=probe, progress=progress,
                            stop=stop, out=out, resume=resume is not None, known_holes=known, cpu=cpu)
         except CellError as error:
             out(f'\n[cell run] error: {error}')
+            # The exit codes of `cell`: a config the graph refused (a cell already running) is 2,
+            # nodes that did not come up in time 3.
+            if isinstance(error, ConfigError):
+                failed = EXIT_USAGE
+            elif isinstance(error, NodeNotReadyError | GraphTimeoutError):
+                failed = EXIT_NOT_READY
         finally:
             progress.close()
             cpu.sample(launcher, every_s=0.0)
             results = launcher.shutdown()
             probe.close()
             log.close()
-    code = 0 if final is not None and final.state_name == State.DONE.name else 1
+    code = EXIT_OK if final is not None and final.state_name == State.DONE.name else failed
     if final is not None and final.state_name == State.FAULT.name:
         out(f'[cell run] the campaign faulted: {final.fault_reason}')
     for result in results:
@@ -691,7 +699,7 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
     bags = mend_bags(run_dir, out)  # a recorder restarted after a crash left its bag open
     if not bags:
         out(f'[cell run] no bag in {run_dir}: nothing to report (see cell.log)')
-        return 1
+        return code if code != EXIT_OK else EXIT_NODE_FAILED
     # A resumed run adds this start's CPU to that of the starts before (their run.json).
     now = cpu.per_node()
     parameters = dataclasses.replace(parameters, node_cpu_s={

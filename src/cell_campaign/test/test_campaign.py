@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from cell_bringup.errors import ConfigError
+from cell_bringup.errors import ConfigError, NodeNotReadyError, RequiredNodeExitedError
 from cell_campaign import report
 from cell_campaign.campaign import (
     RTF_MAX,
@@ -23,6 +23,7 @@ from cell_campaign.campaign import (
     node_parameters,
     rtf_text,
 )
+from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_USAGE
 
 
 def parameters_of(spec: object) -> dict[str, object]:
@@ -219,3 +220,23 @@ def test_step_times_count_each_orchestrator_once_across_bags(tmp_path: Path) -> 
         writer.close()
     calls, seconds = read_step_times([tmp_path / 'bag', tmp_path / 'bag_2'])['cut']
     assert calls == 7 + 3 and seconds == pytest.approx(0.7 + 0.3)
+
+
+@pytest.mark.parametrize(('error', 'code'), [
+    (ConfigError('a cell is already running in ROS domain 0'), EXIT_USAGE),
+    (NodeNotReadyError('nodes not in the graph within 60 s: /cell/gpr'), EXIT_NOT_READY),
+    (RequiredNodeExitedError('/cell/orchestrator exited'), EXIT_NODE_FAILED)])
+def test_a_run_that_fails_before_its_campaign_exits_with_the_code_of_its_error(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error: Exception, code: int) -> None:
+    from cell_bringup import graph  # noqa: PLC0415
+    from cell_campaign import campaign  # noqa: PLC0415
+
+    def failing_drive(*args: object, **kwargs: object) -> None:
+        raise error
+
+    monkeypatch.setattr(campaign, '_drive', failing_drive)
+    monkeypatch.setattr(graph, 'GraphProbe', lambda **kwargs: SimpleNamespace(close=lambda: None))
+    lines: list[str] = []
+    options = CampaignOptions(panels=1, holes_per_panel=1, output=str(tmp_path / 'run'))
+    assert campaign.run_campaign(options, out=lines.append) == code
+    assert any(str(error) in line for line in lines), lines
