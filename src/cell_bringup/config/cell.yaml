@@ -3,8 +3,8 @@
 # Run it: `cell launch package://cell_bringup/config/cell.yaml`.
 # Every node but the clock is restarted when it dies (back-off from 1 s; after
 # 5 restarts within a minute the launch gives up and names it). The clock is
-# not here: without a time_file a new clock would send simulated time back to
-# 0 under every node (`cell run` gives it one and restarts it too).
+# not restarted here: without a time_file a new clock would send simulated time
+# back to 0 under every node (`cell run` gives it one and restarts it too).
 namespace: /cell
 ready_timeout_s: 60
 sigint_timeout_s: 5
