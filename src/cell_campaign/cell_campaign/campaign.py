@@ -98,14 +98,26 @@ class CampaignOptions:
         if self.campaign_id and not all(c.isalnum() or c in '_-' for c in self.campaign_id):
             raise ConfigError(f'--campaign-id {self.campaign_id!r}: letters, digits, "_" and "-" only')
         if self.scenario_file and not Path(self.scenario_file).is_file():
-            raise ConfigError(f'--scenario {self.scenario_file!r} does not exist')
+            why = 'is not a file' if Path(self.scenario_file).exists() else 'does not exist'
+            raise ConfigError(f'--scenario {self.scenario_file!r} {why}')
         if self.live:
             check_live_address(self.live)
-        if self.scenario_file:
-            try:  # here, not in seven nodes that would each die of it
-                load_scenario(self.scenario_file)
-            except ScenarioError as error:
-                raise ConfigError(f'--scenario: {error}') from error
+        self._check_scenario()
+
+    def _check_scenario(self) -> None:
+        try:  # here, not in seven nodes that would each die of it
+            layout = load_scenario(self.scenario_file or None).layout
+        except ScenarioError as error:
+            raise ConfigError(f'--scenario: {error}') from error
+        # Panels and holes the cell does not have would fault the campaign when it reached them.
+        last = self.first_panel + self.panels - 1
+        if last > layout.panels:
+            raise ConfigError(f'--first-panel {self.first_panel} --panels {self.panels} ends at panel {last}; '
+                              f'the scenario has {layout.panels} panels')
+        if self.holes_per_panel > layout.holes_per_panel:
+            raise ConfigError(f'--holes {self.holes_per_panel}: the scenario\'s panels have {layout.holes_per_panel} '
+                              f'holes ({layout.rows} rows x {layout.columns} columns); give --holes '
+                              f'{layout.holes_per_panel} or fewer')
 
 
 def live_address(text: str) -> tuple[str, int]:
@@ -344,6 +356,7 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
     run_dir = Path(options.output or Path('runs') / campaign_id).resolve()
     if run_dir.exists() and any(run_dir.iterdir()):
         raise ConfigError(f'{run_dir} exists and is not empty: a run is never overwritten')
+    config = campaign_config(options, run_dir)  # before the folder: a bad --config leaves nothing behind
     run_dir.mkdir(parents=True, exist_ok=True)
     parameters = report.ReportParameters(
         theta1_mm=options.theta1_mm, theta2_mm=options.theta2_mm, initial_dataset_size=options.initial_dataset_size,
@@ -353,7 +366,6 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
     recorded = {**dataclasses.asdict(options), 'campaign_id': campaign_id, 'output': str(run_dir),
                 'started_at': time.time()}
     (run_dir / OPTIONS_FILE).write_text(json.dumps(recorded, indent=2) + '\n', encoding='utf-8')
-    config = campaign_config(options, run_dir)
     write_node_parameters(run_dir / NODE_PARAMETERS_FILE, config.namespace, node_parameters(options, run_dir))
     return campaign_id, run_dir, config, parameters
 

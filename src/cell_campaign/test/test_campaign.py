@@ -67,11 +67,30 @@ def test_a_small_bag_leaves_images_and_raw_signals_out(tmp_path: Path) -> None:
     ({'panels': 0}, '--panels'), ({'real_time_factor': 0.05}, '--rtf'), ({'initial_dataset_size': 1}, '--initial'),
     ({'initial_dataset_size': 9}, 'min_fit_samples'),
     ({'theta2_mm': -1.0}, '--theta'), ({'seed': -3}, '--seed'), ({'campaign_id': 'a b'}, '--campaign-id'),
-    ({'scenario_file': '/nowhere.yaml'}, '--scenario'),
+    ({'scenario_file': '/nowhere.yaml'}, '--scenario'), ({'scenario_file': '/'}, 'is not a file'),
+    ({'first_panel': 7, 'panels': 2}, 'ends at panel 8; the scenario has 7 panels'),
 ])
 def test_bad_options_are_named(changes: dict[str, object], named: str) -> None:
     with pytest.raises(ConfigError, match=named):
         CampaignOptions(**changes).check()  # type: ignore[arg-type]
+
+
+def test_holes_and_panels_are_those_of_the_scenario(tmp_path: Path) -> None:
+    scenario = tmp_path / 'small.yaml'
+    scenario.write_text('layout: {panels: 2, rows: 2, columns: 3}\n')
+    with pytest.raises(ConfigError, match=re.escape('have 6 holes (2 rows x 3 columns); give --holes 6 or fewer')):
+        CampaignOptions(scenario_file=str(scenario), panels=2).check()
+    with pytest.raises(ConfigError, match='the scenario has 2 panels'):
+        CampaignOptions(scenario_file=str(scenario), holes_per_panel=6).check()
+    CampaignOptions(scenario_file=str(scenario), panels=2, holes_per_panel=6).check()
+
+
+def test_a_bad_graph_config_leaves_no_run_folder(tmp_path: Path) -> None:
+    from cell_campaign.campaign import _prepare  # noqa: PLC0415
+
+    with pytest.raises(ConfigError):
+        _prepare(CampaignOptions(config=str(tmp_path / 'nope.yaml'), output=str(tmp_path / 'run')))
+    assert not (tmp_path / 'run').exists()
 
 
 def cut(n: int, **changes: object) -> SimpleNamespace:
