@@ -7,6 +7,7 @@ import dataclasses
 import itertools
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -22,6 +23,7 @@ from cell_campaign.redecide import (
     redecide_main,
     replay,
     replay_check,
+    sweep,
     versus_random,
     versus_random_text,
     write_plots,
@@ -159,3 +161,31 @@ def test_bad_bags_and_settings_are_refused(tmp_path: Path, capsys: pytest.Captur
         replay(campaign, Setting(policy='random', budget=(1000, 0)))
     assert redecide_main([str(tmp_path / 'empty')]) == 2
     assert 'not a campaign bag' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(('options', 'message'), [
+    (['--holes', '-5'], r'argument --holes: expected a whole number >= 0, got .-5.'),
+    (['--holes', 'all'], r'argument --holes: expected a whole number, got .all.'),
+    (['--sweep', '--jobs', '-2'], r'argument --jobs: expected a whole number >= 0, got .-2.'),
+], ids=['holes -5', 'holes all', 'jobs -2'])
+def test_negative_counts_of_holes_and_jobs_are_refused_before_the_bag_is_read(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], options: list[str], message: str) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        redecide_main([str(tmp_path / 'no_bag'), *options])
+    assert exit_.value.code == 2
+    assert re.search(message, capsys.readouterr().err.splitlines()[-1])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_functions_refuse_negative_counts_too() -> None:
+    with pytest.raises(RedecideError, match='holes must be >= 0'):
+        load_campaign(CAMPAIGN_BAG, holes=-5)
+    with pytest.raises(RedecideError, match='jobs must be >= 0'):
+        sweep(CAMPAIGN_BAG, jobs=-2)
+
+
+def test_a_sweep_of_a_bad_bag_leaves_no_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert redecide_main([str(tmp_path / 'no_bag'), '--sweep']) == 2
+    assert redecide_main([str(tmp_path / 'no_bag'), '--sweep', '-o', str(tmp_path / 'out')]) == 2
+    assert 'not a bag' in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # neither redecide/ beside the bag nor -o's folder

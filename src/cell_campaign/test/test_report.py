@@ -11,6 +11,7 @@ import dataclasses
 import json
 import math
 import pathlib
+import re
 import time
 from typing import Any
 
@@ -451,6 +452,60 @@ def test_report_main_names_a_missing_or_malformed_input_with_exit_2(
     assert not (tmp_path / 'summary.json').exists()
 
 
+@pytest.mark.parametrize(('layout', 'message'), [
+    pytest.param({}, r'nowhere: no such run folder', id='no folder'),
+    pytest.param({'run.json': '{}'}, r'run: no holes\.csv', id='no holes.csv'),
+    pytest.param({'holes.csv/': ''}, r'holes\.csv: not a file', id='holes.csv a folder'),
+])
+def test_report_main_says_whether_the_folder_or_its_holes_csv_is_missing(
+        tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str], layout: dict[str, str], message: str) -> None:
+    run_dir = tmp_path / ('run' if layout else 'nowhere')
+    for name, text in layout.items():
+        (run_dir / name).parent.mkdir(parents=True, exist_ok=True)
+        if name.endswith('/'):
+            (run_dir / name).mkdir()
+        else:
+            (run_dir / name).write_text(text)
+    assert report.report_main([str(run_dir)]) == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert run_dir.exists() == bool(layout)  # a missing folder is not made
+
+
+def truncated(text: bytes) -> bytes:
+    return text[:-40]  # a copy cut short inside the last row
+
+
+def with_an_extra_field(text: bytes) -> bytes:
+    lines = text.split(b'\r\n')
+    lines[3] += b',extra'
+    return b'\r\n'.join(lines)
+
+
+# (damage to a good holes.csv of 44 rows, and the error it gets)
+@pytest.mark.parametrize(('damage', 'message'), [
+    pytest.param(lambda text: b'', r'holes\.csv: no header line', id='empty'),
+    pytest.param(truncated, r'holes\.csv:45: \d+ of 58 fields \(truncated\?\)', id='truncated'),
+    pytest.param(with_an_extra_field, r'holes\.csv:4: 59 of 58 fields$', id='extra field'),
+    pytest.param(lambda text: PNG_SIGNATURE + text, r'holes\.csv: cannot read: .utf-8. codec', id='binary'),
+    # A stray quote runs to the end of the file: one field, beyond the csv module's limit.
+    pytest.param(lambda text: text + b'"' + b'x' * 200_000, r'holes\.csv: cannot read: field larger',
+                 id='runaway quote'),
+])
+def test_a_damaged_holes_csv_is_refused_in_one_line_and_the_report_is_kept(
+        tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str], damage: Any, message: str) -> None:
+    rows, _ = toy_campaign(1, initial=20)
+    holes = tmp_path / 'holes.csv'
+    write_holes_csv(holes, rows)
+    holes.write_bytes(damage(holes.read_bytes()))
+    (tmp_path / 'summary.json').write_text('{"holes": 44}')  # the report of the good file
+    for studies in ([], ['--studies']):  # the studies wait for readable inputs too
+        assert report.report_main([str(tmp_path), *studies]) == 2
+        err = capsys.readouterr().err
+        assert len(err.splitlines()) == 1 and re.search(message, err.strip()), err
+    assert (tmp_path / 'summary.json').read_text() == '{"holes": 44}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['holes.csv', 'summary.json']
+
+
 def test_studies_need_a_bag_and_appear_in_the_report_when_written(
         tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
     rows, _ = toy_campaign(1, initial=10)
@@ -476,6 +531,20 @@ def test_report_parameters_from_run_json() -> None:
         ReportParameters.from_mapping({'panels': 7.5})
     with pytest.raises(ReportError, match='rows, columns'):
         ReportParameters(rows=0)
+
+
+@pytest.mark.parametrize(('text', 'message'), [
+    ('{"theta1_mm": NaN}', 'theta1_mm must be finite, got nan'),
+    ('{"theta2_mm": Infinity}', 'theta2_mm must be finite, got inf'),
+    ('{"delta_mm": NaN}', 'delta_mm must be finite'),
+    ('{"holes_per_panel": 0}', 'holes_per_panel must be >= 1'),
+], ids=['theta1 NaN', 'theta2 inf', 'delta NaN', 'holes_per_panel 0'])
+def test_run_json_values_out_of_range_are_refused_naming_the_file(
+        tmp_path: pathlib.Path, text: str, message: str) -> None:
+    path = tmp_path / 'run.json'
+    path.write_text(text)
+    with pytest.raises(ReportError, match=f'^{re.escape(str(path))}: .*{message}'):
+        report.read_run_json(path)
 
 
 def test_summary_text_sets_ours_beside_the_papers() -> None:

@@ -71,6 +71,8 @@ def _suffix_topic(topics: Iterable[str], suffix: str) -> str | None:
 
 def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCampaign:
     """The recorded campaign of a bag whose every cut was measured (its first ``holes`` holes if > 0)."""
+    if holes < 0:
+        raise RedecideError(f'holes must be >= 0 (0: all), got {holes}')
     try:
         reader = BagReader(bag)
         wanted = {key: _suffix_topic(reader.topics, suffix) for key, suffix in (

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cell_campaign.redecide.recorded import RecordedCampaign, load_campaign
+from cell_campaign.redecide.recorded import RecordedCampaign, RedecideError, load_campaign
 from cell_campaign.redecide.replay import PAPER_INITIAL, PAPER_THETA_MM, Setting, replay
 from orchestrator.procedure import (
     MIN_FEATURE_SUBSET,
@@ -64,13 +64,17 @@ def _worker_campaign(bag: str, holes: int) -> RecordedCampaign:
 
 
 def sweep(bag: str | os.PathLike[str], *, holes: int = 0, jobs: int = 0, settings: Sequence[Setting] | None = None,
-          progress: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
+          progress: Callable[[str], None] | None = None,
+          campaign: RecordedCampaign | None = None) -> list[dict[str, Any]]:
     """Every active setting, then ``RANDOM_DRAWS`` draws of the random policy at each theta's budget;
     rows of the table.
 
-    Settings run in ``jobs`` processes (0: one per CPU) that each read the bag once.
+    Settings run in ``jobs`` processes (0: one per CPU) that each read the bag once; ``campaign``
+    is the bag's first ``holes`` holes when the caller has read them already.
     """
-    campaign = load_campaign(bag, holes=holes)
+    if jobs < 0:
+        raise RedecideError(f'jobs must be >= 0 (0: one per CPU), got {jobs}')
+    campaign = campaign or load_campaign(bag, holes=holes)
     active = list(settings) if settings is not None else sweep_settings(campaign.config)
     jobs = jobs or os.cpu_count() or 1
     say = progress or (lambda text: None)

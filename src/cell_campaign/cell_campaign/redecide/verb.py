@@ -37,6 +37,17 @@ def _compare_text(outcome: Outcome, recorded: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def _count(text: str) -> int:
+    """``--holes`` and ``--jobs``: a whole number >= 0 (0 is all holes, or one process per CPU)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected a whole number, got {text!r}') from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'expected a whole number >= 0, got {text!r}')
+    return value
+
+
 def redecide_main(argv: Sequence[str] | None = None) -> int:
     """``cell redecide BAG [options]``; exit codes 0 done, 2 a bad bag or option."""
     parser = argparse.ArgumentParser(
@@ -57,20 +68,25 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
                         help='active (inspect when the predictive std > theta, the paper\'s) or random: the same '
                         'budget at random holes')
     parser.add_argument('--seed', type=int, default=1, help='seed of the random policy (default 1)')
-    parser.add_argument('--holes', type=int, default=0, help='only the first N holes (default all)')
+    parser.add_argument('--holes', type=_count, default=0, help='only the first N holes (default 0: all)')
     parser.add_argument('--sweep', action='store_true',
                         help='the sweep: thetas, initial sizes, feature subsets and the random policy beside; writes '
                         'redecide.csv and redecide_tradeoff.png')
-    parser.add_argument('--jobs', type=int, default=0, help='processes of the sweep (default: one per CPU)')
+    parser.add_argument('--jobs', type=_count, default=0, help='processes of the sweep (default 0: one per CPU)')
     parser.add_argument('-o', '--output', type=Path, help='folder of the sweep\'s table and plots (default: '
                         'redecide/ beside the bag)')
     args = parser.parse_args(argv)
     began = time.monotonic()
     try:
         if args.sweep:
+            # The bag first: a bad one leaves no output folder behind.
+            campaign = load_campaign(args.bag, holes=args.holes)
             output = args.output or Path(args.bag).resolve().parent / 'redecide'
-            output.mkdir(parents=True, exist_ok=True)
-            rows = sweep(args.bag, holes=args.holes, jobs=args.jobs,
+            try:
+                output.mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise RedecideError(f'{output}: cannot create: {error}') from error
+            rows = sweep(args.bag, holes=args.holes, jobs=args.jobs, campaign=campaign,
                          progress=lambda text: print(f'[cell redecide] {text}', flush=True))
             write_table(output / 'redecide.csv', rows)
             plots = write_plots(output, rows)

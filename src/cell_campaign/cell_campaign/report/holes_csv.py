@@ -87,6 +87,9 @@ class ReportParameters:
     step_calls: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for name in ('d1_mm', 'd2_mm', 'theta1_mm', 'theta2_mm', 'delta_mm', 'sigma_p_mm'):
+            if not math.isfinite(getattr(self, name)):  # JSON's NaN and Infinity read as floats
+                raise ReportError(f'{name} must be finite, got {getattr(self, name)!r}')
         if self.rows < 1 or self.columns < 1 or self.holes_per_panel < 1:
             raise ReportError(f'rows, columns and holes_per_panel must be >= 1, got {self.rows}, '
                               f'{self.columns}, {self.holes_per_panel}')
@@ -129,7 +132,10 @@ class ReportParameters:
                 values[field.name] = float(value)
             else:
                 raise ReportError(f'{where}: {field.name} must be {kind.__name__}, got {value!r}')
-        return cls(**values)
+        try:
+            return cls(**values)
+        except ReportError as error:  # a value out of range: say where it came from
+            raise ReportError(f'{where}: {error}') from error
 
 
 def read_run_json(path: pathlib.Path) -> ReportParameters:
@@ -250,21 +256,30 @@ def write_holes_csv(path: pathlib.Path, rows: Iterable[Mapping[str, Any]], *, ov
 
 
 def read_holes_csv(path: pathlib.Path) -> list[dict[str, Any]]:
-    """The typed rows of a holes.csv; columns beyond :data:`HOLE_COLUMNS` are kept as strings."""
+    """The typed rows of a holes.csv; columns beyond :data:`HOLE_COLUMNS` are kept as strings.
+
+    A file without a header, or with a row of more or fewer fields than the header (a copy cut
+    short), is refused: read as missing values it would make a wrong report.
+    """
     try:
         with path.open(newline='') as stream:
-            reader = csv.DictReader(stream)
-            header = reader.fieldnames or []
+            reader = csv.reader(stream)
+            header = next(reader, None)
+            if not header:
+                raise ReportError(f'{path}: no header line (empty file?)')
             missing = [column for column in HOLE_COLUMNS if column not in header]
-            if header and missing:
+            if missing:
                 raise ReportError(f'{path}: missing columns: {", ".join(missing)}')
-            raw = list(reader)
-    except OSError as error:
+            records = [(reader.line_num, fields) for fields in reader if fields]  # blank lines hold nothing
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
         raise ReportError(f'{path}: cannot read: {error}') from error
     rows = []
-    for line, row in enumerate(raw, start=2):
+    for line, fields in records:
+        if len(fields) != len(header):
+            cut = ' (truncated?)' if len(fields) < len(header) else ''
+            raise ReportError(f'{path}:{line}: {len(fields)} of {len(header)} fields{cut}')
         try:
-            rows.append({k: parse_value(k, v) for k, v in row.items() if k is not None})
+            rows.append({k: parse_value(k, v) for k, v in zip(header, fields, strict=True)})
         except ValueError as error:
             raise ReportError(f'{path}:{line}: {error}') from error
     return rows

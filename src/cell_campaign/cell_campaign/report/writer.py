@@ -73,14 +73,18 @@ def report_main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     run_dir: pathlib.Path = args.run_dir
     try:
-        if args.studies:
-            _run_studies(run_dir)
         holes = run_dir / 'holes.csv'
+        if not run_dir.is_dir():
+            raise ReportError(f'{run_dir}: no such run folder')
         if not holes.is_file():
-            raise ReportError(f'{run_dir}: no holes.csv')
+            raise ReportError(f'{holes}: not a file' if holes.exists() else f'{run_dir}: no holes.csv')
+        # Every input is read before anything is written: a bad one leaves the report as it was.
+        rows = read_holes_csv(holes)
         run_json = run_dir / 'run.json'
         parameters = read_run_json(run_json) if run_json.exists() else ReportParameters()
-        summary = write_report(run_dir, read_holes_csv(holes), parameters)
+        if args.studies:
+            _run_studies(run_dir)
+        summary = write_report(run_dir, rows, parameters)
     except CellError as error:
         print(f'cell report: error: {error}', file=sys.stderr, flush=True)
         return 2
