@@ -110,6 +110,8 @@ LENGTHSCALE_PRIOR_SCALE = math.sqrt(3.0)
 LOG_NOISE_BOUNDS = (math.log(1e-12), math.log(4.0))  # above the floor, standardised units
 # The size of the first fits the variance-scale prior was measured on (panel 1 of earlier campaigns).
 PRIOR_REFERENCE_ROWS = 43
+# Training feature values beyond this are refused: z-scoring squares them (overflow near 1e154).
+MAX_ABS_FEATURE = 1e100
 
 
 class GprError(ValueError):
@@ -634,7 +636,10 @@ class GprModel:
         columns must have (default: the model's, if any).
         """
         expected = self.feature_names if expected is None else expected
-        values = np.asarray(x, dtype=float)
+        try:
+            values = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as error:
+            raise GprError(f'feature rows must be rows of numbers of one length: {error}') from None
         if values.ndim > 2:
             raise GprError(f'feature rows must be a 2-D array, got {values.ndim} dimensions')
         x = np.atleast_2d(values)
@@ -672,15 +677,13 @@ class GprModel:
         if len(set(names)) != len(names):
             raise GprError('feature names are not unique')
         x = self.check_rows(x, names, rows=len(ids), expected=names if replace else None)
-        y = np.asarray(y, dtype=float).reshape(-1)
-        if y.size != len(ids):
-            raise GprError(f'{y.size} targets for {len(ids)} sample ids')
-        if not np.all(np.isfinite(y)):
-            raise GprError(f'non-finite target for sample {ids[int(np.argmin(np.isfinite(y)))]!r}')
-        if np.any(np.abs(y) > self.config.max_abs_target_mm):
-            worst = int(np.argmax(np.abs(y)))
-            raise GprError(f'target {y[worst]:g} mm of sample {ids[worst]!r} is beyond max_abs_target_mm '
-                           f'{self.config.max_abs_target_mm:g}')
+        # (A prediction far outside the data is answered; a training row there would break the scaling.)
+        huge = np.argwhere(np.abs(x) > MAX_ABS_FEATURE)
+        if huge.size:
+            row, column = huge[0]
+            raise GprError(f'{len(huge)} feature values beyond +-{MAX_ABS_FEATURE:g} (first: sample {ids[row]!r}, '
+                           f'feature {(names or self.feature_names)[column]!r} = {x[row, column]:g})')
+        y = self._check_targets(ids, y)
         if any(not i for i in ids):
             raise GprError('an empty sample id')
         seen = set() if replace else set(self.ids)
@@ -696,6 +699,18 @@ class GprModel:
         self.x = x.copy() if self.x.size == 0 else np.vstack([self.x, x])
         self.y = np.concatenate([self.y, y])
 
+    def _check_targets(self, ids: Sequence[str], y: Any) -> np.ndarray:
+        y = np.asarray(y, dtype=float).reshape(-1)
+        if y.size != len(ids):
+            raise GprError(f'{y.size} targets for {len(ids)} sample ids')
+        if not np.all(np.isfinite(y)):
+            raise GprError(f'non-finite target for sample {ids[int(np.argmin(np.isfinite(y)))]!r}')
+        if np.any(np.abs(y) > self.config.max_abs_target_mm):
+            worst = int(np.argmax(np.abs(y)))
+            raise GprError(f'target {y[worst]:g} mm of sample {ids[worst]!r} is beyond max_abs_target_mm '
+                           f'{self.config.max_abs_target_mm:g}')
+        return y
+
     def train(self, ids: Sequence[str], x: Any, y: Any, names: Sequence[str] = (), *, replace: bool = False,
               defer_fit: bool = False) -> FitReport | None:
         """Add labelled rows and refit (table 2, lines 12-13), or only add them with ``defer_fit``.
@@ -709,6 +724,7 @@ class GprModel:
             return None if defer_fit else self.last_report
         after = len(ids) + (0 if replace else self.size)
         if not defer_fit and after < self.config.min_fit_samples:
+            self.check_rows(x, names, rows=len(ids), expected=list(names) if replace else None)  # a bad row first
             raise GprError(f'too few samples to fit: {after} < min_fit_samples {self.config.min_fit_samples} '
                            f'(send them with defer_fit to collect them first)')
         previous = None if replace else self.fitted

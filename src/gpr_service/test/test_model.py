@@ -397,6 +397,9 @@ def test_bad_requests_are_refused_with_a_reason_and_change_nothing() -> None:
         'no sample ids': lambda: model.train([], np.zeros((0, d)), []),
         'an empty sample id': lambda: model.train([''], good, [2.0]),
         'feature names for': lambda: model.train(['a'], good, [2.0], names(d - 1)),
+        'beyond [+]-1e[+]100': lambda: model.train(['a'], np.r_[good[:-1], 1e300], [2.0]),
+        'rows of numbers of one length': lambda: model.predict([list(good), list(good[:3])]),
+        'rows of numbers of one length ': lambda: model.predict([['a'] * d]),
     }
     version, size = model.version, model.size
     for expected, request in refused.items():
@@ -413,6 +416,8 @@ def test_a_fresh_model_explains_what_it_needs() -> None:
         model.train(['a'], np.zeros(3), [2.0], defer_fit=True)
     with pytest.raises(GprError, match='too few samples to fit: 3 < min_fit_samples 10'):
         model.train(['a', 'b', 'c'], np.zeros((3, 3)), [2.0, 2.1, 2.2], names(3))
+    with pytest.raises(GprError, match='non-finite feature values'):  # what is wrong with the rows, first
+        model.train(['a', 'b', 'c'], np.full((3, 3), np.nan), [2.0, 2.1, 2.2], names(3))
     assert model.size == 0
 
 
