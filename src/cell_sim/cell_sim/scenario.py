@@ -251,9 +251,23 @@ def _merge(base: dict[str, Any], override: dict[str, Any], where: str = '') -> d
     return merged
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """safe_load's loader, refusing a key given twice in one mapping (YAML says keys are unique;
+    PyYAML keeps the last one silently, so a scenario's earlier value would be lost unseen)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f'key {key!r} given twice', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def _read(path: pathlib.Path) -> dict[str, Any]:
     try:
-        content = yaml.safe_load(path.read_text())
+        content = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
     except OSError as error:
         raise ScenarioError(f'scenario {str(path)!r} cannot be read: {error.strerror}') from error
     except yaml.YAMLError as error:
@@ -269,9 +283,9 @@ def load_scenario(path: str | pathlib.Path | None = None, *, overrides: dict[str
     """The default scenario, with a user scenario file and then ``overrides`` merged over it."""
     default = default_scenario_path()
     content = _read(default)
+    user = _read(pathlib.Path(path)) if path else {}  # its errors name the file already
     try:
-        if path:
-            content = _merge(content, _read(pathlib.Path(path)))
+        content = _merge(content, user)
         if overrides:
             content = _merge(content, overrides)
         return _build(Scenario, content, '')

@@ -41,6 +41,7 @@ def test_user_scenario_and_overrides_merge_over_the_default(tmp_path: pathlib.Pa
     ('panel_conditions: [{panel: 2}, {panel: 2}]\n', 'a panel is named twice'),
     ('[1, 2]\n', 'is not a mapping'),
     ('layout: {panels: [\n', 'is not valid YAML'),
+    ('errors:\n  random_std_mm: 0.01\n  random_std_mm: 0.02\n', "key 'random_std_mm' given twice"),
 ])
 def test_bad_scenario_is_refused_naming_the_key(tmp_path: pathlib.Path, text: str, expected: str) -> None:
     path = tmp_path / 'bad.yaml'
@@ -48,3 +49,4 @@ def test_bad_scenario_is_refused_naming_the_key(tmp_path: pathlib.Path, text: st
     with pytest.raises(ScenarioError, match=r'bad\.yaml') as raised:
         load_scenario(path)
     assert expected in str(raised.value)
+    assert str(raised.value).count('bad.yaml') == 1  # the file named once
