@@ -248,8 +248,14 @@ def _measure(image: Image, scale: float, config: MeasureConfig) -> Measurement:
         raise _RefusedError(Reason.BAD_ENCODING, 'expected a 2-D mono8 (uint8) image')
     if min(image.shape) < 32:
         raise _RefusedError(Reason.SIZE_MISMATCH, f'the image is too small ({image.shape[1]} x {image.shape[0]})')
+    if not image[-2:].any():  # a transfer cut short and padded: its end is zeros (sensor noise never is)
+        filled = np.flatnonzero(image.ravel())
+        missing = image.size - (int(filled[-1]) + 1 if filled.size else 0)
+        if filled.size:  # (an all-black image is BLANK, below)
+            raise _RefusedError(Reason.SIZE_MISMATCH, f'the last {missing} pixels ({missing / image.shape[1]:.0f} '
+                                                      'rows) are all 0: a truncated image?')
     low, high = config.mm_per_pixel_range
-    if not (math.isfinite(scale) and low <= scale <= high):
+    if not (isinstance(scale, int | float) and math.isfinite(scale) and low <= scale <= high):
         raise _RefusedError(Reason.BAD_SCALE, f'scale {scale!r} mm/px is missing or outside [{low:g}, {high:g}]')
     cx, cy, top_r, bore_r = _coarse(image, config, scale)
     top = _edge(image, cx, cy, top_r, half_width=max(0.12 * top_r, 25.0), config=config, what='top rim')
@@ -294,7 +300,7 @@ def _judge(top: _Circle, bore: _Circle, top_mm: float, bore_mm: float,
 def decode_mono8(encoding: str, width: int, height: int, step: int, data: bytes, *,
                  max_bytes: int | None = None) -> Image | Measurement:
     """The pixels of a sensor_msgs/Image's fields as a 2-D array, or the Measurement that refuses them."""
-    if encoding != 'mono8':
+    if encoding not in ('mono8', '8UC1'):  # the same bytes (cv_bridge converts one to the other freely)
         return Measurement(False, Reason.BAD_ENCODING, f'encoding {encoding!r} is not mono8')
     if max_bytes is not None and len(data) > max_bytes:
         return Measurement(False, Reason.SIZE_MISMATCH, f'{len(data)} bytes of image, more than max_image_bytes '

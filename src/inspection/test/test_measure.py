@@ -73,6 +73,12 @@ def squeezed() -> np.ndarray:
     return canvas
 
 
+def zero_padded() -> np.ndarray:
+    image = render(2.74)
+    image[1200:] = 0  # the end of a transfer cut short
+    return image
+
+
 @pytest.mark.parametrize(('make_image', 'scale', 'reason'), [
     (lambda: np.zeros((1600, 1600), np.uint8), 0.01, Reason.BLANK),
     (lambda: np.full((1600, 1600), 128, np.uint8), 0.01, Reason.BLANK),
@@ -89,8 +95,10 @@ def squeezed() -> np.ndarray:
     (lambda: np.zeros((1600, 1600, 3), np.uint8), 0.01, Reason.BAD_ENCODING),
     (lambda: np.zeros((1600, 1600), np.uint16), 0.01, Reason.BAD_ENCODING),
     (lambda: np.zeros((16, 16), np.uint8), 0.01, Reason.SIZE_MISMATCH),
+    (zero_padded, 0.01, Reason.SIZE_MISMATCH),
+    (lambda: render(2.74), None, Reason.BAD_SCALE),
 ], ids=['black', 'uniform', 'saturated', 'no-hole', 'cut-off', 'two-holes', 'blurred', 'eccentric',
-        'scale-zero', 'scale-nan', 'scale-absurd', 'rgb', 'uint16', 'tiny'])
+        'scale-zero', 'scale-nan', 'scale-absurd', 'rgb', 'uint16', 'tiny', 'zero-padded', 'scale-none'])
 def test_bad_images_are_refused_with_their_reason(make_image: object, scale: float, reason: Reason) -> None:
     measurement = measure_countersink(make_image(), scale)  # type: ignore[operator]
     assert not measurement.valid
@@ -117,6 +125,7 @@ def test_the_tool_angle_is_a_parameter() -> None:
 def test_image_message_fields_are_checked() -> None:
     good = decode_mono8('mono8', 4, 2, 6, bytes(range(12)))
     assert isinstance(good, np.ndarray) and good.shape == (2, 4) and good[1, 0] == 6
+    assert isinstance(decode_mono8('8UC1', 4, 2, 6, bytes(range(12))), np.ndarray)  # the same bytes
     rgb = decode_mono8('rgb8', 4, 2, 12, bytes(24))
     assert not isinstance(rgb, np.ndarray) and rgb.reason_code == Reason.BAD_ENCODING
     short = decode_mono8('mono8', 4, 2, 4, bytes(7))
