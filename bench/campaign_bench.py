@@ -8,7 +8,10 @@ to report), seconds per hole, CPU seconds of every process summed, the messages 
 lost, and whether holes.csv is the same byte for byte (it should: the speed changes nothing but time).
 Each phase also prints the CPU time the hypervisor took from this machine meanwhile (steal, from
 /proc/stat): on this shared host it was 40 % during a max phase of 286 s, where the same campaign had
-taken 152 s an hour before. Compare phases only at similar steal.
+taken 152 s an hour before. Compare phases only at similar steal. The host's own speed moves by 2x
+from hour to hour at 0 % steal, so the bench also times a fixed single-threaded workload (numpy and
+plain Python, the cell's mix) before and after the phases: the same code's wall time scales with it,
+and a run's figures compare with another day's only through it.
 The third phase, ``CELL_EXECUTOR=rclpy``, is the max phase on rclpy's executors instead of the cell's
 (cell_common.executors): the baseline of what those save. The target (issue #16): the max phase within
 120 s on this machine.
@@ -57,10 +60,25 @@ def run_phase(run_dir: Path, rtf: str, executor: str, args: argparse.Namespace) 
         'wall_time_s': summary['wall_time_s'], 'process_s': round(elapsed, 1), 'holes': summary['holes'],
         'wall_time_per_hole_s': summary['wall_time_per_hole_s'],
         'cpu_s': round(sum(summary['node_cpu_s'].values()), 1),
+        'node_cpu_s': {name: round(seconds, 1) for name, seconds in
+                       sorted(summary['node_cpu_s'].items(), key=lambda item: -item[1])},
         'recorded_messages': sum(int(c[2]) for c in counts), 'recorder_lost': sum(int(c[3]) for c in counts),
         'holds_dropped': log.count('not renewed'), 'holes_csv': (run_dir / 'holes.csv').read_bytes(),
         'steal_percent': steal_percent(cpu_before, cpu_after),
     }
+
+
+def reference_workload_s() -> float:
+    """Seconds of a fixed single-threaded workload: Python calls and small numpy arrays, as the nodes'."""
+    import numpy as np  # noqa: PLC0415
+
+    rng = np.random.default_rng(0)
+    began = time.process_time()
+    total = 0.0
+    for _ in range(200_000):
+        block = rng.normal(size=256)
+        total += float(np.dot(block, block)) + sum(range(50))
+    return round(time.process_time() - began, 3)
 
 
 def cpu_times() -> list[int]:
@@ -89,6 +107,8 @@ def main() -> None:
     parser.add_argument('--keep', help='keep the run folders here')
     args = parser.parse_args()
     # reserve_domain_id puts every process started meanwhile in its own isolated graph.
+    reference = [reference_workload_s()]
+    print(f'reference workload: {reference[0]:.2f} s of CPU (the host\'s speed; lower is faster)', flush=True)
     with tempfile.TemporaryDirectory(prefix='campaign-bench-') as directory, reserve_domain_id():
         root = Path(args.keep or directory)
         phases = {}
@@ -101,6 +121,10 @@ def main() -> None:
                   f'({figures["wall_time_per_hole_s"]:.2f} s per hole), CPU {figures["cpu_s"]:.0f} s, recorder '
                   f'{figures["recorded_messages"]} messages, {figures["recorder_lost"]} lost, '
                   f'{figures["holds_dropped"]} holds dropped; steal {figures["steal_percent"]} %', flush=True)
+            print('   CPU s: ' + ', '.join(f'{name} {seconds:.0f}' for name, seconds in figures['node_cpu_s'].items()),
+                  flush=True)
+    reference.append(reference_workload_s())
+    print(f'reference workload: {reference[1]:.2f} s of CPU after the phases ({reference[0]:.2f} before)', flush=True)
     fast, slow, rclpy_executors = phases['max'], phases['40'], phases['max_rclpy']
     tables = [phase.pop('holes_csv') for phase in (fast, slow, rclpy_executors)]
     same = tables[0] == tables[1] == tables[2]
@@ -113,7 +137,8 @@ def main() -> None:
           f'holes.csv {"identical" if same else "DIFFERENT"}')
     print(json.dumps({'max': fast, 'rtf_40': slow, 'max_rclpy_executors': rclpy_executors, 'speedup': round(ratio, 2),
                       'executor_speedup': round(executor_ratio, 2), 'holes_csv_identical': same,
-                      'target_s': TARGET_S, 'target_met': fast['wall_time_s'] <= TARGET_S}))
+                      'target_s': TARGET_S, 'target_met': fast['wall_time_s'] <= TARGET_S,
+                      'reference_workload_s': reference}))
 
 
 if __name__ == '__main__':
