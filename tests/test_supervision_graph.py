@@ -150,23 +150,28 @@ def test_a_campaign_whose_launcher_was_killed_goes_on_with_resume(ros_domain: in
 
 
 def test_a_campaign_goes_on_through_a_killed_recorder(ros_domain: int, tmp_path: Path) -> None:
-    """The restarted recorder writes a bag of its own (bag_2); the killed one's is recovered at the end,
-    and the hole records published while no recorder listened come to the new one (latched)."""
+    """The restarted recorder writes a bag of its own (bag_2); the killed one's is recovered at the end
+    (or set aside if it holds nothing), and the hole records published while no recorder listened come
+    to the new one (latched)."""
     run_dir = tmp_path / 'run'
     code, out, text = run_with_kills(run_dir, 'recorder', 12, [(8.0, 'recorder')])
     assert code == 0, out[-4000:] + text[-4000:]
     assert '/cell/recorder exited with code -9' in text and 'respawned /cell/recorder' in text
     assert 'bag was not closed: recovering it' in out, out[-3000:]
-    assert (run_dir / 'bag' / 'metadata.yaml').exists() and (run_dir / 'bag_2' / 'metadata.yaml').exists()
+    # The killed recorder's bag is recovered, or set aside when nothing of it had reached the disk
+    # (its first chunk still in memory: a 0-byte file).
+    killed = 'bag' if (run_dir / 'bag' / 'metadata.yaml').exists() else 'bag.unusable'
+    assert killed == 'bag' or 'bag cannot be recovered' in out, out[-3000:]
+    assert (run_dir / 'bag_2' / 'metadata.yaml').exists()
     rows = read_holes_csv(run_dir / 'holes.csv')
     assert [(r['panel'], r['hole']) for r in rows] == [(1, h) for h in range(1, 13)]
     assert all(r['verdict'] == 'in_tolerance' for r in rows)
     # Every hole's record is in one bag or the other: those published while no recorder listened came
     # to the new one, latched.
     records = [BagReader(run_dir / bag).decoded(['/cell/orchestrator/hole_records'])['/cell/orchestrator/hole_records']
-               for bag in ('bag', 'bag_2')]
+               for bag in ('bag', 'bag_2') if (run_dir / bag / 'metadata.yaml').exists()]
     assert {r.hole for bag in records for r in bag} == set(range(1, 13))
-    assert records[1], 'the new recorder got no hole record'
+    assert records[-1], 'the new recorder got no hole record'
     summary = json.loads((run_dir / 'summary.json').read_text())
     assert summary['node_restarts'] == 1 and summary['node_restarts_detail'].startswith('recorder at ')
 

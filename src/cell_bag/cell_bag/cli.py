@@ -256,7 +256,8 @@ def parser() -> argparse.ArgumentParser:
     play.add_argument('--clock', type=float, nargs='?', const=40.0, default=0.0, metavar='HZ',
                       help='publish /clock from the bag time (default 40 Hz when given without a value)')
     play.add_argument('--start-offset', type=float, default=0.0, metavar='S', help='start this far into the bag')
-    play.add_argument('--playback-duration', type=float, default=0.0, metavar='S', help='play only this long')
+    play.add_argument('--playback-duration', type=float, default=0.0, metavar='S',
+                      help='play only this long (default 0: to the end)')
     play.add_argument('--start-paused', action='store_true', help='wait for ~/resume before playing')
     play.add_argument('--wait-for-subscribers', type=float, nargs='?', const=60.0, default=0.0, metavar='S',
                       help='start once every played topic (and /clock) has a matched subscriber, waiting at '

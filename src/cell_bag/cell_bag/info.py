@@ -51,8 +51,9 @@ def info_text(path: str | os.PathLike[str]) -> str:
     for index, entry in enumerate(topics):
         topic = entry['topic_metadata']
         label = 'Topic information: ' if index == 0 else ' ' * 19
+        serialization = topic.get('serialization_format', 'cdr')  # optional, as the reader takes it
         lines.append(f'{label}Topic: {topic["name"]:<{width}} | Type: {topic["type"]} | '
-                     f'Count: {entry["message_count"]} | Serialization Format: {topic["serialization_format"]}')
+                     f'Count: {entry["message_count"]} | Serialization Format: {serialization}')
     if not topics:
         lines.append('Topic information: ')
     lines += ['Service:           0', 'Service information: ']

@@ -9,14 +9,19 @@ clock that stops while paused; the player sleeps until 1 ms before and spins for
 Control, as rosbag2's player: the services ``~/pause``, ``~/resume``, ``~/toggle_paused``,
 ``~/is_paused``, ``~/get_rate`` and ``~/set_rate`` with rosbag2_interfaces' types (``ros2 service
 call /cell_bag_player/set_rate rosbag2_interfaces/srv/SetRate "{rate: 2.0}"``; a rate change keeps
-the current position, a rate that is not > 0 is refused). With ``clock_hz`` > 0 it publishes
-``/clock`` from the bag's time at that rate while playing, so ``use_sim_time`` nodes follow the bag.
+the current position, a rate that is not > 0 and finite is refused). With ``clock_hz`` > 0 it
+publishes ``/clock`` from the bag's time at that rate while playing, so ``use_sim_time`` nodes
+follow the bag.
 
 With ``wait_for_subscribers_s`` > 0 (ROS 1 rosbag's ``--wait-for-subscribers``; rosbag2 has no
 such option) playback starts only once every publisher, /clock included, has matched a
 subscription, waiting at most that long (then PlaybackError names the topics without one): a
 best-effort message published before its subscription matched is lost, which lost the first cut
 of a replayed bag on a loaded machine.
+
+The options are checked before the bag is opened: the rate finite and > 0, the clock rate and the
+times finite and >= 0 (inf is refused, not taken as "all": a playback duration and an ack wait of 0
+already mean to the end and as long as it takes), the times at most 292 years (64-bit nanoseconds).
 """
 
 from __future__ import annotations
@@ -41,6 +46,9 @@ from cell_bag.typesys import get_message
 from cell_common.errors import CellError, ConfigError
 
 SPIN_S = 0.001  # the last millisecond before a message is due is spun, not slept
+# The longest time option, s: a bag's times and rclpy's Duration are signed 64-bit nanoseconds
+# (--wait-for-all-acked 1e13 ms overflowed Duration at the end of playback).
+MAX_TIME_S = 9.2e9
 
 
 class PlaybackError(CellError):
@@ -65,12 +73,21 @@ class PlayOptions:
     wait_for_all_acked_s: float = 5.0
 
     def check(self) -> None:
-        if not self.rate > 0:
-            raise ConfigError(f'--rate must be > 0, got {self.rate}')
-        if min(self.clock_hz, self.start_offset_s, self.playback_duration_s, self.wait_for_subscribers_s,
-               self.wait_for_all_acked_s) < 0:
-            raise ConfigError('--clock, --start-offset, --playback-duration, --wait-for-subscribers and '
-                              '--wait-for-all-acked must be >= 0')
+        # NaN and inf fail here too (not only negatives): inf as a rate spun a core forever, NaN
+        # reached int() and a traceback. 0 already means "to the end" and "as long as it takes".
+        if not (math.isfinite(self.rate) and self.rate > 0):
+            raise ConfigError(f'--rate must be > 0 and finite, got {self.rate}')
+        times = {'--start-offset': self.start_offset_s, '--playback-duration': self.playback_duration_s,
+                 '--wait-for-subscribers': self.wait_for_subscribers_s,
+                 '--wait-for-all-acked': self.wait_for_all_acked_s}
+        for flag, value in {'--clock': self.clock_hz, **times}.items():
+            shown = f'{value * 1000:g} ms' if flag == '--wait-for-all-acked' else f'{value:g}'  # as the flag takes it
+            if not 0 <= value < math.inf:  # False for NaN too
+                raise ConfigError('--clock, --start-offset, --playback-duration, --wait-for-subscribers and '
+                                  f'--wait-for-all-acked must be >= 0 and finite, got {flag} {shown}')
+            if flag in times and value > MAX_TIME_S:
+                raise ConfigError(f'{flag} must be at most {MAX_TIME_S:g} s (292 years: 64-bit nanoseconds), '
+                                  f'got {shown}')
         check_patterns(self.exclude, self.regex)
 
     def selects(self, topic: str) -> bool:
@@ -181,7 +198,7 @@ class Player:
         if response.success:
             self.clock.set_rate(request.rate)
         else:
-            self.node.get_logger().warning(f'set_rate refused: the rate must be > 0, got {request.rate}')
+            self.node.get_logger().warning(f'set_rate refused: the rate must be > 0 and finite, got {request.rate}')
         return response
 
     def close(self) -> None:

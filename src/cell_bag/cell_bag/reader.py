@@ -1,13 +1,19 @@
-"""The bag reader: metadata, messages in log-time order, decoding without rclpy; and filter."""
+"""The bag reader: metadata, messages in log-time order, decoding without rclpy; and filter.
+
+Bad input is a BagError naming the file: metadata.yaml without a key that info or play needs, and
+data that is not MCAP (too short, cut, corrupt). A filter that fails leaves no output bag.
+"""
 
 from __future__ import annotations
 
 import os
+import struct
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import yaml
+import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
@@ -15,6 +21,38 @@ from cell_bag.errors import BagError
 from cell_bag.layout import METADATA_FILE, ROOT_KEY, BagMessage, TopicInfo
 from cell_bag.typesys import get_message
 from cell_bag.writer import BagWriter
+
+# What mcap raises on bytes that are not valid MCAP: its own errors, and those of unpacking a cut
+# record (struct.error: a file under 8 bytes), reading a corrupt length (MemoryError: one read of
+# that many bytes, refused before anything is held) or decompressing a corrupt zstd chunk.
+MCAP_ERRORS = (McapError, ValueError, EOFError, OverflowError, MemoryError, struct.error, zstandard.ZstdError)
+# What info and play read of metadata.yaml (the topics' entries are checked too).
+REQUIRED_INTEGERS = ('starting_time.nanoseconds_since_epoch', 'duration.nanoseconds', 'message_count')
+
+
+def _get(document: Any, path: str) -> Any:
+    """The value at a dotted path of nested mappings (None where a key is missing)."""
+    for key in path.split('.'):
+        document = document.get(key) if isinstance(document, dict) else None
+    return document
+
+
+def _problems(metadata: dict[str, Any]) -> list[str]:
+    """What the metadata lacks of what rosbag2 always writes and this package reads."""
+    problems = []
+    for path in REQUIRED_INTEGERS:
+        value = _get(metadata, path)
+        if value is None:
+            problems.append(f'no {path}')
+        elif not isinstance(value, int) or isinstance(value, bool):
+            problems.append(f'{path} is not an integer')
+    topics = metadata.get('topics_with_message_count')
+    if not isinstance(topics, list):
+        return [*problems, 'no topics_with_message_count list']
+    for index, entry in enumerate(topics):
+        problems += [f'no topics_with_message_count[{index}].{path}' for path in
+                     ('topic_metadata.name', 'topic_metadata.type', 'message_count') if _get(entry, path) is None]
+    return problems
 
 
 def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -34,8 +72,12 @@ def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
     metadata = document[ROOT_KEY]
     if metadata.get('storage_identifier') != 'mcap':
         raise BagError(f'{file}: storage {metadata.get("storage_identifier")!r}, this reader reads mcap')
-    if not isinstance(metadata.get('relative_file_paths'), list):
-        raise BagError(f'{file}: no relative_file_paths')
+    files = metadata.get('relative_file_paths')
+    if not isinstance(files, list) or not all(isinstance(name, str) for name in files):
+        raise BagError(f'{file}: no relative_file_paths (a list of file names)')
+    if problems := _problems(metadata):
+        raise BagError(f'{file}: {"; ".join(problems)} (`cell bag recover` rebuilds metadata.yaml from the data '
+                       'files, keeping this one as metadata.yaml.orig)')
     return metadata
 
 
@@ -54,7 +96,7 @@ class BagReader:
             list(entry['topic_metadata'].get('offered_qos_profiles') or []),
             entry['topic_metadata'].get('type_description_hash', ''),
             entry['topic_metadata'].get('serialization_format', 'cdr'))
-            for entry in self.metadata.get('topics_with_message_count', [])}
+            for entry in self.metadata['topics_with_message_count']}
 
     def messages(self, topics: set[str] | None = None) -> Iterator[BagMessage]:
         """Every message (of ``topics``, if given), file after file, each file in log-time order."""
@@ -65,8 +107,9 @@ class BagReader:
                     for _, channel, message in reader.iter_messages(
                             topics=sorted(topics) if topics is not None else None, log_time_order=True):
                         yield BagMessage(channel.topic, bytes(message.data), message.log_time, message.publish_time)
-            except (McapError, OSError, ValueError) as error:
-                raise BagError(f'{file}: unreadable MCAP data ({type(error).__name__}: {error}); '
+            except (OSError, *MCAP_ERRORS) as error:
+                kind = 'struct.error' if isinstance(error, struct.error) else type(error).__name__
+                raise BagError(f'{file}: unreadable MCAP data ({kind}: {error}); '
                                '`cell bag recover` keeps every intact chunk') from error
 
     def decoded(self, topics: Iterable[str]) -> dict[str, list[Any]]:
@@ -89,10 +132,14 @@ def filter_bag(source: str | os.PathLike[str], destination: str | os.PathLike[st
     topics = {name: info for name, info in reader.topics.items() if keep(name)}
     if not topics:
         raise BagError(f'{source}: no topic is selected')
-    with BagWriter(destination, compression=compression,
-                   custom_data=reader.metadata.get('custom_data') or {}) as writer:
+    writer = BagWriter(destination, compression=compression, custom_data=reader.metadata.get('custom_data') or {})
+    try:
         for info in topics.values():
             writer.add_topic(info)
         for message in reader.messages(set(topics)):
             writer.write(message.topic, message.data, message.log_time_ns, message.publish_time_ns)
-        return dict(writer.counts)
+        writer.close()
+    except BaseException:
+        writer.discard()  # a half-copied bag that looked whole blocked the retry (never overwritten)
+        raise
+    return dict(writer.counts)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import shutil
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -93,15 +95,17 @@ class BagWriter:
     """Writes one bag directory; refuses to overwrite an existing path.
 
     ``max_bagfile_size`` (bytes) and ``max_bagfile_duration_s`` split the bag into files, as
-    rosbag2's options of the same names (0: no split).
+    rosbag2's options of the same names (0: no split). The files are ``<file_prefix>_<k>.mcap``,
+    or the ``file_names`` given, in order (``recover`` keeps the originals' names).
     """
 
     def __init__(self, path: str | os.PathLike[str], *, compression: str = 'none',
                  chunk_size: int = DEFAULT_CHUNK_SIZE, max_bagfile_size: int = 0, max_bagfile_duration_s: float = 0.0,
                  custom_data: dict[str, str] | None = None, file_prefix: str | None = None,
-                 chunk_crcs: bool = True) -> None:
+                 file_names: Sequence[str] = (), chunk_crcs: bool = True) -> None:
         self.path = Path(path)
         self.file_prefix = file_prefix or self.path.name
+        self.file_names = list(file_names)
         if compression not in ('none', 'zstd'):
             raise BagError(f'unknown compression {compression!r} (none or zstd)')
         if chunk_size <= 0 or max_bagfile_size < 0 or max_bagfile_duration_s < 0:
@@ -132,7 +136,8 @@ class BagWriter:
     # -- files
 
     def _open_file(self) -> None:
-        name = f'{self.file_prefix}_{len(self.files)}.mcap'
+        index = len(self.files)
+        name = self.file_names[index] if index < len(self.file_names) else f'{self.file_prefix}_{index}.mcap'
         self._stream = (self.path / name).open('wb')
         self._writer = _mcap_writer(self._stream, chunk_size=self.chunk_size, enable_crcs=self.chunk_crcs,
                                     compression=CompressionType.ZSTD if self.compression == 'zstd'
@@ -209,6 +214,13 @@ class BagWriter:
         current.add(log_time_ns)
         self.counts[topic] += 1
 
+    def split(self) -> None:
+        """Close the current file and go on in the next one (as a size or duration split does)."""
+        if self._closed:
+            raise BagError(f'{self.path} is closed')
+        self._close_file()
+        self._open_file()
+
     def metadata(self) -> dict[str, Any]:
         """The bag's metadata as rosbag2 writes it (without the root key)."""
         starts = [f.start_ns for f in self.files if f.start_ns is not None]
@@ -245,6 +257,16 @@ class BagWriter:
         temporary = self.path / f'.{METADATA_FILE}.tmp'
         temporary.write_text(_dump({ROOT_KEY: self.metadata()}))
         os.replace(temporary, self.path / METADATA_FILE)
+
+    def discard(self) -> None:
+        """Stop writing and delete the bag directory (what a failed filter or recovery leaves of it).
+
+        The directory is the writer's own: it refuses a path that exists.
+        """
+        if self._stream is not None:
+            self._stream.close()
+        self._closed = True
+        shutil.rmtree(self.path, ignore_errors=True)
 
     def __enter__(self) -> BagWriter:
         return self

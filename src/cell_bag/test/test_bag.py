@@ -4,8 +4,10 @@ splitting, compression and the errors."""
 from __future__ import annotations
 
 import io
+import re
 import zlib
 from pathlib import Path
+from typing import Any
 
 import mcap.writer
 import numpy as np
@@ -21,8 +23,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
-from std_msgs.msg import String
+from std_msgs.msg import Int32, String
 
+import cell_bag.recover
 from cell_bag.cli import main
 from cell_bag.errors import BagError, UnknownTypeError
 from cell_bag.layout import SEPARATOR, TopicInfo
@@ -324,3 +327,166 @@ def test_cell_bag_filter_keeps_the_selected_topics_byte_for_byte(tmp_path: Path,
     with pytest.raises(SystemExit) as exit_info:
         main(['filter', str(tmp_path / 'full'), str(tmp_path / 'x'), '-e', '(unclosed'])
     assert exit_info.value.code == 2
+
+
+def snapshot(path: Path) -> dict[str, bytes | None]:
+    """Every file (its bytes) and directory (None) under ``path``: what "left as it was" compares."""
+    return {str(p.relative_to(path)): p.read_bytes() if p.is_file() else None for p in sorted(path.rglob('*'))}
+
+
+def chunk_compressions(file: Path) -> set[str]:
+    with file.open('rb') as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    return {index.compression for index in summary.chunk_indexes}
+
+
+@pytest.mark.parametrize('size', [0, 1, 7, 12])
+def test_a_data_file_too_short_for_mcap_is_named_not_a_traceback(tmp_path: Path, size: int,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    write_sample(tmp_path / 'bag', count=3)
+    data = tmp_path / 'bag' / 'bag_0.mcap'
+    data.write_bytes(data.read_bytes()[:size])  # under 8 bytes, struct.error escaped from mcap
+    with pytest.raises(BagError, match=r'bag_0\.mcap: unreadable MCAP data'):
+        list(BagReader(tmp_path / 'bag').messages())
+    assert main(['filter', str(tmp_path / 'bag'), str(tmp_path / 'out')]) == 2
+    assert capsys.readouterr().err.startswith('cell: error: ')
+
+
+def test_a_corrupt_zstd_chunk_is_named_and_recover_drops_only_it(tmp_path: Path) -> None:
+    written = write_sample(tmp_path / 'bag', count=40, chunk_size=2_000, compression='zstd')
+    data = tmp_path / 'bag' / 'bag_0.mcap'
+    content = data.read_bytes()
+    frame = content.index(b'\x28\xb5\x2f\xfd')  # the first chunk's zstd frame: its magic spoilt
+    data.write_bytes(content[:frame] + bytes(4) + content[frame + 4:])
+    with pytest.raises(BagError, match='unreadable MCAP data'):  # ZstdError escaped
+        list(BagReader(tmp_path / 'bag').messages())
+    (_, kept, _, lost, corrupt), = recover(tmp_path / 'bag').files
+    assert corrupt == 1 and lost == 0
+    assert [(m.topic, m.data, m.log_time_ns) for m in BagReader(tmp_path / 'bag').messages()] == written[-kept:]
+
+
+def unrecoverable(kind: str, tmp_path: Path) -> bytes:
+    if kind == 'header only':  # a recorder killed before its first chunk
+        writer = BagWriter(tmp_path / 'open')
+        writer._stream.flush()
+        return (tmp_path / 'open' / 'open_0.mcap').read_bytes()
+    return {'empty': b'', 'text': b'hello\n', 'random': np.random.default_rng(0).bytes(5_000)}[kind]
+
+
+@pytest.mark.parametrize('kind', ['empty', 'text', 'random', 'header only'])
+def test_recover_refuses_a_bag_it_cannot_recover_and_leaves_it_as_it_was(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: str) -> None:
+    write_sample(tmp_path / 'bag', count=3, custom_data={'run': 'r1'})
+    (tmp_path / 'bag' / 'bag_0.mcap').write_bytes(unrecoverable(kind, tmp_path))
+    before = snapshot(tmp_path / 'bag')
+    assert main(['recover', str(tmp_path / 'bag')]) == 2  # was: "recovered 0 messages", metadata.yaml replaced
+    err = capsys.readouterr().err
+    assert err.startswith('cell: error: ') and err.count('\n') == 1 and 'nothing changed' in err, err
+    assert ('no complete chunk or message' if kind == 'header only' else 'not an MCAP file') in err
+    assert snapshot(tmp_path / 'bag') == before
+
+
+def test_recover_keeps_the_metadata_it_replaces_as_metadata_yaml_orig(tmp_path: Path) -> None:
+    write_sample(tmp_path / 'bag', count=5, custom_data={'run': 'r1'})
+    original = (tmp_path / 'bag' / 'metadata.yaml').read_bytes()
+    report = recover(tmp_path / 'bag')
+    assert (tmp_path / 'bag' / 'metadata.yaml.orig').read_bytes() == original
+    assert report.kept == ['bag_0.mcap.orig', 'metadata.yaml.orig'] and 'metadata.yaml.orig' in report.summary()
+    assert read_metadata(tmp_path / 'bag')['custom_data'] == {'run': 'r1'}  # from the MCAP's own metadata record
+    recover(tmp_path / 'bag')
+    assert (tmp_path / 'bag' / 'metadata.yaml.orig').read_bytes() == original  # an earlier original stays too
+    assert (tmp_path / 'bag' / 'metadata.yaml.orig1').is_file()
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_recover_keeps_the_chunk_compression_and_the_file_names(tmp_path: Path, compression: str) -> None:
+    written = write_sample(tmp_path / 'recorded', count=60, chunk_size=2_000, max_bagfile_size=8_000,
+                           compression=compression)
+    names = read_metadata(tmp_path / 'recorded')['relative_file_paths']
+    sizes = [(tmp_path / 'recorded' / name).stat().st_size for name in names]
+    bag = (tmp_path / 'recorded').rename(tmp_path / 'renamed')  # the files keep their names, not the folder's
+    (bag / 'metadata.yaml').unlink()
+    recover(bag)
+    assert len(names) > 1 and read_metadata(bag)['relative_file_paths'] == names
+    assert sorted(p.name for p in bag.glob('*.mcap')) == sorted(names)
+    for name, size in zip(names, sizes, strict=True):
+        assert chunk_compressions(bag / name) == {'' if compression == 'none' else 'zstd'}
+        assert (bag / name).stat().st_size < size * 1.1  # the zstd bag came back 5x larger
+    assert [(m.topic, m.data, m.log_time_ns) for m in BagReader(bag).messages()] == written
+
+
+@pytest.mark.parametrize('failure', ['a topic of two types', 'a read error'])
+def test_a_failed_recovery_leaves_the_bag_as_it_was_and_can_run_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                      failure: str) -> None:
+    bag = tmp_path / 'bag'
+    bag.mkdir()
+    for index, (kind, data) in enumerate((('std_msgs/msg/String', serialize_message(String(data='x'))),
+                                          ('std_msgs/msg/Int32', serialize_message(Int32(data=5))))):
+        with BagWriter(tmp_path / str(index)) as writer:  # one topic, the second file with another type
+            writer.add_topic(TopicInfo('/x', kind if failure == 'a topic of two types' else 'std_msgs/msg/String'))
+            writer.write('/x', data, T0 + index)
+        (tmp_path / str(index) / f'{index}_0.mcap').rename(bag / f'bag_{index}.mcap')
+    if failure == 'a read error':
+        salvage = cell_bag.recover._salvage
+
+        def failing(file: Path) -> Any:
+            if file.name == 'bag_1.mcap':
+                raise OSError(5, 'Input/output error')
+            return salvage(file)
+        monkeypatch.setattr(cell_bag.recover, '_salvage', failing)
+    before = snapshot(bag)
+    for _ in range(2):  # the second time too: no ".recovering exists: an earlier recovery was interrupted"
+        with pytest.raises(BagError, match=r'(bag_1\.mcap: topic /x is already in the bag|Input/output error)'):
+            recover(bag)
+        assert snapshot(bag) == before
+
+
+def test_recover_takes_only_regular_files_as_data_files(tmp_path: Path) -> None:
+    written = write_sample(tmp_path / 'bag', count=5)
+    (tmp_path / 'bag' / 'x.mcap').mkdir()  # was: IsADirectoryError, and .recovering left behind
+    assert recover(tmp_path / 'bag').messages == len(written)
+    assert (tmp_path / 'bag' / 'x.mcap').is_dir() and not (tmp_path / 'bag' / '.recovering').exists()
+    (tmp_path / 'only').mkdir()
+    (tmp_path / 'only' / 'x.mcap').mkdir()
+    with pytest.raises(BagError, match=r'no \.mcap data files'):
+        recover(tmp_path / 'only')
+
+
+def test_a_failed_filter_leaves_no_output_bag_so_it_can_be_retried(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    write_sample(tmp_path / 'bag', count=20)
+    data = tmp_path / 'bag' / 'bag_0.mcap'
+    intact = data.read_bytes()
+    data.write_bytes(intact[:300])
+    assert main(['filter', str(tmp_path / 'bag'), str(tmp_path / 'out')]) == 2
+    assert 'unreadable MCAP data' in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()  # was: an empty bag that looked whole, and the retry refused
+    data.write_bytes(intact)
+    assert main(['filter', str(tmp_path / 'bag'), str(tmp_path / 'out')]) == 0
+    assert BagReader(tmp_path / 'out').metadata['message_count'] == 40
+
+
+SPARSE_METADATA = 'rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: [bag_0.mcap]\n'
+
+
+@pytest.mark.parametrize(('spoil', 'named'), [
+    (lambda m: yaml.safe_load(SPARSE_METADATA)['rosbag2_bagfile_information'],
+     'no starting_time.nanoseconds_since_epoch; no duration.nanoseconds; no message_count'),
+    (lambda m: {k: v for k, v in m.items() if k != 'duration'}, 'no duration.nanoseconds'),
+    (lambda m: {**m, 'message_count': 'many'}, 'message_count is not an integer'),
+    (lambda m: {**m, 'topics_with_message_count': [{'topic_metadata': {'name': '/x'}, 'message_count': 1}]},
+     r'no topics_with_message_count\[0\]\.topic_metadata\.type'),
+], ids=['sparse', 'no duration', 'a count not an integer', 'a topic without a type'])
+def test_info_names_the_key_missing_from_metadata_yaml(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                       spoil: Any, named: str) -> None:
+    write_sample(tmp_path / 'bag', count=2)
+    file = tmp_path / 'bag' / 'metadata.yaml'
+    metadata = yaml.safe_load(file.read_text())['rosbag2_bagfile_information']
+    file.write_text(yaml.safe_dump({'rosbag2_bagfile_information': spoil(metadata)}))
+    assert main(['info', str(tmp_path / 'bag')]) == 2  # was: KeyError: 'starting_time'
+    err = capsys.readouterr().err
+    assert err.startswith(f'cell: error: {file}: ') and err.count('\n') == 1
+    assert re.search(named, err), err
+    with pytest.raises(BagError, match=named):
+        BagReader(tmp_path / 'bag')

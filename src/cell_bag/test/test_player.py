@@ -12,6 +12,7 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
+from cell_bag.cli import main
 from cell_bag.layout import TopicInfo
 from cell_bag.player import PlaybackClock, PlaybackError, Player, PlayOptions
 from cell_bag.qos import qos_from_dict
@@ -186,3 +187,27 @@ def test_the_end_of_playback_waits_until_every_message_is_acknowledged(tmp_path:
     node.publishers['/b/c'].acked = False
     assert not player.wait_for_all_acked()
     assert node.warnings == ['not acknowledged within 2.5 s on /b/c']
+
+
+@pytest.mark.parametrize(('name', 'value', 'flag'), [
+    ('rate', float('inf'), '--rate'), ('rate', float('nan'), '--rate'), ('rate', 0.0, '--rate'),
+    ('clock_hz', float('nan'), '--clock'), ('clock_hz', float('inf'), '--clock'),
+    ('start_offset_s', float('nan'), '--start-offset'), ('start_offset_s', -1.0, '--start-offset'),
+    ('playback_duration_s', float('nan'), '--playback-duration'),
+    ('playback_duration_s', float('inf'), '--playback-duration'),  # 0 is "to the end", inf is refused
+    ('wait_for_subscribers_s', float('inf'), '--wait-for-subscribers'),
+    ('wait_for_all_acked_s', float('nan'), '--wait-for-all-acked'),
+    ('wait_for_all_acked_s', 1e10, '--wait-for-all-acked'),  # more than rclpy's Duration holds
+])
+def test_options_refuse_nan_inf_and_out_of_range_values_naming_the_flag(name: str, value: float, flag: str) -> None:
+    with pytest.raises(ConfigError, match=f'({flag} must|got {flag} )'):  # the flag at fault is named
+        PlayOptions(**{name: value}).check()  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize('arguments', [['--rate', 'inf'], ['--start-offset', 'nan'], ['--playback-duration', 'nan'],
+                                       ['--wait-for-all-acked', 'nan'], ['--clock', 'nan']], ids=' '.join)
+def test_cell_bag_play_refuses_a_bad_number_in_one_line_before_opening_the_bag(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], arguments: list[str]) -> None:
+    assert main(['play', str(tmp_path / 'no_bag'), *arguments]) == 2  # the options first: no bag needed
+    err = capsys.readouterr().err
+    assert err.startswith('cell: error: ') and err.count('\n') == 1 and arguments[0] in err, err

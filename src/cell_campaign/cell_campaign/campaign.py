@@ -413,18 +413,27 @@ def mend_bags(run_dir: Path, out: Callable[[str], None]) -> list[Path]:
     """The run's bags, each one a recorder did not close (killed, or killed with its launcher)
     recovered first: every message of its complete chunks."""
     from cell_bag.cli import next_free_name  # noqa: PLC0415
+    from cell_bag.errors import BagError  # noqa: PLC0415
     from cell_bag.recover import recover  # noqa: PLC0415
+
+    def set_aside(bag: Path, why: str) -> None:
+        aside = next_free_name(bag.with_name(f'{bag.name}.unusable'))
+        bag.rename(aside)
+        out(f'[cell run] {bag.name} {why}: left out (moved to {aside.name})')
+
     bags = []
     for bag in run_bags(run_dir):
         if not (bag / 'metadata.yaml').exists() and not any(bag.glob('*.mcap')):
             # A recorder killed before it wrote anything: nothing to recover, nothing to report.
-            aside = next_free_name(bag.with_name(f'{bag.name}.unusable'))
-            bag.rename(aside)
-            out(f'[cell run] {bag.name} holds no data file: left out (moved to {aside.name})')
+            set_aside(bag, 'holds no data file')
             continue
         if not (bag / 'metadata.yaml').exists():
             out(f'[cell run] {bag.name} was not closed: recovering it')
-            out(recover(bag).summary())
+            try:
+                out(recover(bag).summary())
+            except BagError as error:  # killed before its first chunk: no message to recover
+                set_aside(bag, f'cannot be recovered ({error})')
+                continue
         bags.append(bag)
     return bags
 

@@ -25,6 +25,8 @@ from cell_campaign.campaign import (
 )
 from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_USAGE
 
+REPO = Path(__file__).resolve().parents[3]
+
 
 def parameters_of(spec: object) -> dict[str, object]:
     merged: dict[str, object] = {}
@@ -204,15 +206,21 @@ def test_a_bag_no_recorder_closed_is_recovered_and_one_that_cannot_be_is_set_asi
     from cell_bag.writer import BagWriter  # noqa: PLC0415
     from cell_campaign.campaign import mend_bags, run_bags  # noqa: PLC0415
     BagWriter(tmp_path / 'bag').close()  # closed: kept as it is
-    open_bag = BagWriter(tmp_path / 'bag_2')  # a recorder killed mid-run: no metadata.yaml
-    open_bag._stream.flush()  # its header on disk, as a killed recorder leaves it
+    # A recorder killed mid-run: no metadata.yaml, the data file cut short.
+    recorded = REPO / 'bags' / 'campaign_seed0_paper' / 'campaign_seed0_paper_0.mcap'
+    (tmp_path / 'bag_2').mkdir()
+    (tmp_path / 'bag_2' / 'bag_2_0.mcap').write_bytes(recorded.read_bytes()[:1_500_000])
     (tmp_path / 'bag_3').mkdir()  # killed before it wrote anything
+    open_bag = BagWriter(tmp_path / 'bag_4')  # killed before its first chunk
+    open_bag._stream.flush()  # its header on disk, as a killed recorder leaves it
     lines: list[str] = []
     bags = mend_bags(tmp_path, lines.append)
     assert [bag.name for bag in bags] == ['bag', 'bag_2'] == [bag.name for bag in run_bags(tmp_path)]
     assert (tmp_path / 'bag_2' / 'metadata.yaml').exists() and (tmp_path / 'bag_3.unusable').is_dir()
     assert any('bag_2 was not closed: recovering it' in line for line in lines)
     assert any('bag_3 holds no data file: left out (moved to bag_3.unusable)' in line for line in lines), lines
+    assert (tmp_path / 'bag_4.unusable' / 'bag_4_0.mcap').is_file()  # as it was
+    assert any('bag_4 cannot be recovered' in line and 'moved to bag_4.unusable' in line for line in lines), lines
 
 
 def test_step_times_count_each_orchestrator_once_across_bags(tmp_path: Path) -> None:
