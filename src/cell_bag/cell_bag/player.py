@@ -168,6 +168,10 @@ class Player:
         self.errors_ns: list[float] = []  # lateness of each publication, ns (wall)
         self._stop = threading.Event()
         start = int(reader.metadata['starting_time']['nanoseconds_since_epoch'])
+        duration_ns = int(reader.metadata['duration']['nanoseconds'])
+        if options.start_offset_s * 1e9 > duration_ns:  # it would play nothing and call that done
+            raise ConfigError(f'--start-offset {options.start_offset_s:g} s is past the end of {reader.path} '
+                              f'({duration_ns / 1e9:.3f} s long)')
         self.first_ns = start + int(options.start_offset_s * 1e9)
         self.last_ns = self.first_ns + int(options.playback_duration_s * 1e9) if options.playback_duration_s else None
         self.clock = PlaybackClock(self.first_ns, options.rate, options.start_paused)

@@ -150,6 +150,12 @@ def test_play_keeps_the_order_and_honours_selection_offset_duration_and_loop(tmp
     assert [data for _, data in node.sent] == (once * 3)[:120]  # the second pass starts from the beginning
 
 
+def test_an_offset_past_the_end_is_refused_not_played_as_nothing(tmp_path: Path) -> None:
+    two_topic_bag(tmp_path / 'bag')
+    with pytest.raises(ConfigError, match=r'--start-offset 1000 s is past the end of .* s long'):
+        Player(FakeNode(), BagReader(tmp_path / 'bag'), PlayOptions(start_offset_s=1000.0))  # type: ignore[arg-type]
+
+
 def test_a_type_that_is_not_installed_is_named(tmp_path: Path) -> None:
     with BagWriter(tmp_path / 'bag') as bag:  # a bag from elsewhere: its own definition, a type we lack
         bag.add_topic(TopicInfo('/thing', 'no_pkg/msg/Thing', [], 'RIHS01_' + '0' * 64), definition='int32 x\n')
