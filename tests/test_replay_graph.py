@@ -26,6 +26,7 @@ from rosbag2_interfaces.srv import Resume
 from cell_bag.reader import BagReader
 from cell_bringup.graph import GraphProbe
 from cell_bringup.testing import CellCommand, GraphHarness
+from cell_common.errors import GraphTimeoutError
 
 SMALL_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'small_full_fidelity'
 RATE = 20.0  # the bag's simulated time (recorded at RTF 40), played 20 times faster
@@ -137,8 +138,12 @@ def test_the_feature_extractor_computes_the_recorded_features_on_the_bags_clock(
     player = play(namespace, channels)
     try:
         resume_and_wait(probe, player, namespace, channels)
-        probe.wait_until(lambda: len(features.snapshot()) >= len(expected), 30.0,
-                         f'features of every one of the {len(expected)} records')
+        try:
+            probe.wait_until(lambda: len(features.snapshot()) >= len(expected), 30.0,
+                             f'features of every one of the {len(expected)} records')
+        except GraphTimeoutError as error:  # which cut's blocks were lost (best effort), for the next look
+            came = sorted(f.record_id for f in features.snapshot())
+            raise AssertionError(f'{error}: got {came}, expected {sorted(expected)}') from error
         # A parameter event carries the node's clock: set a parameter to its own value and read the stamp.
         set_to = Parameter('record_timeout_s', value=5.0).to_parameter_msg()
         answer = probe.call(SetParameters, f'{namespace}/feature_extractor/set_parameters',
