@@ -21,7 +21,7 @@ from cell_bringup.errors import ConfigError, NodeNotReadyError, RequiredNodeExit
 from cell_bringup.graph import GraphProbe
 from cell_bringup.launcher import Launcher
 from cell_bringup.process import child_environment
-from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_OK
+from cell_common.errors import EXIT_NODE_FAILED, EXIT_OK
 from cell_common.stop import StopRequest, stop_on_signals
 
 
@@ -82,12 +82,9 @@ def _launch(config: GraphConfig, stop: StopRequest, *, check: bool, ready_timeou
                 _print_interfaces(probe, launcher)
             else:
                 launcher.run(stop)
-    except NodeNotReadyError as error:
+    except (NodeNotReadyError, RequiredNodeExitedError) as error:
         print_error(str(error))
-        code = EXIT_NOT_READY
-    except RequiredNodeExitedError as error:
-        print_error(str(error))
-        code = EXIT_NODE_FAILED
+        code = error.exit_code
     finally:
         results = launcher.shutdown()
         probe.close()

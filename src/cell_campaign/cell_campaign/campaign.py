@@ -35,11 +35,11 @@ import yaml
 
 from cell_bag.reader import read_metadata
 from cell_bringup.config import CELL_GRAPH, GraphConfig, NodeSpec, load_config, make_node_spec
-from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError, NodeNotReadyError
+from cell_bringup.errors import CellError, ConfigError, GraphTimeoutError
 from cell_bringup.launcher import Launcher, Restart
 from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
-from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_OK, EXIT_USAGE
+from cell_common.errors import EXIT_NODE_FAILED, EXIT_OK
 from cell_common.stop import StopRequest, stop_on_signals
 from cell_sim.scenario import ScenarioError, load_scenario
 from gpr_service.model import GprConfig
@@ -693,12 +693,8 @@ def run_campaign(options: CampaignOptions, *, out: Callable[[str], None] = print
                            stop=stop, out=out, resume=resume is not None, known_holes=known, cpu=cpu)
         except CellError as error:
             out(f'\n[cell run] error: {error}')
-            # The exit codes of `cell`: a config the graph refused (a cell already running) is 2,
-            # nodes that did not come up in time 3.
-            if isinstance(error, ConfigError):
-                failed = EXIT_USAGE
-            elif isinstance(error, NodeNotReadyError | GraphTimeoutError):
-                failed = EXIT_NOT_READY
+            # A config the graph refused (a cell already running) is 2, nodes not up in time 3.
+            failed = error.exit_code
         finally:
             progress.close()
             cpu.sample(launcher, every_s=0.0)

@@ -9,6 +9,9 @@ EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE, EXIT_NOT_READY = 0, 1, 2, 3
 class CellError(Exception):
     """Base of every error the ``cell`` tool reports without a traceback."""
 
+    # The exit code of a command this error ends, where the command tells the kinds apart.
+    exit_code = EXIT_USAGE
+
 
 class ConfigError(CellError):
     """A graph config, parameter file or option is missing, unreadable or malformed."""
@@ -16,3 +19,5 @@ class ConfigError(CellError):
 
 class GraphTimeoutError(CellError):
     """A bounded wait on the ROS graph (node, topic, service, action, message) ran out."""
+
+    exit_code = EXIT_NOT_READY
