@@ -700,7 +700,14 @@ class GprModel:
         self.y = np.concatenate([self.y, y])
 
     def _check_targets(self, ids: Sequence[str], y: Any) -> np.ndarray:
-        y = np.asarray(y, dtype=float).reshape(-1)
+        try:
+            y = np.asarray(y, dtype=float)
+        except (TypeError, ValueError) as error:
+            raise GprError(f'targets are not numbers: {error}') from error
+        # One target per row: a vector, or a column as scikit-learn's y may be; a matrix is not.
+        if y.ndim > 2 or (y.ndim == 2 and y.shape[1] != 1):
+            raise GprError(f'targets of shape {y.shape}: expected one per sample id')
+        y = y.reshape(-1)
         if y.size != len(ids):
             raise GprError(f'{y.size} targets for {len(ids)} sample ids')
         if not np.all(np.isfinite(y)):

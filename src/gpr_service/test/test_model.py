@@ -394,6 +394,8 @@ def test_bad_requests_are_refused_with_a_reason_and_change_nothing() -> None:
         'targets for': lambda: model.train(['a', 'b'], np.vstack([good, good]), [2.0]),
         'feature rows but': lambda: model.train(['a'], np.vstack([good, good]), [2.0]),
         'non-finite target': lambda: model.train(['a'], good, [math.nan]),
+        'targets of shape': lambda: model.train(['a', 'b', 'c', 'd'], np.vstack([good] * 4), [[2.0, 2.1], [2.2, 2.3]]),
+        'targets are not numbers': lambda: model.train(['a'], good, ['deep']),
         'no sample ids': lambda: model.train([], np.zeros((0, d)), []),
         'an empty sample id': lambda: model.train([''], good, [2.0]),
         'feature names for': lambda: model.train(['a'], good, [2.0], names(d - 1)),
@@ -406,6 +408,13 @@ def test_bad_requests_are_refused_with_a_reason_and_change_nothing() -> None:
         with pytest.raises(GprError, match=expected.strip()):
             request()
         assert (model.version, model.size) == (version, size)
+
+
+def test_targets_may_come_as_a_column() -> None:
+    model = fitted_model()
+    rows = np.zeros((2, 30)) + 0.1
+    model.train(['c1', 'c2'], rows, [[2.0], [2.1]], defer_fit=True)
+    assert model.y[-2:].tolist() == [2.0, 2.1]
 
 
 def test_a_fresh_model_explains_what_it_needs() -> None:
