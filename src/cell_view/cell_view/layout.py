@@ -25,6 +25,7 @@ from typing import Any
 
 import foxglove.layouts as fl
 
+from cell_view.channels import SCENE_TOPIC
 from cell_view.scene import CELL_FRAME, PANEL_FRAME
 
 NAMESPACE = '/cell'
@@ -32,7 +33,8 @@ LAYOUT_FILE = Path(__file__).resolve().parent.parent / 'layouts' / 'cell.json'
 
 
 def _series(path: str, label: str, color: str, *, dashed: bool = False) -> fl.PlotSeries:
-    return fl.PlotSeries(value=path, label=label, color=color, timestamp_method='receiveTime',
+    # ``enabled`` said: Studio and Lichtblick skip a series without it.
+    return fl.PlotSeries(value=path, label=label, color=color, enabled=True, timestamp_method='receiveTime',
                          line_style='dashed' if dashed else 'solid')
 
 
@@ -61,6 +63,8 @@ def cell_layout(namespace: str = NAMESPACE) -> fl.Layout:
         fl.StateTransitionsSeries(value='/view/cell.state', label='state', timestamp_method='receiveTime')]))
     scene = fl.ThreeDeePanel(title='The cell', config=fl.ThreeDeeConfig(
         fixed_frame=CELL_FRAME, follow_tf=PANEL_FRAME,
+        # A SceneUpdate topic starts hidden in the 3D panel unless the layout shows it.
+        topics={SCENE_TOPIC: fl.BaseRendererSceneUpdateTopicSettings(visible=True)},
         camera_state=fl.ThreeDeeCameraState(distance=1.6, perspective=True, phi=70.0, theta_offset=-120.0,
                                             target_offset=(0.12, 0.07, 0.0))))
     image = fl.ImagePanel(title='Telecentric camera', config=fl.ImageConfig(

@@ -86,12 +86,19 @@ class _Watchers(ServerListener):
             return set(self._counts)
 
 
+# A client's queue, messages: the images are 2.6 MB, the rest small; a reading client keeps it short.
+CLIENT_BACKLOG = 256
+
+
 class LiveViewNode(Node):
     def __init__(self) -> None:
         super().__init__('live_view')
         self.declare_parameter('host', '127.0.0.1', descriptor('Address the WebSocket server binds.', read_only=True))
         self.declare_parameter('port', 8765, descriptor('Its port (0: any free one, logged).', (0, 65535),
                                                         read_only=True))
+        self.declare_parameter('client_backlog', CLIENT_BACKLOG, descriptor(
+            'Messages queued per client before the oldest are dropped (a client that stops reading costs at most '
+            'this many; the SDK would keep 1024, some 2.6 GB of camera images).', (16, 4096), read_only=True))
         self.declare_parameter('discovery_period_s', 2.0, descriptor('How often the graph is searched for new '
                                                                      'topics, s (wall).', (0.1, 60.0)))
         self.declare_parameter('scenario_file', '', descriptor('Scenario YAML of the cell (its panel layout; '
@@ -107,8 +114,9 @@ class LiveViewNode(Node):
         self._watchers = _Watchers(self._changed)
         host, port = str(self.get_parameter('host').value), int(self.get_parameter('port').value)
         try:
-            self.server = foxglove.start_server(name=f'cell {self.get_namespace()}', host=host, port=port,
-                                                server_listener=self._watchers, context=self._foxglove)
+            self.server = foxglove.start_server(
+                name=f'cell {self.get_namespace()}', host=host, port=port, server_listener=self._watchers,
+                context=self._foxglove, message_backlog_size=int(self.get_parameter('client_backlog').value))
         except RuntimeError as error:  # the SDK's FoxgloveError: a port in use, an address not ours
             self.get_logger().error(f'cannot serve at ws://{host}:{port}: {error}')
             raise SystemExit(EXIT_USAGE) from error

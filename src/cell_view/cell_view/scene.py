@@ -177,17 +177,18 @@ class PanelScene:
                                                              if self.current else ''))
         panel = SceneEntity(timestamp=stamp, frame_id=PANEL_FRAME, id='panel', cubes=[board], cylinders=marks,
                             texts=[label])
-        tool = SceneEntity(timestamp=stamp, frame_id=MASTER_FLANGE, id='tool', cylinders=[
+        # On the moving frames, locked: drawn where the frame is now, not where it was at the stamp.
+        tool = SceneEntity(timestamp=stamp, frame_id=MASTER_FLANGE, frame_locked=True, id='tool', cylinders=[
             CylinderPrimitive(pose=_pose(TOOL_LENGTH_M / 2, 0.0, 0.0, _ALONG_X),
                               size=Vector3(x=0.008, y=0.008, z=TOOL_LENGTH_M), bottom_scale=1.0, top_scale=0.3,
                               color=Color(r=0.8, g=0.8, b=0.85, a=1.0)),
             CylinderPrimitive(pose=_pose(TOOL_LENGTH_M - 0.01, 0.0, 0.0, _ALONG_X),  # the pressure foot
                               size=Vector3(x=PRESSURE_FOOT_DIAMETER_M, y=PRESSURE_FOOT_DIAMETER_M, z=0.02),
                               bottom_scale=1.0, top_scale=1.0, color=Color(r=0.3, g=0.5, b=0.9, a=0.5))])
-        camera = SceneEntity(timestamp=stamp, frame_id=CAMERA_FRAME, id='camera', cubes=[
+        camera = SceneEntity(timestamp=stamp, frame_id=CAMERA_FRAME, frame_locked=True, id='camera', cubes=[
             CubePrimitive(pose=_pose(0.0, 0.0, 0.0), size=Vector3(x=0.08, y=0.05, z=0.05),
                           color=Color(r=0.1, g=0.1, b=0.1, a=1.0))])
-        anvil = SceneEntity(timestamp=stamp, frame_id=SLAVE_FLANGE, id='anvil', cylinders=[
+        anvil = SceneEntity(timestamp=stamp, frame_id=SLAVE_FLANGE, frame_locked=True, id='anvil', cylinders=[
             CylinderPrimitive(pose=_pose(-ANVIL_LENGTH_M / 2, 0.0, 0.0, _ALONG_X),
                               size=Vector3(x=0.04, y=0.04, z=ANVIL_LENGTH_M), bottom_scale=1.0, top_scale=1.0,
                               color=Color(r=0.6, g=0.45, b=0.2, a=1.0))])

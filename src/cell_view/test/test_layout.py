@@ -27,6 +27,11 @@ def test_the_layout_shows_the_scene_the_image_and_the_plots_of_served_channels()
     paths = [p['value'] for c in layout['configById'].values() for p in c.get('paths', [])]
     assert paths and all(p.split('{')[0].split('.')[0] in DERIVED for p in paths)
     assert any('std_y_mm' in p for p in paths) and any('theta_mm' in p for p in paths)
+    # Studio and Lichtblick draw a series only if it says it is enabled, a scene topic only if shown.
+    plots = [c for k, c in layout['configById'].items() if k.startswith('Plot!')]
+    assert all(p.get('enabled') is True for c in plots for p in c['paths'])
+    scene = next(c for k, c in layout['configById'].items() if k.startswith('3D!'))
+    assert scene['topics'] == {'/view/scene': {'visible': True}}
 
     def leaves(node: object) -> list[str]:
         return [node] if isinstance(node, str) else leaves(node['first']) + leaves(node['second'])  # type: ignore[index]

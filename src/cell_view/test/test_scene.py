@@ -94,6 +94,8 @@ def test_the_scene_colours_each_hole_by_its_state() -> None:
     assert 'hole 3 cut 1' in panel.texts[0].text
     assert entities['tool'].frame_id == MASTER_FLANGE and entities['anvil'].frame_id == SLAVE_FLANGE
     assert entities['camera'].frame_id == CAMERA_FRAME
+    # What rides on the robots follows their frames between scene updates.
+    assert [entities[e].frame_locked for e in ('tool', 'camera', 'anvil')] == [True, True, True]
 
 
 def test_record_state_needs_a_label_asked_for_to_count_as_inspected() -> None:
