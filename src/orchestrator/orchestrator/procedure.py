@@ -63,6 +63,7 @@ import enum
 import math
 import threading
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -497,10 +498,14 @@ class Procedure:
             self.outcome = RunOutcome.ABORTED
             self._stop_safely(Verdict.ABORTED, 'aborted by the operator')
             self._set(State.ABORTED)
-        except (FaultError, JournalError) as error:
-            reason = error.reason if isinstance(error, FaultError) else str(error)
+        except Exception as error:  # noqa: BLE001 - a bug too ends the campaign named, the cell safe
+            if isinstance(error, FaultError | JournalError):
+                reason = error.reason if isinstance(error, FaultError) else str(error)
+                self._log(f'FAULT: {reason}')
+            else:  # left unnamed, the campaign would never reach a final state
+                reason = f'internal error: {type(error).__name__}: {error}'
+                self._log(f'FAULT: {reason}\n{traceback.format_exc()}')
             self.outcome, self.fault_reason = RunOutcome.FAULT, reason
-            self._log(f'FAULT: {reason}')
             self._stop_safely(Verdict.FAULT, reason)
             self._set(State.FAULT, fault_reason=reason)
         self._log(f'campaign {campaign_id} {self.outcome}; wall time per step: {self.timing_text()}')

@@ -35,8 +35,8 @@ from orchestrator.procedure import (
 D1, D2 = 2.0, 2.74
 
 
-class CrashError(Exception):
-    """The orchestrator process dies here (nothing after it runs)."""
+class CrashError(BaseException):
+    """The orchestrator process dies here (nothing after it runs, nothing catches it)."""
 
 
 class FakeCell:
@@ -337,6 +337,17 @@ def test_a_failure_that_persists_faults_the_campaign_naming_it_and_leaves_the_ce
     assert cell.names()[-1] == 'make_safe' and not cell.clamped
     if method != 'reset_models':
         assert records[-1].verdict == Verdict.FAULT and named in records[-1].verdict_detail
+
+
+def test_a_bug_faults_the_campaign_naming_it_and_leaves_the_cell_safe() -> None:
+    cell = FakeCell()
+    cell.failures['pivot'] = [ZeroDivisionError('float division by zero')]
+    procedure, statuses, records = run(cell, count=2)
+    assert procedure.outcome == 'fault'
+    assert statuses[-1].state == State.FAULT
+    assert statuses[-1].fault_reason == 'internal error: ZeroDivisionError: float division by zero'
+    assert cell.names()[-1] == 'make_safe' and not cell.clamped
+    assert records[-1].verdict == Verdict.FAULT
 
 
 def test_the_predict_failure_after_the_initial_phase_faults() -> None:
