@@ -156,6 +156,16 @@ RTF_MAX = 0.0
 MAX_CLOCK = {'publish_rate_hz': 10.0, 'max_step_s': 5.0}
 # What --rtf max runs at while the cell moves (this machine), for rates meant per wall second.
 RTF_MAX_TYPICAL = 400.0
+# How long an aborted campaign may take to leave the cell safe and say so: wall seconds, and
+# simulated seconds of motion on top at the run's real-time factor.
+ABORT_WAIT_S, ABORT_WAIT_SIMULATED_S = 60.0, 60.0
+# ... and after the orchestrator refused the abort (it runs no campaign), s.
+ABORT_REFUSED_WAIT_S = 5.0
+
+
+def abort_wait_s(real_time_factor: float) -> float:
+    """The wall time ``cell run`` waits for an aborted campaign's final state."""
+    return ABORT_WAIT_S + (0.0 if real_time_factor == RTF_MAX else ABORT_WAIT_SIMULATED_S / real_time_factor)
 
 
 def rtf_text(real_time_factor: float) -> str:
@@ -582,7 +592,6 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
     """Bring the graph up, start the campaign, follow it to its end; the final CellState."""
     from cell_msgs.msg import CellState, HoleRecord  # noqa: PLC0415
     from cell_msgs.srv import StartCampaign  # noqa: PLC0415
-    from std_srvs.srv import Trigger  # noqa: PLC0415
 
     from cell_common.qos import HOLE_RECORD_QOS, LATCHED_QOS  # noqa: PLC0415
 
@@ -611,7 +620,7 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
         HOLE_RECORD_QOS)
     _start(probe, namespace, StartCampaign.Request(campaign_id=campaign_id, resume=resume), progress)
     orchestrator, resumed = f'{namespace}/orchestrator', 0
-    aborting = False
+    aborting, abort_ends, waited = False, math.inf, 0.0
     while True:
         progress.changed.wait(0.5)
         progress.changed.clear()
@@ -636,7 +645,32 @@ def _drive(options: CampaignOptions, campaign_id: str, namespace: str, *, launch
             aborting = True
             why = 'interrupted' if stop.is_set() else f'over its {options.timeout_s:g} s bound'
             out(f'\n[cell run] {why}: aborting the campaign (the cell is left safe)')
-            probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request(), timeout_s=30.0)
+            waited = _abort(probe, namespace, options.real_time_factor, out)
+            abort_ends = time.monotonic() + waited
+        if time.monotonic() >= abort_ends:
+            raise CampaignNotEndedError(f'the orchestrator did not end campaign {campaign_id} within {waited:g} s '
+                                        'of the abort; the graph is stopped as it is')
+
+
+def _abort(probe: Any, namespace: str, real_time_factor: float, out: Callable[[str], None]) -> float:
+    """Ask the orchestrator to abort; how long to wait for the campaign's final state, s.
+
+    An orchestrator that no longer runs the campaign (restarted, or its procedure died) never
+    reports it ended: the wait for that is bounded, and short if it says so (a refusal may cross
+    the campaign's own end, whose final state gets a moment to come).
+    """
+    from std_srvs.srv import Trigger  # noqa: PLC0415
+    answer = probe.call(Trigger, f'{namespace}/orchestrator/abort', Trigger.Request(), timeout_s=30.0)
+    if not answer.success:
+        out(f'[cell run] the orchestrator: {answer.message}')
+        return ABORT_REFUSED_WAIT_S
+    return abort_wait_s(real_time_factor)
+
+
+class CampaignNotEndedError(CellError):
+    """The orchestrator did not bring an aborted campaign to its final state."""
+
+    exit_code = EXIT_NODE_FAILED
 
 
 def _setup(options: CampaignOptions, resume: Path | None, out: Callable[[str], None]) -> tuple[

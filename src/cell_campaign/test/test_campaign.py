@@ -267,3 +267,68 @@ def test_a_run_that_fails_before_its_campaign_exits_with_the_code_of_its_error(
     options = CampaignOptions(panels=1, holes_per_panel=1, output=str(tmp_path / 'run'))
     assert campaign.run_campaign(options, out=lines.append) == code
     assert any(str(error) in line for line in lines), lines
+
+
+class _QuietGraph:
+    """What ``_drive`` sees of a launcher and a probe: every node up, an orchestrator that starts the
+    campaign and answers the abort with ``abort_success``, and never reports a final state."""
+
+    def __init__(self, abort_success: bool) -> None:
+        self.processes: list[object] = []
+        self.restarts: list[object] = []
+        self.abort_success = abort_success
+        self.calls: list[str] = []
+        self.node = self
+
+    def start(self) -> None: ...
+
+    def wait_ready(self, probe: object, stop: object) -> None: ...
+
+    def poll(self) -> None: ...
+
+    def node_names(self) -> list[str]:
+        return []
+
+    def create_subscription(self, *args: object) -> None: ...
+
+    def wait_until(self, condition: object, timeout_s: float, message: str) -> None: ...
+
+    def call(self, kind: object, service: str, request: object, timeout_s: float) -> SimpleNamespace:
+        self.calls.append(service.rsplit('/', 1)[-1])
+        if service.endswith('/abort'):
+            return SimpleNamespace(success=self.abort_success, message='no campaign is running')
+        return SimpleNamespace(success=True, message='started')
+
+
+@pytest.mark.parametrize('abort_success', [True, False])
+def test_an_abort_that_never_ends_the_campaign_ends_the_wait(
+        monkeypatch: pytest.MonkeyPatch, abort_success: bool) -> None:
+    # An orchestrator restarted during the abort, or whose procedure died, reports no final state.
+    import io  # noqa: PLC0415
+    import threading  # noqa: PLC0415
+    import time  # noqa: PLC0415
+
+    from cell_campaign import campaign  # noqa: PLC0415
+    monkeypatch.setattr(campaign, 'DISCOVERY_S', 0.0)
+    monkeypatch.setattr(campaign, 'ABORT_WAIT_S', 1.0)
+    monkeypatch.setattr(campaign, 'ABORT_REFUSED_WAIT_S', 0.5)
+    graph, stop, lines = _QuietGraph(abort_success), threading.Event(), []
+    stop.set()  # Ctrl-C at once
+    began, raised = time.monotonic(), []
+
+    def drive() -> None:
+        try:
+            campaign._drive(CampaignOptions(), 'c1', '/cell', launcher=graph, probe=graph,  # type: ignore[arg-type]
+                            progress=campaign._Progress(io.StringIO()), stop=stop, out=lines.append)
+        except campaign.CampaignNotEndedError as error:
+            raised.append(error)
+
+    driver = threading.Thread(target=drive, daemon=True)  # a wait that never ends must not hang the tests
+    driver.start()
+    driver.join(10.0)
+    assert not driver.is_alive(), 'cell run still waits for the aborted campaign'
+    assert len(raised) == 1 and 'did not end campaign c1 within' in str(raised[0])
+    assert graph.calls == ['start', 'abort']
+    assert raised[0].exit_code == EXIT_NODE_FAILED
+    assert time.monotonic() - began < 5.0
+    assert any('no campaign is running' in line for line in lines) != abort_success
