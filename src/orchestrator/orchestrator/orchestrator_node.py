@@ -437,9 +437,6 @@ class Orchestrator(Node):
         self._state_publisher.publish(message)
 
     def _publish_hole(self, result: HoleResult) -> None:
-        procedure = self._procedure
-        if procedure is not None and len(procedure.results) % 10 == 0:
-            self.get_logger().info(f'{len(procedure.results)} holes; wall time per step: {procedure.timing_text()}')
         columns = int(self.get_parameter('columns').value)
         row, column = divmod(result.hole - 1, columns)
         message = HoleRecord(

@@ -476,6 +476,7 @@ class Procedure:
             progress: dict[tuple[int, int], _HoleProgress] = {}
             if resume:
                 progress, models_reset = self._restore()
+                self._hand_out_again()
             else:
                 self.journal.start_new({'event': 'campaign', 'campaign_id': campaign_id, 'holes': self.holes,
                                         'config': dataclasses.asdict(self.config)})
@@ -560,6 +561,20 @@ class Procedure:
         self.journal.append({'event': 'hole_done', 'panel': result.panel, 'hole': result.hole,
                              'record': result.to_dict(), 'dataset_size': self.dataset_size})
         self._on_hole(result)
+        if len(self.results) % 10 == 0:
+            self._log(f'{len(self.results)} holes; wall time per step: {self.timing_text()}')
+
+    def _hand_out_again(self) -> None:
+        """Hand out the journal's finished holes again, so that every one reaches a bag.
+
+        One journaled by an orchestrator that died before it published it, or published while no
+        recorder listened (the recorder down, and the latched history gone with the orchestrator),
+        would be in none; the reports keep one record per hole.
+        """
+        if self.results:
+            self._log(f'resume: the records of the {len(self.results)} finished holes handed out again')
+        for result in self.results:
+            self._on_hole(result)
 
     def _stop_safely(self, verdict: Verdict, detail: str) -> None:
         """Leave the cell safe; the hole in progress (if any) is recorded with ``verdict``."""

@@ -540,7 +540,24 @@ def test_a_restart_during_a_cut_never_cuts_that_hole_again(tmp_path: Path) -> No
     interrupted = procedure.results[1].cuts[0]
     assert interrupted.inspected and not interrupted.features_valid and not interrupted.added_to_dataset
     assert procedure.results[1].verdict == Verdict.IN_TOLERANCE and 'c1_p01_h02_c2' in cuts
-    assert [r.hole for r in resumed_records] == [2, 3, 4]  # hole 1 came back from the journal
+    assert [r.hole for r in resumed_records] == [1, 2, 3, 4]  # hole 1 from the journal, handed out again
+    assert resumed_records[0] == procedure.results[0]
+
+
+def test_a_hole_journaled_by_an_orchestrator_that_died_before_it_published_it_is_published(
+        tmp_path: Path) -> None:
+    journal = Journal(tmp_path / 'journal.jsonl')
+
+    def die_on_the_second(result: HoleResult) -> None:
+        if result.hole == 2:
+            raise CrashError('publish')
+
+    with pytest.raises(CrashError):
+        Procedure(config(), FakeCell(), journal=journal, on_hole=die_on_the_second).run('c1', holes(3))
+    records: list[HoleResult] = []
+    assert Procedure(config(), FakeCell(), journal=journal, on_hole=records.append).run(
+        'c1', holes(3), resume=True) == 'done'
+    assert [r.hole for r in records] == [1, 2, 3]
 
 
 class DriveDiesInCut(FakeCell):
