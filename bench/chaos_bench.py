@@ -125,13 +125,14 @@ def judge(run_dir: Path) -> dict[str, Any]:
     figures['campaign_completed'] = summary['faults'] == 0 and summary['aborted'] == 0
     figures.update(holes=len(rows), manual_inspections=summary['manual_inspections'],
                    restarts=summary.get('node_restarts', 0))
-    depths: dict[tuple[int, int, int], set[float]] = {}
+    # By the cut's record id: a cut made twice under one id is the drive's next cut in its own count.
+    made: dict[str, set[tuple[int, float]]] = {}
     for bag in sorted(run_dir.glob('bag*')):
         if (bag / 'metadata.yaml').exists():
             topic = '/cell/sim/hole_truth'
             for truth in BagReader(bag).decoded([topic]).get(topic, []):
-                depths.setdefault((truth.panel, truth.hole, truth.cut), set()).add(round(truth.depth_mm, 9))
-    figures['holes_cut_twice'] = sum(len(values) > 1 for values in depths.values())
+                made.setdefault(truth.record_id, set()).add((truth.cut, round(truth.depth_mm, 9)))
+    figures['holes_cut_twice'] = sum(len(cuts) > 1 for cuts in made.values())
     lost = duplicated = 0
     for n, name in MODEL_FILES.items():
         model = store.load(store.model_path(run_dir / 'gpr', name), name)

@@ -95,12 +95,14 @@ def test_a_campaign_goes_on_through_killed_nodes(ros_domain: int, tmp_path: Path
     # A restarted clock goes on from its time file: simulated time never goes back.
     times = [message.clock.sec * 1_000_000_000 + message.clock.nanosec for message in decoded['/clock']]
     assert times and all(later >= earlier for earlier, later in itertools.pairwise(times))
-    depths: dict[tuple[int, int, int], set[float]] = {}
+    # By the orchestrator's record id of the cut: a cut made twice under one id would be the drive's
+    # next cut of the hole in its own count, with a depth of its own.
+    cuts: dict[str, set[tuple[int, float]]] = {}
     for truth in truths:
-        depths.setdefault((truth.panel, truth.hole, truth.cut), set()).add(truth.depth_mm)
-    assert {key[:2] for key in depths} == {(1, h) for h in range(1, 15)}
-    assert all(len(values) == 1 for values in depths.values()), depths
-    assert all(key[2] <= 3 for key in depths)
+        cuts.setdefault(truth.record_id, set()).add((truth.cut, truth.depth_mm))
+    assert {(t.panel, t.hole) for t in truths} == {(1, h) for h in range(1, 15)}
+    assert all(len(made) == 1 for made in cuts.values()), cuts
+    assert all(cut <= 3 for made in cuts.values() for cut, _ in made)
     assert 'node restarts' in out
 
 
