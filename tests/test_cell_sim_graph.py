@@ -143,6 +143,8 @@ def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
     cut1 = cell.act(Countersink, 'spindle_drive/countersink', record_id='p01_h05_c1', panel=1, hole=5, cut=1,
                target_depth_mm=2.1)
     assert cut1.success and cut1.stroke_depth_mm == pytest.approx(2.1)
+    assert cell.act(Countersink, 'spindle_drive/countersink', record_id='p01_h05_c1', panel=1, hole=5, cut=1,
+                    target_depth_mm=2.1).code == codes.ALREADY_CUT  # never the same cut twice
 
     # The inspection: release, pivot to the camera, capture, pivot back, clamp again.
     inspection_began = recorder.clock_ns

@@ -6,7 +6,8 @@ Interfaces (relative to the node's namespace), all timing in simulated time:
   of tool position and thrust -> result. Interlocks, each refused with its
   code and message: a cut already running, the target outside the soft
   limits, robots moving, the panel not clamped, the slave not in contact, the
-  pivot not in TOOL, a goal for another hole than the robots are at;
+  pivot not in TOOL, a goal for another hole than the robots are at, a record
+  id whose cut was started before (journaled: a restarted drive knows them);
 - ``~/status`` (cell_msgs/RobotStatus, latched): ``cutting``;
 - subscriptions ``master_robot/status`` and ``slave_robot/status``.
 
@@ -45,7 +46,7 @@ from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
 from cell_sim.signals import Timeline, cutting_state, stroke_mm, timeline
-from cell_sim.world_journal import InterruptedCut, interruption_fraction, restore
+from cell_sim.world_journal import InterruptedCut, interruption_fraction, restore, started_record_ids
 
 
 class SpindleDrive(Node):
@@ -84,7 +85,9 @@ class SpindleDrive(Node):
 
     def _restore_world(self) -> None:
         """Rebuild the world from the journal; end the cuts the drive died in; latch the truths again."""
-        interrupted, truths = restore(self.world, self._journal.read())
+        entries = self._journal.read()
+        self._cut_ids = started_record_ids(entries)
+        interrupted, truths = restore(self.world, entries)
         for cut in interrupted:
             truths[(cut.panel, cut.hole)] = self._end_interrupted(cut)
         fields = set(HoleTruth.get_fields_and_field_types()) - {'header'}
@@ -128,6 +131,9 @@ class SpindleDrive(Node):
 
     def interlock(self, goal: Countersink.Goal) -> tuple[int, str] | None:
         """Why this cut must not start (code, message), or None (see cell_sim.interlocks)."""
+        if goal.record_id and goal.record_id in self._cut_ids:
+            return (Countersink.Result.ALREADY_CUT, f'cut {goal.record_id!r} was started before (this drive or '
+                    'the one it restarted from): a cut is never made twice')
         limits = (float(self.get_parameter('min_target_depth_mm').value),
                   float(self.get_parameter('max_target_depth_mm').value))
         return cut_interlock(target_mm=goal.target_depth_mm, panel=goal.panel, hole=goal.hole, limits_mm=limits,
@@ -139,6 +145,8 @@ class SpindleDrive(Node):
             refusal = self.interlock(goal)
             if refusal is None:
                 self._cutting = True
+                if goal.record_id:
+                    self._cut_ids.add(goal.record_id)
         if refusal is not None:
             goal_handle.abort()
             return Countersink.Result(success=False, code=refusal[0], message=refusal[1])

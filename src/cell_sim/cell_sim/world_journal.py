@@ -62,6 +62,11 @@ def restore(world: CellWorld, entries: list[dict[str, Any]]
     return list(started.values()), truths
 
 
+def started_record_ids(entries: list[dict[str, Any]]) -> set[str]:
+    """The record ids of every cut the journal says was started, finished or not: never cut again."""
+    return {str(e['record_id']) for e in entries if e.get('event') == 'cut_start' and e.get('record_id')}
+
+
 def interruption_fraction(seed: int, cut: InterruptedCut) -> float:
     """Where in its stroke (0: its start, 1: its end) an interrupted cut stopped."""
     return float(np.random.default_rng([seed, cut.panel, cut.hole, cut.cut, INTERRUPTION_STREAM]).uniform())

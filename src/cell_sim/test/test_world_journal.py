@@ -6,7 +6,7 @@ from typing import Any
 
 from cell_sim.process_model import CellWorld, ProcessModel
 from cell_sim.scenario import load_scenario
-from cell_sim.world_journal import interruption_fraction, restore
+from cell_sim.world_journal import interruption_fraction, restore, started_record_ids
 
 
 def journaled_cut(world: CellWorld, entries: list[dict[str, Any]], panel: int, hole: int, target: float,
@@ -51,3 +51,12 @@ def test_a_cut_the_drive_died_in_is_reported_once_with_its_engage_depth() -> Non
     assert restored.state(2, 5).cuts == 2 and restored.tool_cuts == 2
     fraction = interruption_fraction(scenario.seed, cut)
     assert 0.0 <= fraction < 1.0 and fraction == interruption_fraction(scenario.seed, cut)
+
+
+def test_a_restarted_drive_knows_every_cut_started_before_it_finished_or_not() -> None:
+    world, entries = CellWorld(ProcessModel(load_scenario())), []
+    journaled_cut(world, entries, 1, 1, 2.0)
+    journaled_cut(world, entries, 1, 2, 2.0, finished=False)  # the drive died in it
+    entries.append({'event': 'cut_start', 'panel': 1, 'hole': 3, 'cut': 1, 'target_mm': 2.0, 'engage_depth_mm': 0.0,
+                    'tool_cuts_before': 2, 'record_id': ''})  # a goal without an id (a test's)
+    assert started_record_ids(entries) == {'p1h1c1', 'p1h2c1'}

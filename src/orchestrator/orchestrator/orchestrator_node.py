@@ -253,6 +253,8 @@ class RosCellPort:
         # which can trail the robots by a moment (seen: ROBOTS_MOVING right after the clamp, and
         # WRONG_HOLE from a respawned slave's status not yet heard of).
         codes = Countersink.Result
+        if result.code == codes.ALREADY_CUT:  # a goal sent again, whose first went in before its drive died
+            raise CutLostError(f'ALREADY_CUT: {result.message}')
         self._check('cut', result, codes, (codes.NOT_CLAMPED, codes.SLAVE_NOT_IN_CONTACT, codes.PIVOT_NOT_IN_TOOL,
                                            codes.ROBOTS_MOVING, codes.CUT_RUNNING, codes.WRONG_HOLE))
 

@@ -14,7 +14,7 @@ import pytest
 from cell_msgs.action import Countersink, MoveToHole
 
 from cell_common.calls import PeerLostError
-from orchestrator.errors import StepError
+from orchestrator.errors import CutLostError, StepError
 from orchestrator.orchestrator_node import RosCellPort
 from orchestrator.procedure import Control
 
@@ -54,6 +54,12 @@ def test_a_failure_of_the_cut_itself_is_not_retried(code: int) -> None:
     with pytest.raises(StepError) as raised:
         _cut(code)
     assert not raised.value.retryable
+
+
+def test_a_cut_the_drive_started_before_is_a_lost_cut() -> None:
+    with pytest.raises(CutLostError) as raised:
+        _cut(CODES.ALREADY_CUT)
+    assert not raised.value.retryable and 'ALREADY_CUT' in raised.value.reason
 
 
 def test_a_cut_that_succeeded_raises_nothing() -> None:
