@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from cell_bringup.graph import GraphProbe
-from cell_bringup.testing import CellCommand, free_port
+from cell_bringup.testing import CellCommand, GraphHarness, free_port
 from cell_campaign.report import read_holes_csv
 from cell_view.scene import HoleState
 from cell_view.ws_client import ClientError, FoxgloveClient
@@ -117,3 +117,29 @@ def test_a_client_sees_the_running_cell_and_its_scene_matches_the_records(ros_do
         expected = expected_state(rows.get(hole))
         assert state is expected, f'hole {hole}: the scene shows {state.name}, the records say {expected.name}'
     assert {HoleState.IN_TOLERANCE_INSPECTED, HoleState.NOT_CUT} <= set(shown)
+
+
+def test_a_client_that_comes_later_gets_the_latched_values_too(graph: GraphHarness, probe: GraphProbe) -> None:
+    # One ROS subscription serves every client: a latched message came to it once, with the first.
+    from cell_msgs.msg import CellState  # noqa: PLC0415
+    from std_msgs.msg import String  # noqa: PLC0415
+
+    from cell_common.qos import LATCHED_QOS  # noqa: PLC0415
+    port = free_port()
+    graph.start_node('cell_view', 'live_view', namespace='/cell',
+                     parameters=[{'port': port, 'discovery_period_s': 0.2}])
+    latched = probe.node.create_publisher(String, '/cell/test/latched', LATCHED_QOS)
+    latched.publish(String(data='set once'))
+    state = probe.node.create_publisher(CellState, '/cell/orchestrator/state', LATCHED_QOS)
+    state.publish(CellState(state_name='IDLE', campaign_id='quiet'))
+    url = f'ws://127.0.0.1:{port}'
+    with FoxgloveClient(url, open_timeout_s=30.0) as first, FoxgloveClient(url) as later:
+        for client in (first, later):  # the second subscribes once the first had its message
+            client.channel('/cell/test/latched', timeout_s=20.0)
+            client.subscribe(['/cell/test/latched', '/view/cell'])
+            first_of: dict[str, Any] = {}
+            while len(first_of) < 2:  # each topic's first message, in whichever order they come
+                received = client.next_message(timeout_s=10.0)
+                first_of.setdefault(received.topic, client.decode(received))
+            assert first_of['/cell/test/latched'].data == 'set once'
+            assert first_of['/view/cell']['state'] == 'IDLE'

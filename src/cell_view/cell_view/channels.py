@@ -53,9 +53,20 @@ class ViewChannels:
         self.master: tuple[float, float, float] | None = None
         self.slave: tuple[float, float, float] | None = None
         self._last_tf_ns: int | None = None
+        self._state: Any = None
+
+    def send_again(self, topic: str, time_ns: int) -> None:
+        """What a derived channel holds now, for a client that just came (the cuts are a history)."""
+        if topic == CELL_TOPIC and self._state is not None and self.cell_channel.has_sinks():
+            self.cell_channel.log(cell_summary(self._state), log_time=time_ns)
+        elif topic == SCENE_TOPIC:
+            self.send_scene(time_ns)
+        elif topic == TF_TOPIC:
+            self.send_frames(time_ns)
 
     def on_state(self, state: Any, time_ns: int) -> None:
         self.scene.on_state(state)
+        self._state = state
         if self.cell_channel.has_sinks():
             self.cell_channel.log(cell_summary(state), log_time=time_ns)
         self.send_scene(time_ns)

@@ -21,6 +21,8 @@ What it serves:
 
 The derived plot channels are sent only while watched (a live plot starts when its client comes);
 the scene is a state, sent whole on every change and every ``SCENE_REFRESH_S`` to whoever watches.
+A client that subscribes gets what stands now at once: a latched topic's last message (its ROS
+subscription, made for the first client, got it only once), the cell's summary, the scene.
 
 The orchestrator's state and hole records are always subscribed (a few messages per hole: the
 scene must know the holes finished before a client came); the robots' poses only while
@@ -40,6 +42,7 @@ from foxglove.websocket import ChannelView, Client, ServerListener
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from cell_bag.errors import UnknownTypeError
@@ -63,13 +66,21 @@ class _Watchers(ServerListener):
     def __init__(self, changed: Any) -> None:
         self._lock = threading.Lock()
         self._counts: dict[str, int] = {}
+        self._joined: set[str] = set()  # topics a client subscribed to since the last look
         self._changed = changed  # a guard condition: the executor's thread acts on the change
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         del client
         with self._lock:
             self._counts[channel.topic] = self._counts.get(channel.topic, 0) + 1
+            self._joined.add(channel.topic)
         self._changed.trigger()
+
+    def joined(self) -> set[str]:
+        """The topics a client subscribed to since the last call."""
+        with self._lock:
+            joined, self._joined = self._joined, set()
+            return joined
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         del client
@@ -108,6 +119,7 @@ class LiveViewNode(Node):
         self.view = ViewChannels(self._foxglove, layout)
         self._forwarded: dict[str, foxglove.Channel] = {}
         self._ros_subscriptions: dict[str, Any] = {}
+        self._latched: dict[str, bytes] = {}  # the last message of each latched topic subscribed
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._changed = self.create_guard_condition(self._reconcile)
@@ -148,13 +160,21 @@ class LiveViewNode(Node):
         self._reconcile()
 
     def _reconcile(self) -> None:
-        """Subscribe in ROS to what clients watch, and only that."""
+        """Subscribe in ROS to what clients watch, and only that; a latched value to who joins."""
         watched = self._watchers.watched()
         wanted = {t for t in watched if self._forwarded.get(t) is not None}
         if watched & {TF_TOPIC, SCENE_TOPIC}:
             wanted |= {self.resolve_topic_name(f'{robot}/tcp_pose') for robot in ('master_robot', 'slave_robot')}
+        # A latched topic's last message came once, to the subscription that the first client's
+        # watching made; a later client gets it again (those watching already, once more).
+        for topic in self._watchers.joined():
+            if topic in self._latched and topic in self._ros_subscriptions:
+                self._forwarded[topic].log(self._latched[topic], log_time=self._time_ns())
+            elif topic in DERIVED:
+                self.view.send_again(topic, self._time_ns())
         for topic in set(self._ros_subscriptions) - wanted:
             self.destroy_subscription(self._ros_subscriptions.pop(topic))
+            self._latched.pop(topic, None)  # a new subscription gets it from ROS
         for topic in wanted - set(self._ros_subscriptions):
             subscription = self._subscribe(topic)
             if subscription is not None:
@@ -173,8 +193,11 @@ class LiveViewNode(Node):
             self._forwarded[topic] = cast(Any, None)
             return None
         qos = matching_qos([info.qos_profile for info in publishers], depth=10)
+        latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
         def on_message(data: bytes) -> None:
+            if latched:
+                self._latched[topic] = data
             channel = self._forwarded.get(topic)  # a pose subscribed for the frames may be served later
             if channel is not None and channel.has_sinks():
                 channel.log(data, log_time=self._time_ns())
