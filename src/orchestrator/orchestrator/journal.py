@@ -3,7 +3,10 @@
 A restarted orchestrator reads it back to continue a campaign where it stopped: the holes that
 are finished keep their records, and the hole in progress resumes after its last completed step.
 Before each cut the journal holds ``cut_start``; after it ``cut_done``; once the cut's error is
-decided ``cut_decided`` with the cut's outcome; after the hole ``hole_done`` with its record. A
+decided ``cut_decided`` with the cut's outcome (and, for a cut learnt, its ``train`` row: model,
+sample id, features, label, whether to fit; written before the row goes to the gpr, so that a
+resumed campaign sends each model's last row again, which a gpr holding it ignores); after the
+hole ``hole_done`` with its record. A
 ``cut_start`` without ``cut_done`` means the orchestrator died while the tool may have been in the
 hole: that cut is never repeated; the camera measures it and its signals are not learnt.
 """

@@ -430,6 +430,21 @@ class _HoleProgress:
     decided: dict[int, CutRecord] = dataclasses.field(default_factory=dict)
 
 
+def _train_entry(train: tuple[int, str, Features, float, bool], names_before: tuple[str, ...] | None
+                 ) -> dict[str, Any]:
+    """A Train's row for the journal; the feature names only where they differ from the model's last."""
+    model, sample_id, features, label, fit = train
+    entry = {'model': model, 'sample_id': sample_id, 'values': list(features.values), 'label': label, 'fit': fit}
+    return entry if features.names == names_before else {**entry, 'names': list(features.names)}
+
+
+def _train_from_entry(entry: dict[str, Any], names_before: tuple[str, ...] | None
+                      ) -> tuple[int, str, Features, float, bool]:
+    names = tuple(entry['names']) if 'names' in entry else names_before or ()
+    features = Features(str(entry['sample_id']), names, tuple(float(v) for v in entry['values']), True)
+    return int(entry['model']), str(entry['sample_id']), features, float(entry['label']), bool(entry['fit'])
+
+
 class Procedure:
     """Runs a campaign: ``run`` returns when it is done, aborted or faulted (see ``outcome``)."""
 
@@ -464,6 +479,8 @@ class Procedure:
         self._status = Status(State.IDLE)
         self._current: HoleResult | None = None  # the hole in progress
         self._training: dict[int, _Training] = {}  # each model's Train not answered yet
+        self._to_train: tuple[int, str, Features, float, bool] | None = None  # the cut's row, once decided
+        self._last_trains: dict[int, tuple[int, str, Features, float, bool]] = {}  # each model's last row
 
     # -- the campaign
 
@@ -485,6 +502,11 @@ class Procedure:
             if not models_reset:
                 self._call('reset the models', self.port.reset_models)
                 self.journal.append({'event': 'models_reset'})
+            # Each model's last row may never have reached the gpr, or the gpr died before it saved
+            # it (the orchestrator, dead too, never heard): sent again, a row held changes nothing.
+            for train in self._last_trains.values():
+                self._log(f'resume: the last row of model {train[0]} ({train[1]}) sent again')
+                self._send_train(train)
             finished = {(r.panel, r.hole) for r in self.results}
             for panel, hole in self.holes:
                 if (panel, hole) in finished:
@@ -537,6 +559,10 @@ class Procedure:
                         hole.lost[cut] = str(entry['lost'])
                 else:
                     hole.decided[cut] = CutRecord(**_nan_back(entry['outcome']))
+                    if 'train' in entry:
+                        before = self._last_trains.get(int(entry['train']['model']))
+                        train = _train_from_entry(entry['train'], before[2].names if before else None)
+                        self._last_trains[train[0]] = train
             if event in ('cut_decided', 'hole_done') and 'dataset_size' in entry:
                 self.dataset_size = {int(k): int(v) for k, v in entry['dataset_size'].items()}
         self._log(f'resumed campaign {self.campaign_id}: {len(self.results)} holes done')
@@ -730,8 +756,14 @@ class Procedure:
                     record.error_mm, record.error_estimated = evaluation.depth_mm - nominal_mm, False
         else:
             self._measure_and_learn(record, features, model)
+        train, self._to_train = self._to_train, None
+        # The row goes into the journal before it goes to the gpr: an orchestrator that dies
+        # between the two, or whose gpr dies before it saved the row, sends it again on resume.
         self.journal.append({'event': 'cut_decided', 'panel': result.panel, 'hole': result.hole, 'cut': n,
-                             'outcome': _finite(dataclasses.asdict(record)), 'dataset_size': self.dataset_size})
+                             'outcome': _finite(dataclasses.asdict(record)), 'dataset_size': self.dataset_size,
+                             **({'train': self._journaled_train(train)} if train else {})})
+        if train:
+            self._send_train(train)
         return record
 
     def _features(self, rid: str, lost: str | None, *, done_before: bool) -> Features:
@@ -817,12 +849,21 @@ class Procedure:
             self._trained(model)
             fit = self.dataset_size[model] + 1 >= self.config.initial_dataset_size
             label = measurement.depth_mm - (record.target_mm if self.config.model_target == 'offset' else 0.0)
-            train = (model, record.record_id, features, label, fit)
-            answer = self._call(f'train model {model}', self.port.train, *train)
-            # The cell moves on while the model fits: its answer is awaited when the model is next used.
-            self._training[model] = _Training(answer, train)
+            # Sent once the decision is journaled with it (see _decide).
+            self._to_train = (model, record.record_id, features, label, fit)
             self.dataset_size[model] += 1
             record.added_to_dataset = True
+
+    def _journaled_train(self, train: tuple[int, str, Features, float, bool]) -> dict[str, Any]:
+        before = self._last_trains.get(train[0])
+        self._last_trains[train[0]] = train
+        return _train_entry(train, before[2].names if before else None)
+
+    def _send_train(self, train: tuple[int, str, Features, float, bool]) -> None:
+        """Send a Train; the cell moves on while the model fits, its answer awaited when it is next used."""
+        model = train[0]
+        answer = self._call(f'train model {model}', self.port.train, *train)
+        self._training[model] = _Training(answer, train)
 
     def _trained(self, model: int) -> None:
         """Wait for the answer of the model's Train in flight, if any (sent again if it was lost)."""

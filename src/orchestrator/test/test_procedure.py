@@ -583,6 +583,26 @@ def test_a_cut_the_drive_died_in_is_measured_not_learnt_nor_repeated() -> None:
     assert 'c1_p01_h02_c1' not in cell.datasets[1] and procedure.results[1].verdict == Verdict.IN_TOLERANCE
 
 
+def test_a_row_journaled_but_never_sent_to_the_gpr_is_sent_on_resume(tmp_path: Path) -> None:
+    journal = Journal(tmp_path / 'journal.jsonl')
+    cell = FakeCell()
+    crash_at(cell, 'train', 2)  # the decision on hole 1's cut 2 journaled, its Train not sent
+    with pytest.raises(CrashError):
+        Procedure(config(), cell, journal=journal).run('c1', holes(3))
+    assert cell.datasets[2] == []
+    cell.on_call = lambda name: None
+    procedure = Procedure(config(), cell, journal=journal)
+    assert procedure.run('c1', holes(3), resume=True) == 'done'
+    for model in (1, 2):  # every row the records count as added, the model holds
+        added = [c.record_id for r in procedure.results for c in r.cuts if c.cut == model and c.added_to_dataset]
+        assert cell.datasets[model] == added and procedure.dataset_size[model] == len(added) == 3
+    # A row the gpr holds already (model 1's) went again and changed nothing.
+    assert [c[2] for c in cell.calls if c[0] == 'train' and c[1] == 1].count('c1_p01_h01_c1') == 2
+    # The journal names a model's features once (the resumed orchestrator's first row included).
+    rows = [e['train'] for e in journal.read() if 'train' in e]
+    assert len(rows) == 6 and [r['model'] for r in rows if 'names' in r] == [1, 2]
+
+
 def test_a_restart_after_the_first_cut_goes_on_with_the_second(tmp_path: Path) -> None:
     journal = Journal(tmp_path / 'journal.jsonl')
     cell = FakeCell()
