@@ -45,6 +45,8 @@ The procedure talks to the cell through a ``CellPort`` (the node's adapter, or f
 tests). Every port call is bounded by the port; a failure the port calls retryable is retried
 ``retries`` times, then the campaign goes to FAULT with the failure named. An invalid inspection
 is retried once; if it is still invalid the hole is flagged for manual inspection, never guessed.
+A scoring inspection is retried alike; if it stays invalid the cut is left unscored (and under the
+paper's protocol cut 2 is corrected by the predicted E1).
 Pause takes effect at the next state boundary; Abort at the next boundary or inside a running
 call (the port cancels it), and leaves the cell safe (``CellPort.make_safe``).
 
@@ -749,7 +751,8 @@ class Procedure:
             record.error_mm, record.error_estimated = record.predicted_depth_mm - nominal_mm, True
             if self.config.scored:
                 self._enter(State.INSPECT)
-                evaluation = self._inspect(rid, attempts=1, evaluation=True)
+                # Repeated as a learning inspection is: under the paper's protocol it corrects cut 2.
+                evaluation = self._inspect(rid, attempts=1 + self.config.inspection_retries, evaluation=True)
                 record.evaluated = evaluation.valid
                 record.evaluation_depth_mm = evaluation.depth_mm if evaluation.valid else math.nan
                 if evaluation.valid and self.config.protocol == 'paper':  # the measured error corrects

@@ -775,3 +775,20 @@ def test_a_resumed_campaign_keeps_the_models_it_has_trained(tmp_path: Path) -> N
     cell.calls.clear()
     assert Procedure(config(), cell, journal=journal).run('c1', holes(3), resume=True) == 'done'
     assert 'reset_models' not in [c[0] for c in cell.calls]
+
+
+def test_an_invalid_scoring_inspection_is_repeated_once_as_a_learning_one_is() -> None:
+    cell = FakeCell()
+    first_image = {'bad': True}
+    measure = cell.measure
+
+    def once_bad(capture: str, depth: float) -> Measurement:
+        if '_eval' in capture and first_image.pop('bad', False):  # the first scoring capture of all
+            return Measurement(False, reason='BLURRED')
+        return measure(capture, depth)
+
+    cell.measure = once_bad
+    procedure, _, records = run(cell, count=5)
+    assert procedure.outcome == 'done' and not first_image
+    scored = [c for r in records for c in r.cuts if c.predicted and not c.inspected]
+    assert scored and all(c.evaluated for c in scored)
