@@ -80,11 +80,15 @@ def type_hash(type_name: str) -> str:
 # A field's type in a .msg text ("foo_msgs/Bar" in "foo_msgs/Bar[] bar"), the expression rosbag2 uses.
 _MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _PRIMITIVE_TYPES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
-                              'int32', 'uint32', 'int64', 'uint64', 'string'})
+                              'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'})
 
 
 def _msg_dependencies(text: str, package: str) -> list[str]:
-    """The types a .msg text's fields name, as written (a bare name is of the same package), sorted."""
+    """The types a .msg text's fields name, as written (a bare name is of the same package), sorted.
+
+    >>> _msg_dependencies('wstring name\\nstring<=8 tag\\nuint8[4] raw\\nPoint[] points\\n', 'geometry_msgs')
+    ['geometry_msgs/Point']
+    """
     found = set()
     for match in _MSG_FIELD_TYPE.finditer(text):
         name = match.group(1)

@@ -68,7 +68,7 @@ class FoxgloveClient:
         self._subscriptions: dict[int, int] = {}  # subscription id -> channel id
         self._next_id = 0
         self._decoders: dict[int, Any] = {}
-        self.received: list[Received] = []
+        self.statuses: list[dict[str, Any]] = []  # the server's status messages (errors, warnings), in order
 
     def close(self) -> None:
         self._socket.__exit__(None, None, None)
@@ -90,16 +90,23 @@ class FoxgloveClient:
         except ConnectionClosed as error:
             raise ClientError(f'{self.url}: the server closed the connection ({error})') from error
         if isinstance(frame, str):
-            self._on_text(json.loads(frame))
+            try:
+                message = json.loads(frame)
+            except json.JSONDecodeError as error:
+                raise ClientError(f'{self.url} sent a text frame that is not JSON: {frame[:80]!r}') from error
+            if not isinstance(message, dict):
+                raise ClientError(f'{self.url} sent a JSON {type(message).__name__}, not an object: {frame[:80]!r}')
+            self._on_text(message)
             return None
         if frame and frame[0] == MESSAGE_DATA:
+            if len(frame) < _HEAD.size:
+                raise ClientError(f'{self.url} sent a message frame of {len(frame)} bytes, shorter than its '
+                                  f'{_HEAD.size}-byte header')
             _, subscription, log_time = _HEAD.unpack_from(frame)
             channel = self.channels.get(self._subscriptions.get(subscription, -1))
             if channel is None:
                 return None
-            received = Received(channel.topic, log_time, bytes(frame[_HEAD.size:]), channel)
-            self.received.append(received)
-            return received
+            return Received(channel.topic, log_time, bytes(frame[_HEAD.size:]), channel)
         return None
 
     def _on_text(self, message: dict[str, Any]) -> None:
@@ -114,6 +121,12 @@ class FoxgloveClient:
         elif op == 'unadvertise':
             for channel_id in message['channelIds']:
                 self.channels.pop(int(channel_id), None)
+        elif op == 'status':
+            self.statuses.append(message)
+
+    def _said(self) -> str:
+        """The server's last status, for an error that says why nothing came."""
+        return f'; the server last said: {self.statuses[-1].get("message")!r}' if self.statuses else ''
 
     def channel(self, topic: str, timeout_s: float = 10.0) -> ChannelInfo:
         """The channel of ``topic``, waiting for the server to advertise it."""
@@ -124,7 +137,7 @@ class FoxgloveClient:
                     return channel
             if time.monotonic() >= end:
                 raise ClientError(f'{self.url} advertised no channel {topic} in {timeout_s:g} s '
-                                  f'(it has {sorted(c.topic for c in self.channels.values())})')
+                                  f'(it has {sorted(c.topic for c in self.channels.values())}){self._said()}')
             self._receive(min(0.5, end - time.monotonic()))
 
     def subscribe(self, topics: list[str], timeout_s: float = 10.0) -> None:
@@ -143,7 +156,7 @@ class FoxgloveClient:
             received = self._receive(end - time.monotonic())
             if received is not None and (topic is None or received.topic == topic):
                 return received
-        raise ClientError(f'no message on {topic or "any subscribed topic"} within {timeout_s:g} s')
+        raise ClientError(f'no message on {topic or "any subscribed topic"} within {timeout_s:g} s{self._said()}')
 
     # -- decoding, by the advertised schema
 
