@@ -156,9 +156,10 @@ RTF_MAX = 0.0
 MAX_CLOCK = {'publish_rate_hz': 10.0, 'max_step_s': 5.0}
 # What --rtf max runs at while the cell moves (this machine), for rates meant per wall second.
 RTF_MAX_TYPICAL = 400.0
-# How long an aborted campaign may take to leave the cell safe and say so: wall seconds, and
-# simulated seconds of motion on top at the run's real-time factor.
-ABORT_WAIT_S, ABORT_WAIT_SIMULATED_S = 60.0, 60.0
+# How long an aborted campaign may take to leave the cell safe and say so: wall seconds (beyond
+# the orchestrator's own bounds on it: a cut's cancel 10 s and result 30, the release and the
+# pivot 60 each), and simulated seconds of motion on top at the run's real-time factor.
+ABORT_WAIT_S, ABORT_WAIT_SIMULATED_S = 180.0, 60.0
 # ... and after the orchestrator refused the abort (it runs no campaign), s.
 ABORT_REFUSED_WAIT_S = 5.0
 

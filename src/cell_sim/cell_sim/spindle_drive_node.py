@@ -131,11 +131,12 @@ class SpindleDrive(Node):
 
     def interlock(self, goal: Countersink.Goal) -> tuple[int, str] | None:
         """Why this cut must not start (code, message), or None (see cell_sim.interlocks)."""
-        if goal.record_id and goal.record_id in self._cut_ids:
-            return (Countersink.Result.ALREADY_CUT, f'cut {goal.record_id!r} was started before (this drive or '
-                    'the one it restarted from): a cut is never made twice')
         limits = (float(self.get_parameter('min_target_depth_mm').value),
                   float(self.get_parameter('max_target_depth_mm').value))
+        # (A goal sent again while its first runs is CUT_RUNNING, retried, then ALREADY_CUT.)
+        if goal.record_id and goal.record_id in self._cut_ids and not self._cutting:
+            return (Countersink.Result.ALREADY_CUT, f'cut {goal.record_id!r} was started before (by this drive '
+                    'or the one it restarted from): a cut is never made twice')
         return cut_interlock(target_mm=goal.target_depth_mm, panel=goal.panel, hole=goal.hole, limits_mm=limits,
                              cutting=self._cutting, master=self._master, slave=self._slave)
 
@@ -145,8 +146,6 @@ class SpindleDrive(Node):
             refusal = self.interlock(goal)
             if refusal is None:
                 self._cutting = True
-                if goal.record_id:
-                    self._cut_ids.add(goal.record_id)
         if refusal is not None:
             goal_handle.abort()
             return Countersink.Result(success=False, code=refusal[0], message=refusal[1])
@@ -164,6 +163,8 @@ class SpindleDrive(Node):
         self._journal.append({'event': 'cut_start', 'panel': goal.panel, 'hole': goal.hole, 'cut': state.cuts + 1,
                               'target_mm': goal.target_depth_mm, 'engage_depth_mm': state.depth_mm,
                               'tool_cuts_before': self.world.tool_cuts, 'record_id': goal.record_id})
+        if goal.record_id:  # journaled as started: never cut again, by this drive or the next
+            self._cut_ids.add(goal.record_id)
         outcome = self.world.cut(goal.panel, goal.hole, goal.target_depth_mm)
         phases = timeline(self.scenario, goal.target_depth_mm)
         # The record's time base puts the stroke where it really starts (now): its clamp segment

@@ -54,6 +54,7 @@ class ViewChannels:
         self.slave: tuple[float, float, float] | None = None
         self._last_tf_ns: int | None = None
         self._state: Any = None
+        self._plotted: set[tuple[str, int, int]] = set()  # the holes whose cuts went out on /view/cuts
 
     def send_again(self, topic: str, time_ns: int) -> None:
         """What a derived channel holds now, for a client that just came (the cuts are a history)."""
@@ -73,9 +74,12 @@ class ViewChannels:
 
     def on_record(self, record: Any, time_ns: int) -> None:
         self.scene.on_record(record)
-        if self.cuts_channel.has_sinks():
+        # A resumed orchestrator publishes its finished holes' records again: plotted once.
+        hole = (record.campaign_id, record.panel, record.hole)
+        if self.cuts_channel.has_sinks() and hole not in self._plotted:
             for point in cut_points(record):
                 self.cuts_channel.log(point, log_time=time_ns)
+        self._plotted.add(hole)
         self.send_scene(time_ns)
 
     def on_pose(self, master: bool, position: tuple[float, float, float], time_ns: int) -> None:

@@ -21,8 +21,8 @@ What it serves:
 
 The derived plot channels are sent only while watched (a live plot starts when its client comes);
 the scene is a state, sent whole on every change and every ``SCENE_REFRESH_S`` to whoever watches.
-A client that subscribes gets what stands now at once: a latched topic's last message (its ROS
-subscription, made for the first client, got it only once), the cell's summary, the scene.
+A client that subscribes gets what stands now at once: a latched topic's last messages (as many
+as its ROS subscription, made for the first client, took once), the cell's summary, the scene.
 
 The orchestrator's state and hole records are always subscribed (a few messages per hole: the
 scene must know the holes finished before a client came); the robots' poses only while
@@ -31,6 +31,7 @@ scene must know the holes finished before a client came); the robots' poses only
 
 from __future__ import annotations
 
+import collections
 import threading
 import time
 from typing import Any, cast
@@ -119,7 +120,7 @@ class LiveViewNode(Node):
         self.view = ViewChannels(self._foxglove, layout)
         self._forwarded: dict[str, foxglove.Channel] = {}
         self._ros_subscriptions: dict[str, Any] = {}
-        self._latched: dict[str, bytes] = {}  # the last message of each latched topic subscribed
+        self._latched: dict[str, collections.deque[bytes]] = {}  # each latched topic's last messages
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
         self._changed = self.create_guard_condition(self._reconcile)
@@ -169,7 +170,8 @@ class LiveViewNode(Node):
         # watching made; a later client gets it again (those watching already, once more).
         for topic in self._watchers.joined():
             if topic in self._latched and topic in self._ros_subscriptions:
-                self._forwarded[topic].log(self._latched[topic], log_time=self._time_ns())
+                for data in self._latched[topic]:
+                    self._forwarded[topic].log(data, log_time=self._time_ns())
             elif topic in DERIVED:
                 self.view.send_again(topic, self._time_ns())
         for topic in set(self._ros_subscriptions) - wanted:
@@ -196,8 +198,8 @@ class LiveViewNode(Node):
         latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
         def on_message(data: bytes) -> None:
-            if latched:
-                self._latched[topic] = data
+            if latched:  # as much of its history as the subscription itself took
+                self._latched.setdefault(topic, collections.deque(maxlen=qos.depth)).append(data)
             channel = self._forwarded.get(topic)  # a pose subscribed for the frames may be served later
             if channel is not None and channel.has_sinks():
                 channel.log(data, log_time=self._time_ns())

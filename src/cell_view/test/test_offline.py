@@ -51,3 +51,21 @@ def test_cell_view_refuses_to_overwrite_and_names_a_bag_that_is_not_a_campaigns(
     assert 'never overwritten' in capsys.readouterr().err
     with pytest.raises(BagError, match='hole_records'):
         write_view(BAG, tmp_path / 'other.mcap', namespace='/elsewhere')
+
+
+def test_a_hole_record_published_again_is_plotted_once(tmp_path: Path) -> None:
+    # A resumed orchestrator hands its finished holes' records out again.
+    import foxglove  # noqa: PLC0415
+
+    from cell_sim.scenario import load_scenario  # noqa: PLC0415
+    from cell_view.channels import ViewChannels  # noqa: PLC0415
+    records = BagReader(BAG).decoded(['/cell/orchestrator/hole_records'])['/cell/orchestrator/hole_records'][:3]
+    context, output = foxglove.Context(), tmp_path / 'view.mcap'
+    view = ViewChannels(context, load_scenario().layout)
+    with foxglove.open_mcap(output, context=context):
+        for time_ns, record in enumerate([*records, *records]):
+            view.on_record(record, time_ns)
+    with output.open('rb') as stream:
+        cuts = [json.loads(m.data) for _, c, m in make_reader(stream).iter_messages() if c.topic == '/view/cuts']
+    assert sorted((c['hole'], c['cut']) for c in cuts) == sorted(
+        (int(r.hole), int(cut.cut)) for r in records for cut in r.cuts)

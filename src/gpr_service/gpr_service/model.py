@@ -753,9 +753,11 @@ class GprModel:
             return False
         rows = [where[sample] for sample in ids]
         try:
-            x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.asarray(y, dtype=float).reshape(-1)
+            x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.asarray(y, dtype=float)
         except (TypeError, ValueError):
             return False
+        if y.ndim == 2 and y.shape[1] == 1:  # a column, as _check_targets takes it
+            y = y.reshape(-1)
         return (x.shape == (len(ids), self.num_features) and y.shape == (len(ids),)
                 and bool(np.array_equal(self.x[rows], x)) and bool(np.array_equal(self.y[rows], y)))
 

@@ -53,7 +53,7 @@ call (the port cancels it), and leaves the cell safe (``CellPort.make_safe``).
 The journal (orchestrator.journal) is written before each cut, so a restarted orchestrator
 resumes at the right step and never cuts a hole's cut twice.
 
-One module on purpose (about 730 lines): the state machine, its records and its journal replay
+One module on purpose (about 900 lines): the state machine, its records and its journal replay
 share one state (the hole in progress, the datasets' sizes), and the node, redecide and the
 benches all drive this one class.
 """
@@ -129,6 +129,11 @@ class RunOutcome(enum.StrEnum):
     DONE = 'done'
     ABORTED = 'aborted'
     FAULT = 'fault'
+
+
+# Finished holes whose records a resumed campaign publishes again: the depth of the records
+# topic's latched history (cell_common.qos.HOLE_RECORD_QOS).
+HANDED_OUT_AGAIN = 100
 
 
 @dataclasses.dataclass(frozen=True)
@@ -523,14 +528,19 @@ class Procedure:
             self.outcome = RunOutcome.ABORTED
             self._stop_safely(Verdict.ABORTED, 'aborted by the operator')
             self._set(State.ABORTED)
-        except Exception as error:  # noqa: BLE001 - a bug too ends the campaign named, the cell safe
-            if isinstance(error, FaultError | JournalError):
-                reason = error.reason if isinstance(error, FaultError) else str(error)
-                self._log(f'FAULT: {reason}')
-            else:  # left unnamed, the campaign would never reach a final state
-                reason = f'internal error: {type(error).__name__}: {error}'
-                self._log(f'FAULT: {reason}\n{traceback.format_exc()}')
+        except (FaultError, JournalError) as error:
+            reason = error.reason if isinstance(error, FaultError) else str(error)
             self.outcome, self.fault_reason = RunOutcome.FAULT, reason
+            self._log(f'FAULT: {reason}')
+            self._stop_safely(Verdict.FAULT, reason)
+            self._set(State.FAULT, fault_reason=reason)
+        except Exception as error:  # noqa: BLE001 - a bug: left unnamed, no final state would ever come
+            # The hole in progress is not journaled as faulted (the error may be the node's
+            # shutdown under the worker): a resumed campaign goes on with it.
+            reason = f'internal error: {type(error).__name__}: {error}'
+            self.outcome, self.fault_reason = RunOutcome.FAULT, reason
+            self._log(f'FAULT: {reason}\n{traceback.format_exc()}')
+            self._current = None
             self._stop_safely(Verdict.FAULT, reason)
             self._set(State.FAULT, fault_reason=reason)
         self._log(f'campaign {campaign_id} {self.outcome}; wall time per step: {self.timing_text()}')
@@ -597,11 +607,13 @@ class Procedure:
 
         One journaled by an orchestrator that died before it published it, or published while no
         recorder listened (the recorder down, and the latched history gone with the orchestrator),
-        would be in none; the reports keep one record per hole.
+        would be in none; the reports keep one record per hole. The last ``HANDED_OUT_AGAIN``: as
+        many as the records topic keeps for a late reader (older ones reached the recorders then).
         """
-        if self.results:
-            self._log(f'resume: the records of the {len(self.results)} finished holes handed out again')
-        for result in self.results:
+        again = self.results[-HANDED_OUT_AGAIN:]
+        if again:
+            self._log(f'resume: the records of the last {len(again)} finished holes handed out again')
+        for result in again:
             self._on_hole(result)
 
     def _stop_safely(self, verdict: Verdict, detail: str) -> None:
@@ -807,7 +819,7 @@ class Procedure:
         except FaultError as error:
             if not isinstance(error.__cause__, CutLostError):
                 raise
-            lost = f'the drive died during cut {n}, its depth is unknown: {error.__cause__.reason}'
+            lost = f'the end of cut {n} is unknown (its drive died, or it was sent again): {error.__cause__.reason}'
             self._log(f'{record.record_id}: {lost}')
         self.journal.append({'event': 'cut_done', **place, **({'lost': lost} if lost else {})})
         self._enter(State.UNCLAMP)

@@ -60,6 +60,7 @@ class FakeCell:
         self.last_cut: str | None = None
         self.predictions = {1: 0, 2: 0}
         self.datasets: dict[int, list[str]] = {1: [], 2: []}
+        self.rows: dict[str, tuple[tuple[float, ...], float]] = {}  # each sample id's features and label
         self.targets: list[float] = []
         self.last_target = 0.0
         self.measure: Callable[[str, float], Measurement] = lambda capture, depth: Measurement(True, depth)
@@ -121,9 +122,14 @@ class FakeCell:
     def train(self, model: int, sample_id: str, features: Features, depth_mm: float,
               fit: bool) -> Callable[[], int]:
         self._enter('train', model, sample_id, fit)
-        if sample_id not in self.datasets[model]:  # a Train sent again after a lost answer
+        row = (features.values, depth_mm)
+        if sample_id in self.datasets[model]:  # a Train sent again after a lost answer: the same row
+            if self.rows[sample_id] != row:  # as the gpr: an id held with other values is refused
+                raise StepError('train', f'duplicate sample id {sample_id!r}', retryable=False)
+        else:
             self.targets.append(depth_mm)
             self.datasets[model].append(sample_id)
+            self.rows[sample_id] = row
         size = len(self.datasets[model])
 
         def answer() -> int:  # its own call in the log: when the procedure waited for it
@@ -347,7 +353,8 @@ def test_a_bug_faults_the_campaign_naming_it_and_leaves_the_cell_safe() -> None:
     assert statuses[-1].state == State.FAULT
     assert statuses[-1].fault_reason == 'internal error: ZeroDivisionError: float division by zero'
     assert cell.names()[-1] == 'make_safe' and not cell.clamped
-    assert records[-1].verdict == Verdict.FAULT
+    # The hole in progress is not recorded as faulted: a resumed campaign would go on with it.
+    assert all(r.verdict != Verdict.FAULT for r in records) and len(records) < 2
 
 
 def test_the_predict_failure_after_the_initial_phase_faults() -> None:
