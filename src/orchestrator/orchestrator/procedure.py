@@ -554,33 +554,41 @@ class Procedure:
             found = campaigns[-1].get('campaign_id') if campaigns else None
             raise FaultError(f'resume: the journal holds campaign {found!r}, not {self.campaign_id!r}')
         progress: dict[tuple[int, int], _HoleProgress] = {}
-        for entry in entries:
-            event = entry['event']
-            if event == 'hole_done':
-                result = HoleResult.from_dict(entry['record'])
-                self.results.append(result)
-                self._count(result)
-            elif event in ('cut_start', 'cut_done', 'cut_decided'):
-                hole = progress.setdefault((entry['panel'], entry['hole']), _HoleProgress())
-                cut = int(entry['cut'])
-                if event == 'cut_start':
-                    hole.started.add(cut)
-                elif event == 'cut_done':
-                    hole.done.add(cut)
-                    if entry.get('lost'):
-                        hole.lost[cut] = str(entry['lost'])
-                else:
-                    hole.decided[cut] = CutRecord(**_nan_back(entry['outcome']))
-                    if 'train' in entry:
-                        before = self._last_trains.get(int(entry['train']['model']))
-                        train = _train_from_entry(entry['train'], before[2].names if before else None)
-                        self._last_trains[train[0]] = train
-            if event in ('cut_decided', 'hole_done') and 'dataset_size' in entry:
-                self.dataset_size = {int(k): int(v) for k, v in entry['dataset_size'].items()}
+        for number, entry in enumerate(entries, start=1):
+            try:
+                self._restore_entry(entry, progress)
+            except (KeyError, TypeError, ValueError, AttributeError) as error:  # a hand-edited or foreign line
+                raise JournalError(f'resume: journal entry {number} ({entry["event"]!r}) is malformed: '
+                                   f'{type(error).__name__}: {error}') from error
         self._log(f'resumed campaign {self.campaign_id}: {len(self.results)} holes done')
         # A journal written before the models_reset entry existed has cuts only after the reset.
         models_reset = any(e['event'] in ('models_reset', 'cut_start', 'hole_done') for e in entries)
         return progress, models_reset
+
+    def _restore_entry(self, entry: dict[str, Any], progress: dict[tuple[int, int], _HoleProgress]) -> None:
+        """One journal entry into the campaign's state: a finished hole, or a step of one in progress."""
+        event = entry['event']
+        if event == 'hole_done':
+            result = HoleResult.from_dict(entry['record'])
+            self.results.append(result)
+            self._count(result)
+        elif event in ('cut_start', 'cut_done', 'cut_decided'):
+            hole = progress.setdefault((entry['panel'], entry['hole']), _HoleProgress())
+            cut = int(entry['cut'])
+            if event == 'cut_start':
+                hole.started.add(cut)
+            elif event == 'cut_done':
+                hole.done.add(cut)
+                if entry.get('lost'):
+                    hole.lost[cut] = str(entry['lost'])
+            else:
+                hole.decided[cut] = CutRecord(**_nan_back(entry['outcome']))
+                if 'train' in entry:
+                    before = self._last_trains.get(int(entry['train']['model']))
+                    train = _train_from_entry(entry['train'], before[2].names if before else None)
+                    self._last_trains[train[0]] = train
+        if event in ('cut_decided', 'hole_done') and 'dataset_size' in entry:
+            self.dataset_size = {int(k): int(v) for k, v in entry['dataset_size'].items()}
 
     def _count(self, result: HoleResult) -> None:
         for cut in result.cuts:

@@ -649,6 +649,16 @@ def test_resume_refuses_a_journal_of_another_campaign(tmp_path: Path) -> None:
     assert "holds campaign 'c1'" in procedure.fault_reason
 
 
+def test_resume_faults_on_a_malformed_entry_naming_it(tmp_path: Path) -> None:
+    journal = Journal(tmp_path / 'journal.jsonl')
+    Procedure(config(), FakeCell(), journal=journal).run('c1', holes(1))
+    journal.append({'event': 'cut_start', 'panel': 1})  # no hole, no cut: written by hand, or by another tool
+    procedure = Procedure(config(), FakeCell(), journal=journal)
+    assert procedure.run('c1', holes(2), resume=True) == 'fault'
+    line = len(journal.read())
+    assert procedure.fault_reason == f"resume: journal entry {line} ('cut_start') is malformed: KeyError: 'hole'"
+
+
 def test_a_hole_result_survives_the_journal_with_its_nans() -> None:
     cell = FakeCell()
     _, _, records = run(cell, count=4)
