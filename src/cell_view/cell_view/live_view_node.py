@@ -166,8 +166,8 @@ class LiveViewNode(Node):
         wanted = {t for t in watched if self._forwarded.get(t) is not None}
         if watched & {TF_TOPIC, SCENE_TOPIC}:
             wanted |= {self.resolve_topic_name(f'{robot}/tcp_pose') for robot in ('master_robot', 'slave_robot')}
-        # A latched topic's last message came once, to the subscription that the first client's
-        # watching made; a later client gets it again (those watching already, once more).
+        # A latched topic's last messages came once, to the subscription that the first client's
+        # watching made; a later client gets them again (those watching already, once more).
         for topic in self._watchers.joined():
             if topic in self._latched and topic in self._ros_subscriptions:
                 for data in self._latched[topic]:

@@ -237,6 +237,10 @@ class Features:
     issues: tuple[str, ...] = ()
 
 
+# A Train's arguments: model, sample id, features, label, whether to fit.
+TrainRow = tuple[int, str, Features, float, bool]
+
+
 @dataclasses.dataclass(frozen=True)
 class Measurement:
     valid: bool
@@ -420,7 +424,7 @@ class _Training:
     """A Train sent and not yet answered: the wait for its answer, and its arguments to send it again."""
 
     answer: Callable[[], int]
-    train: tuple[int, str, Features, float, bool]
+    train: TrainRow
 
 
 class _ManualInspectionError(Exception):
@@ -437,7 +441,7 @@ class _HoleProgress:
     decided: dict[int, CutRecord] = dataclasses.field(default_factory=dict)
 
 
-def _train_entry(train: tuple[int, str, Features, float, bool], names_before: tuple[str, ...] | None
+def _train_entry(train: TrainRow, names_before: tuple[str, ...] | None
                  ) -> dict[str, Any]:
     """A Train's row for the journal; the feature names only where they differ from the model's last."""
     model, sample_id, features, label, fit = train
@@ -446,7 +450,7 @@ def _train_entry(train: tuple[int, str, Features, float, bool], names_before: tu
 
 
 def _train_from_entry(entry: dict[str, Any], names_before: tuple[str, ...] | None
-                      ) -> tuple[int, str, Features, float, bool]:
+                      ) -> TrainRow:
     names = tuple(entry['names']) if 'names' in entry else names_before or ()
     features = Features(str(entry['sample_id']), names, tuple(float(v) for v in entry['values']), True)
     return int(entry['model']), str(entry['sample_id']), features, float(entry['label']), bool(entry['fit'])
@@ -486,8 +490,8 @@ class Procedure:
         self._status = Status(State.IDLE)
         self._current: HoleResult | None = None  # the hole in progress
         self._training: dict[int, _Training] = {}  # each model's Train not answered yet
-        self._to_train: tuple[int, str, Features, float, bool] | None = None  # the cut's row, once decided
-        self._last_trains: dict[int, tuple[int, str, Features, float, bool]] = {}  # each model's last row
+        self._to_train: TrainRow | None = None  # the cut's row, once decided
+        self._last_trains: dict[int, TrainRow] = {}  # each model's last row
 
     # -- the campaign
 
@@ -872,17 +876,17 @@ class Procedure:
             self._trained(model)
             fit = self.dataset_size[model] + 1 >= self.config.initial_dataset_size
             label = measurement.depth_mm - (record.target_mm if self.config.model_target == 'offset' else 0.0)
-            # Sent once the decision is journaled with it (see _decide).
+            # Sent once the decision is journaled with it (see _cut).
             self._to_train = (model, record.record_id, features, label, fit)
             self.dataset_size[model] += 1
             record.added_to_dataset = True
 
-    def _journaled_train(self, train: tuple[int, str, Features, float, bool]) -> dict[str, Any]:
+    def _journaled_train(self, train: TrainRow) -> dict[str, Any]:
         before = self._last_trains.get(train[0])
         self._last_trains[train[0]] = train
         return _train_entry(train, before[2].names if before else None)
 
-    def _send_train(self, train: tuple[int, str, Features, float, bool]) -> None:
+    def _send_train(self, train: TrainRow) -> None:
         """Send a Train; the cell moves on while the model fits, its answer awaited when it is next used."""
         model = train[0]
         answer = self._call(f'train model {model}', self.port.train, *train)
