@@ -752,13 +752,11 @@ class GprModel:
         if not ids or any(sample not in where for sample in ids):
             return False
         rows = [where[sample] for sample in ids]
-        try:
-            x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.asarray(y, dtype=float)
-        except (TypeError, ValueError):
+        try:  # targets read as add() reads them (a column too); a bad request is add()'s to refuse
+            x, y = np.atleast_2d(np.asarray(x, dtype=float)), self._check_targets(ids, y)
+        except (TypeError, ValueError, GprError):
             return False
-        if y.ndim == 2 and y.shape[1] == 1:  # a column, as _check_targets takes it
-            y = y.reshape(-1)
-        return (x.shape == (len(ids), self.num_features) and y.shape == (len(ids),)
+        return (x.shape == (len(ids), self.num_features)
                 and bool(np.array_equal(self.x[rows], x)) and bool(np.array_equal(self.y[rows], y)))
 
     def _score_prequentially(self, previous: FittedGp, added: slice) -> None:

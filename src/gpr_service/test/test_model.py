@@ -341,10 +341,15 @@ def test_a_repeated_train_is_answered_without_change_and_a_conflicting_one_refus
     again = model.train(['s60'], x[60], y[60:], names(30))  # the client lost the first answer
     assert again == first and model.size == 61 and model.version == first.version  # type: ignore[union-attr]
     np.testing.assert_array_equal(model.to_state()[1]['y'], state[1]['y'])
+    assert model.train(['s60'], x[60], y[60:].reshape(-1, 1), names(30)) == first  # targets as a column
     with pytest.raises(GprError, match="duplicate sample id 's60'"):
         model.train(['s60'], x[60], y[60:] + 0.01, names(30))  # the same id with another label
     with pytest.raises(GprError, match='duplicate sample id'):
         model.train(['s60', 'new'], x[59:61], y[59:61], names(30))
+    x, y = sparse_problem(63, 30, (3, 11, 17))
+    model.train(['s61', 's62'], x[61:], y[61:], names(30))
+    with pytest.raises(GprError, match=r'targets of shape \(1, 2\)'):  # held rows, but a matrix of targets
+        model.train(['s61', 's62'], x[61:], y[61:].reshape(1, 2), names(30))
 
 
 def test_defer_fit_collects_rows_and_predictions_stay_with_the_last_fit() -> None:
