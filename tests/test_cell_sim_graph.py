@@ -173,8 +173,12 @@ def test_one_full_hole_through_the_nodes(cell: Cell) -> None:
         assert seconds - 0.05 <= step.duration_s <= seconds + 4.0, name
     assert (recorder.clock_ns - inspection_began) / 1e9 >= 7.0
 
-    cut2 = cell.act(Countersink, 'spindle_drive/countersink', record_id='p01_h05_c2', panel=1, hole=5, cut=2,
-               target_depth_mm=2.65)
+    cut2_goal = Countersink.Goal(record_id='p01_h05_c2', panel=1, hole=5, cut=2, target_depth_mm=2.65)
+    running = probe.send_goal(Countersink, f'{cell.namespace}/spindle_drive/countersink', cut2_goal)
+    # The same goal again while it runs (a client that lost the first's answer): retryable, not ALREADY_CUT.
+    assert cell.act(Countersink, 'spindle_drive/countersink', record_id='p01_h05_c2', panel=1, hole=5, cut=2,
+                    target_depth_mm=2.65).code == codes.CUT_RUNNING
+    cut2 = probe.action_result(running, 60.0)
     assert cut2.success
     assert cell.act(Clamp, 'master_robot/clamp', clamp=False).success
 
