@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from cell_msgs.msg import HoleRecord
 
+from orchestrator import procedure as procedure_module
 from orchestrator.errors import AbortRequestedError, CutLostError, StepError
 from orchestrator.journal import Journal
 from orchestrator.procedure import (
@@ -549,6 +550,20 @@ def test_a_restart_during_a_cut_never_cuts_that_hole_again(tmp_path: Path) -> No
     assert procedure.results[1].verdict == Verdict.IN_TOLERANCE and 'c1_p01_h02_c2' in cuts
     assert [r.hole for r in resumed_records] == [1, 2, 3, 4]  # hole 1 from the journal, handed out again
     assert resumed_records[0] == procedure.results[0]
+
+
+def test_a_resume_hands_out_again_only_what_a_late_reader_of_the_records_would_get(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(procedure_module, 'HANDED_OUT_AGAIN', 2)  # the records topic's depth, made small
+    journal = Journal(tmp_path / 'journal.jsonl')
+    cell = CutThenCrash()
+    cell.crash_in = 'c1_p01_h04_c1'
+    with pytest.raises(CrashError):
+        Procedure(config(), cell, journal=journal).run('c1', holes(5))
+    resumed_records: list[HoleResult] = []
+    procedure = Procedure(config(), cell, journal=journal, on_hole=resumed_records.append)
+    assert procedure.run('c1', holes(5), resume=True) == 'done'
+    assert [r.hole for r in resumed_records] == [2, 3, 4, 5]  # holes 1-3 finished; hole 1 reached a reader
 
 
 def test_a_hole_journaled_by_an_orchestrator_that_died_before_it_published_it_is_published(
