@@ -122,14 +122,19 @@ def test_a_client_sees_the_running_cell_and_its_scene_matches_the_records(ros_do
 def test_a_client_that_comes_later_gets_the_latched_values_too(graph: GraphHarness, probe: GraphProbe) -> None:
     # One ROS subscription serves every client: a latched message came to it once, with the first.
     from cell_msgs.msg import CellState  # noqa: PLC0415
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: PLC0415
     from std_msgs.msg import String  # noqa: PLC0415
 
     from cell_common.qos import LATCHED_QOS  # noqa: PLC0415
     port = free_port()
     graph.start_node('cell_view', 'live_view', namespace='/cell',
                      parameters=[{'port': port, 'discovery_period_s': 0.2}])
-    latched = probe.node.create_publisher(String, '/cell/test/latched', LATCHED_QOS)
+    # A latched history of two, as the hole records keep the last 100: a later client gets both.
+    latched = probe.node.create_publisher(String, '/cell/test/latched', QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=3, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
     latched.publish(String(data='set once'))
+    latched.publish(String(data='set twice'))
     state = probe.node.create_publisher(CellState, '/cell/orchestrator/state', LATCHED_QOS)
     state.publish(CellState(state_name='IDLE', campaign_id='quiet'))
     url = f'ws://127.0.0.1:{port}'
@@ -137,9 +142,9 @@ def test_a_client_that_comes_later_gets_the_latched_values_too(graph: GraphHarne
         for client in (first, later):  # the second subscribes once the first had its message
             client.channel('/cell/test/latched', timeout_s=20.0)
             client.subscribe(['/cell/test/latched', '/view/cell'])
-            first_of: dict[str, Any] = {}
-            while len(first_of) < 2:  # each topic's first message, in whichever order they come
+            got: dict[str, list[Any]] = {'/cell/test/latched': [], '/view/cell': []}
+            while len(got['/cell/test/latched']) < 2 or not got['/view/cell']:  # in whichever order they come
                 received = client.next_message(timeout_s=10.0)
-                first_of.setdefault(received.topic, client.decode(received))
-            assert first_of['/cell/test/latched'].data == 'set once'
-            assert first_of['/view/cell']['state'] == 'IDLE'
+                got[received.topic].append(client.decode(received))
+            assert [m.data for m in got['/cell/test/latched'][:2]] == ['set once', 'set twice']
+            assert got['/view/cell'][0]['state'] == 'IDLE'
