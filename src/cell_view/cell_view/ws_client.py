@@ -60,15 +60,28 @@ class Received:
 class FoxgloveClient:
     def __init__(self, url: str, *, open_timeout_s: float = 10.0) -> None:
         self.url = url
-        # Entered here and left in close(): websockets 17 wants its connection used as a context.
-        self._socket: ClientConnection = connect(url, subprotocols=SUBPROTOCOLS,  # type: ignore[arg-type]
-                                                 open_timeout=open_timeout_s, max_size=None).__enter__()
+        self._socket = self._connect(open_timeout_s)
         self.server_info: dict[str, Any] = {}
         self.channels: dict[int, ChannelInfo] = {}
         self._subscriptions: dict[int, int] = {}  # subscription id -> channel id
         self._next_id = 0
         self._decoders: dict[int, Any] = {}
         self.statuses: list[dict[str, Any]] = []  # the server's status messages (errors, warnings), in order
+
+    def _connect(self, timeout_s: float) -> ClientConnection:
+        """Connect, retrying a refused connection (a server still starting, as the app retries) until
+        ``timeout_s``."""
+        end = time.monotonic() + timeout_s
+        while True:
+            try:
+                # Entered here and left in close(): websockets 17 wants its connection used as a context.
+                return connect(self.url, subprotocols=SUBPROTOCOLS,  # type: ignore[arg-type]
+                               open_timeout=max(end - time.monotonic(), 0.1), max_size=None).__enter__()
+            except ConnectionRefusedError as error:
+                if time.monotonic() >= end:
+                    raise ClientError(f'{self.url}: no server accepted the connection in {timeout_s:g} s '
+                                      f'({error})') from error
+                time.sleep(0.2)
 
     def close(self) -> None:
         self._socket.__exit__(None, None, None)

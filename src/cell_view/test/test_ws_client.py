@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import json
+import socket
 import struct
+import threading
+import time
+from typing import Any
 
 import pytest
+from websockets.sync.server import serve
 
 from cell_view.ws_client import ClientError, FoxgloveClient
 
@@ -51,3 +56,40 @@ def test_a_message_of_no_subscription_is_skipped() -> None:
     frame = struct.pack('<BIQ', 0x01, 5, 123) + b'payload'
     with pytest.raises(ClientError, match='no message'):
         client_reading(frame).next_message(timeout_s=0.2)
+
+
+def test_no_server_is_a_client_error_once_the_open_timeout_has_passed() -> None:
+    with socket.socket() as unused:  # a port nobody listens on
+        unused.bind(('127.0.0.1', 0))
+        port = unused.getsockname()[1]
+    began = time.monotonic()
+    with pytest.raises(ClientError, match=r'no server accepted the connection in 0\.6 s'):
+        FoxgloveClient(f'ws://127.0.0.1:{port}', open_timeout_s=0.6)
+    assert time.monotonic() - began >= 0.6  # refused at once, and tried again until then
+
+
+def test_a_server_that_starts_after_the_client_is_connected_to() -> None:
+    with socket.socket() as free:
+        free.bind(('127.0.0.1', 0))
+        port = free.getsockname()[1]
+    servers: list[Any] = []
+    up = threading.Event()
+
+    def serve_later() -> None:
+        time.sleep(0.5)  # the node still starting: the first connections are refused
+        with serve(lambda connection: connection.recv(), '127.0.0.1', port,
+                   select_subprotocol=lambda _, offered: offered[0]) as server:
+            servers.append(server)
+            up.set()
+            server.serve_forever()
+
+    thread = threading.Thread(target=serve_later, daemon=True)
+    thread.start()
+    try:
+        with FoxgloveClient(f'ws://127.0.0.1:{port}', open_timeout_s=10.0) as client:
+            assert servers and client._socket.subprotocol == 'foxglove.sdk.v1'
+    finally:
+        up.wait(2.0)  # the server up, if the client gave up first
+        for server in servers:
+            server.shutdown()
+        thread.join(5.0)
