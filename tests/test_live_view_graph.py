@@ -148,3 +148,34 @@ def test_a_client_that_comes_later_gets_the_latched_values_too(graph: GraphHarne
                 got[received.topic].append(client.decode(received))
             assert [m.data for m in got['/cell/test/latched'][:2]] == ['set once', 'set twice']
             assert got['/view/cell'][0]['state'] == 'IDLE'
+
+
+def test_a_client_that_stops_reading_holds_at_most_client_backlog_messages(
+        graph: GraphHarness, probe: GraphProbe) -> None:
+    # The SDK queues each client's messages; a full queue drops the oldest. Unbounded (its default
+    # 1024), a stalled client of the campaign's images would hold 2.6 GB in the node.
+    from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: PLC0415
+    from std_msgs.msg import String  # noqa: PLC0415
+    port, topic, sent, backlog = free_port(), '/cell/test/burst', 300, 16
+    graph.start_node('cell_view', 'live_view', namespace='/cell',
+                     parameters=[{'port': port, 'discovery_period_s': 0.2, 'client_backlog': backlog}])
+    burst = probe.node.create_publisher(String, topic, QoSProfile(depth=sent, reliability=ReliabilityPolicy.RELIABLE))
+    with FoxgloveClient(f'ws://127.0.0.1:{port}', open_timeout_s=30.0) as client:
+        client.channel(topic, timeout_s=20.0)
+        client.subscribe([topic])
+        probe.wait_until(lambda: burst.get_subscription_count() > 0, 20.0, 'the live view did not subscribe')
+        padding = 'x' * 200_000
+        for index in range(sent):
+            burst.publish(String(data=f'{index} {padding}'))
+            time.sleep(0.002)
+        time.sleep(3.0)  # the node forwards the burst while the client reads nothing
+        received = []
+        while True:
+            try:
+                received.append(int(client.decode(client.next_message(topic, timeout_s=3.0)).data.split()[0]))
+            except ClientError:
+                break
+    # What the client gets: the queue's last messages and what the sockets held (56 here with a
+    # backlog of 16; all 300 with the SDK's 1024), the newest among them.
+    assert received and received[-1] == sent - 1
+    assert len(received) < sent // 2, f'received {len(received)} of {sent} with a backlog of {backlog}'
