@@ -121,6 +121,10 @@ class _Circle:
 COARSE = 4
 
 
+# The fine pass looks for each edge within this many pixels of the first pass's.
+FINE_HALF_WIDTH_PX = 15.0
+
+
 def _coarse(image: Image, config: MeasureConfig, scale: float) -> tuple[float, float, float, float]:
     """Centre (x, y) and radii (top, bore) of the one hole in view, full-image pixels."""
     small = cv2.resize(image, (image.shape[1] // COARSE, image.shape[0] // COARSE), interpolation=cv2.INTER_AREA)
@@ -261,8 +265,14 @@ def _measure(image: Image, scale: float, config: MeasureConfig) -> Measurement:
     top = _edge(image, cx, cy, top_r, half_width=max(0.12 * top_r, 25.0), config=config, what='top rim')
     bore = _edge(image, top.x, top.y, bore_r, half_width=max(0.15 * bore_r, 25.0), config=config, what='bore')
     # A second pass around the fitted centre: rays then cross the edges square on.
-    top = _edge(image, top.x, top.y, top.radius, half_width=15.0, config=config, what='top rim')
-    bore = _edge(image, top.x, top.y, bore.radius, half_width=15.0, config=config, what='bore')
+    top = _edge(image, top.x, top.y, top.radius, half_width=FINE_HALF_WIDTH_PX, config=config, what='top rim')
+    bore = _edge(image, top.x, top.y, bore.radius, half_width=FINE_HALF_WIDTH_PX, config=config, what='bore')
+    if top.radius - bore.radius < FINE_HALF_WIDTH_PX:
+        # One edge found twice: the bore's, with no rim round it in view. A depth near 0 here is no reading.
+        raise _RefusedError(Reason.NO_HOLE, f'the top rim and the bore edge are one edge '
+                                            f'({top.radius - bore.radius:.1f} px apart): no countersink rim in '
+                                            'view (a hole not countersunk, or a countersink wider than the image '
+                                            'whose cone fills it)')
     top_mm, bore_mm = 2.0 * top.radius * scale, 2.0 * bore.radius * scale
     depth = (top_mm - bore_mm) / (2.0 * math.tan(math.radians(config.tool_angle_deg) / 2.0))
     figures = dict(depth_mm=depth, top_diameter_mm=top_mm, hole_diameter_mm=bore_mm, center_x_px=top.x,

@@ -97,8 +97,12 @@ def zero_padded() -> np.ndarray:
     (lambda: np.zeros((16, 16), np.uint8), 0.01, Reason.SIZE_MISMATCH),
     (zero_padded, 0.01, Reason.SIZE_MISMATCH),
     (lambda: render(2.74), None, Reason.BAD_SCALE),
+    # The bore alone, no rim round it: each was a valid depth of 0.000 mm.
+    (lambda: render(0.0), 0.01, Reason.NO_HOLE),
+    (lambda: render(3.5)[300:1300, 300:1300], 0.01, Reason.NO_HOLE),  # a 10 mm field, a 13.1 mm countersink
 ], ids=['black', 'uniform', 'saturated', 'no-hole', 'cut-off', 'two-holes', 'blurred', 'eccentric',
-        'scale-zero', 'scale-nan', 'scale-absurd', 'rgb', 'uint16', 'tiny', 'zero-padded', 'scale-none'])
+        'scale-zero', 'scale-nan', 'scale-absurd', 'rgb', 'uint16', 'tiny', 'zero-padded', 'scale-none',
+        'not-countersunk', 'cone-fills-view'])
 def test_bad_images_are_refused_with_their_reason(make_image: object, scale: float, reason: Reason) -> None:
     measurement = measure_countersink(make_image(), scale)  # type: ignore[operator]
     assert not measurement.valid
