@@ -15,6 +15,8 @@ from typing import Any, TypeVar
 
 import yaml
 
+from cell_sim.geometry import top_diameter_mm
+
 SCENARIO_FILE = 'scenario_default.yaml'
 
 
@@ -279,6 +281,25 @@ def _read(path: pathlib.Path) -> dict[str, Any]:
     return content
 
 
+# The deepest target the spindle drive accepts by default (its max_target_depth_mm), mm.
+DEEPEST_TARGET_MM = 4.0
+
+
+def _check_camera_field(scenario: Scenario) -> None:
+    """The camera must see the whole of the deepest countersink the drive cuts, off-centre by 3 sigma:
+    a cone wider than the image leaves no rim to measure (the inspector refuses every such image)."""
+    camera, tool = scenario.camera, scenario.tool
+    field_mm = min(camera.width_px, camera.height_px) * camera.mm_per_pixel
+    top_mm = top_diameter_mm(DEEPEST_TARGET_MM, pilot_diameter_mm=tool.pilot_diameter_mm,
+                             included_angle_deg=tool.included_angle_deg)
+    needed_mm = top_mm + 6.0 * camera.centring_std_mm
+    if field_mm < needed_mm:
+        raise ScenarioError(f'camera: a field of {field_mm:g} mm ({min(camera.width_px, camera.height_px)} px x '
+                            f'{camera.mm_per_pixel:g} mm) cannot hold the deepest countersink the drive cuts '
+                            f'({DEEPEST_TARGET_MM:g} mm deep, {top_mm:.2f} mm across, off the axis by up to 3 x '
+                            f'{camera.centring_std_mm:g} mm): {needed_mm:.2f} mm needed')
+
+
 def load_scenario(path: str | pathlib.Path | None = None, *, overrides: dict[str, Any] | None = None) -> Scenario:
     """The default scenario, with a user scenario file and then ``overrides`` merged over it."""
     default = default_scenario_path()
@@ -288,7 +309,9 @@ def load_scenario(path: str | pathlib.Path | None = None, *, overrides: dict[str
         content = _merge(content, user)
         if overrides:
             content = _merge(content, overrides)
-        return _build(Scenario, content, '')
+        scenario = _build(Scenario, content, '')
+        _check_camera_field(scenario)
+        return scenario
     except ScenarioError as error:
         source = path or default
         raise ScenarioError(f'scenario {str(source)!r}: {error}') from error

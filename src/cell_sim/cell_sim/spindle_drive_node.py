@@ -45,6 +45,7 @@ from cell_common.qos import LATCHED_QOS, RESULT_KEPT_S
 from cell_sim.devices import TRUTH_QOS, WaitOutcome, declare_scenario, wait_sim
 from cell_sim.interlocks import cut_interlock
 from cell_sim.process_model import CellWorld, CutOutcome, ProcessModel
+from cell_sim.scenario import DEEPEST_TARGET_MM
 from cell_sim.signals import Timeline, cutting_state, stroke_mm, timeline
 from cell_sim.world_journal import InterruptedCut, interruption_fraction, restore, started_record_ids
 
@@ -60,7 +61,7 @@ class SpindleDrive(Node):
             'min_target_depth_mm', 0.5,
             descriptor('Soft limit: shallowest target depth accepted, mm.', (0.0, 5.0)))
         self.declare_parameter(
-            'max_target_depth_mm', 4.0,
+            'max_target_depth_mm', DEEPEST_TARGET_MM,  # the scenario's camera field holds it
             descriptor('Soft limit: deepest target depth accepted, mm.', (0.5, 8.0)))
         self._lock = threading.Lock()
         self._cutting = False

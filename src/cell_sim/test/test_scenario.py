@@ -42,6 +42,9 @@ def test_user_scenario_and_overrides_merge_over_the_default(tmp_path: pathlib.Pa
     ('[1, 2]\n', 'is not a mapping'),
     ('layout: {panels: [\n', 'is not valid YAML'),
     ('errors:\n  random_std_mm: 0.01\n  random_std_mm: 0.02\n', "key 'random_std_mm' given twice"),
+    # 12 mm of field: a 4 mm deep countersink is 14.33 mm across (the inspector found no rim in such images).
+    ('camera: {width_px: 1200}\n', 'camera: a field of 12 mm (1200 px x 0.01 mm) cannot hold the deepest'),
+    ('camera: {centring_std_mm: 0.5}\n', '17.33 mm needed'),
 ])
 def test_bad_scenario_is_refused_naming_the_key(tmp_path: pathlib.Path, text: str, expected: str) -> None:
     path = tmp_path / 'bad.yaml'
