@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import signal
 import subprocess
+from pathlib import Path
 
 import pytest
+import yaml
 from cell_msgs.msg import CellState, GprStatus
 from cell_msgs.srv import GprInfo, GprPredict
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.parameter import parameter_value_to_python
 
-from cell_bringup.ament import find_executable
+from cell_bringup.ament import find_executable, resolve_path
 from cell_bringup.errors import GraphTimeoutError
 from cell_bringup.graph import GraphProbe
 from cell_bringup.process import child_environment
@@ -159,3 +163,22 @@ def test_services_and_latched_state_answer_through_the_graph(graph: GraphHarness
     assert info.success and [m.model_name for m in info.models] == ['model1', 'model2']
     unknown = graph.probe.call(GprPredict, f'{NS}/gpr/predict', GprPredict.Request(model_name='model9'))
     assert not unknown.success and 'model9' in unknown.message
+
+
+def test_the_cell_params_file_holds_each_nodes_own_defaults(graph: GraphHarness) -> None:
+    # Its header says so; a name no node declares would be taken without a word and change nothing.
+    path = resolve_path('package://cell_bringup/config/cell_params.yaml', Path.cwd())
+    document = yaml.safe_load(path.read_text())
+    packages = {executable: package for package, executable in EXPECTED}
+    for full_name in document:
+        graph.start_node(packages[full_name.rsplit('/', 1)[1]], full_name.rsplit('/', 1)[1], namespace=NS,
+                         parameters=[{'use_sim_time': not full_name.endswith('sim_clock')}])
+    for full_name, entry in document.items():
+        written = entry['ros__parameters']
+        declared = graph.probe.call(ListParameters, f'{full_name}/list_parameters', ListParameters.Request(),
+                                    timeout_s=20.0).result.names
+        assert not set(written) - set(declared), f'{full_name} declares none of {sorted(set(written) - set(declared))}'
+        answer = graph.probe.call(GetParameters, f'{full_name}/get_parameters',
+                                  GetParameters.Request(names=list(written)), timeout_s=20.0)
+        assert {name: parameter_value_to_python(value) for name, value in zip(written, answer.values, strict=True)
+                } == written, full_name

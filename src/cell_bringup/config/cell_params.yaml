@@ -1,18 +1,16 @@
 # Parameters of the cell's nodes (ROS 2 parameter file). Every value here is
-# the node's own default, written out so that a user sees where to change it.
+# the node's own default, written out so that a user sees where to change it
+# (tests/test_executables.py holds each to its node's declaration). The
+# simulated cell's physics (spindle speed, feed, clamp force, ...) is in the
+# scenario (cell_sim/config/scenario_default.yaml), not here.
 /cell/sim_clock:
   ros__parameters:
     real_time_factor: 1.0
     publish_rate_hz: 100.0
 /cell/spindle_drive:
   ros__parameters:
-    spindle_speed_rpm: 4978.0
-    feed_rate_mm_per_min: 298.0
     min_target_depth_mm: 0.5
     max_target_depth_mm: 4.0
-/cell/master_robot:
-  ros__parameters:
-    clamp_force_newton: 500.0
 /cell/daq:
   ros__parameters:
     accel_rate_hz: 25600.0
