@@ -554,6 +554,16 @@ CLI_KINDS: list[tuple[str, Callable[[Path], tuple[list[str], str]]]] = [
     ('run: scenario value out of range', lambda t: (
         ['run', '--scenario', str(write(t / 's.yaml', SCENARIO_OUT_OF_RANGE)), '-o', str(t / 'out')], 'panels')),
     ('run: resume a folder that is no run', lambda t: (['run', '--resume', str(t)], str(t))),
+    ('run: -o at a file', lambda t: (['run', '-o', str(write(t / 'f.txt', 'x'))], 'exists and is not a folder')),
+    ('run: -o inside a file', lambda t: (['run', '-o', str(write(t / 'f.txt', 'x') / 'run')],
+                                         'cannot make the run folder')),
+    ('run: scenario not text', lambda t: (['run', '--scenario', str(write_bytes(t / 's.yaml')), '-o', str(t / 'out')],
+                                          'is not UTF-8 text')),
+    ('run: graph config not text', lambda t: (['run', '--config', str(write_bytes(t / 'c.yaml')), '-o',
+                                               str(t / 'out')], 'is not UTF-8 text')),
+    ('launch: parameter file not text', lambda t: (
+        ['launch', '--check', '--params-file', str(write_bytes(t / 'p.yaml')), CELL_GRAPH], 'is not UTF-8 text')),
+    ('launch: a folder for the config', lambda t: (['launch', '--check', str(t)], 'is a folder, not a file')),
     ('launch: parameter file not YAML', lambda t: (
         ['launch', '--check', '--params-file', str(write(t / 'p.yaml', 'a: {b\n')), CELL_GRAPH], 'is not valid YAML')),
     ('launch: parameter file without ros__parameters', lambda t: (
@@ -567,6 +577,12 @@ CLI_KINDS: list[tuple[str, Callable[[Path], tuple[list[str], str]]]] = [
 
 def write(path: Path, text: str) -> Path:
     path.write_text(text)
+    return path
+
+
+def write_bytes(path: Path) -> Path:
+    """A file that is no text: an MCAP file's magic and binary, as a bag's data file passed by mistake."""
+    path.write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)))
     return path
 
 

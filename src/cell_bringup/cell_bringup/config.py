@@ -137,7 +137,7 @@ def _parameter_value(value: Any, where: str) -> ParameterValue:
 def load_parameter_file(path: pathlib.Path, where: str) -> dict[str, Any]:
     """Read and check a ROS 2 parameter file (``node: {ros__parameters: {...}}``)."""
     if not path.is_file():
-        raise ConfigError(f'{where}: parameter file {str(path)!r} does not exist')
+        raise ConfigError(f'{where}: parameter file {str(path)!r} {_missing(path)}')
     content = _read_yaml(path, f'{where}: parameter file')
     if not isinstance(content, dict) or not content:
         raise ConfigError(f'{where}: parameter file {str(path)!r} is not a mapping of node names')
@@ -149,11 +149,17 @@ def load_parameter_file(path: pathlib.Path, where: str) -> dict[str, Any]:
     return content
 
 
+def _missing(path: pathlib.Path) -> str:
+    return 'is a folder, not a file' if path.is_dir() else 'does not exist'
+
+
 def _read_yaml(path: pathlib.Path, what: str) -> Any:
     try:
-        text = path.read_text()
+        text = path.read_text(encoding='utf-8')
     except OSError as error:
         raise ConfigError(f'{what} {str(path)!r} cannot be read: {error.strerror}') from error
+    except UnicodeDecodeError as error:
+        raise ConfigError(f'{what} {str(path)!r} is not UTF-8 text (byte {error.start}): not a YAML file') from error
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as error:
@@ -291,7 +297,7 @@ def load_config(reference: str | pathlib.Path) -> GraphConfig:
     """Read and validate a graph config file (a path or ``package://<pkg>/<path>``)."""
     path = resolve_path(str(reference), pathlib.Path.cwd())
     if not path.is_file():
-        raise ConfigError(f'graph config {str(path)!r} does not exist')
+        raise ConfigError(f'graph config {str(path)!r} {_missing(path)}')
     content = _read_yaml(path, 'graph config')
     try:
         return parse_config(content, base=path.parent, source=path)

@@ -365,10 +365,15 @@ def _prepare(options: CampaignOptions) -> tuple[str, Path, GraphConfig, report.R
     options.check()
     campaign_id = options.campaign_id or time.strftime('c%Y%m%d_%H%M%S')
     run_dir = Path(options.output or Path('runs') / campaign_id).resolve()
+    if run_dir.exists() and not run_dir.is_dir():
+        raise ConfigError(f'-o {run_dir}: exists and is not a folder')
     if run_dir.exists() and any(run_dir.iterdir()):
         raise ConfigError(f'{run_dir} exists and is not empty: a run is never overwritten')
     config = campaign_config(options, run_dir)  # before the folder: a bad --config leaves nothing behind
-    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f'-o {run_dir}: cannot make the run folder ({error.strerror})') from error
     parameters = report.ReportParameters(
         theta1_mm=options.theta1_mm, theta2_mm=options.theta2_mm, initial_dataset_size=options.initial_dataset_size,
         seed=options.seed, panels=options.panels, campaign_id=campaign_id, holes_per_panel=options.holes_per_panel,
@@ -405,10 +410,20 @@ def resume_options(run_dir: Path) -> tuple[CampaignOptions, float]:
     try:
         recorded = json.loads(file.read_text(encoding='utf-8'))
         started_at = float(recorded.pop('started_at'))
+        defaults = CampaignOptions()
         fields = {f.name for f in dataclasses.fields(CampaignOptions)}
         options = CampaignOptions(**{k: v for k, v in recorded.items() if k in fields})
-    except (OSError, ValueError, KeyError, TypeError) as error:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
         raise ConfigError(f'{file}: unreadable ({error})') from error
+    for name in fields:  # a file edited by hand: each option of its type, then checked as cell run checks it
+        value, default = getattr(options, name), getattr(defaults, name)
+        wanted = (int, float) if isinstance(default, float) else type(default)
+        if not isinstance(value, wanted) or isinstance(value, bool) != isinstance(default, bool):
+            raise ConfigError(f'{file}: {name} is {value!r}, expected a {type(default).__name__}')
+    try:
+        options.check()
+    except ConfigError as error:
+        raise ConfigError(f'{file}: {error}') from error
     return options, started_at
 
 
@@ -458,7 +473,12 @@ def _prepare_resume(run_dir: Path, options: CampaignOptions, out: Callable[[str]
         metadata = read_metadata(bag)
         end_ns = int(metadata['starting_time']['nanoseconds_since_epoch']) + int(metadata['duration']['nanoseconds'])
         end_s = max(end_s, end_ns / 1e9)
-    # A report of the campaign so far (the run that stopped wrote one) is kept aside, never overwritten.
+    parameters = report.read_run_json(run_dir / 'run.json')
+    # Simulated time goes on from the end of the last bag, so the log times of the run only grow.
+    start_time_s = float(math.ceil(end_s + 1.0))
+    config = campaign_config(options, run_dir, start_time_s=start_time_s)
+    # Only now that the resume can go on: a report of the campaign so far (the run that stopped
+    # wrote one) is kept aside, never overwritten.
     partial = [p for p in run_dir.iterdir() if p.name in ('holes.csv', 'summary.json', 'report.html')
                or (p.name.startswith('fig') and p.suffix == '.png')]
     if partial:
@@ -467,10 +487,6 @@ def _prepare_resume(run_dir: Path, options: CampaignOptions, out: Callable[[str]
         for path in partial:
             path.replace(aside / path.name)
         out(f'[cell run] the report of the campaign so far moved to {aside.name}/')
-    parameters = report.read_run_json(run_dir / 'run.json')
-    # Simulated time goes on from the end of the last bag, so the log times of the run only grow.
-    start_time_s = float(math.ceil(end_s + 1.0))
-    config = campaign_config(options, run_dir, start_time_s=start_time_s)
     write_node_parameters(run_dir / NODE_PARAMETERS_FILE, config.namespace,
                           node_parameters(options, run_dir, start_time_s=start_time_s))
     return config, parameters

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import os
 import re
@@ -12,7 +14,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from cell_bringup.errors import ConfigError, NodeNotReadyError, RequiredNodeExitedError
+from cell_bringup.errors import CellError, ConfigError, NodeNotReadyError, RequiredNodeExitedError
 from cell_campaign import report
 from cell_campaign.campaign import (
     RTF_MAX,
@@ -22,6 +24,7 @@ from cell_campaign.campaign import (
     hole_rows,
     node_parameters,
     rtf_text,
+    run_campaign,
 )
 from cell_common.errors import EXIT_NODE_FAILED, EXIT_NOT_READY, EXIT_USAGE
 
@@ -332,3 +335,32 @@ def test_an_abort_that_never_ends_the_campaign_ends_the_wait(
     assert raised[0].exit_code == EXIT_NODE_FAILED
     assert time.monotonic() - began < 5.0
     assert any('no campaign is running' in line for line in lines) != abort_success
+
+
+def stopped_run(tmp_path: Path, **recorded: object) -> Path:
+    """A run folder as a stopped `cell run` leaves it: its options, an unfinished journal, a report."""
+    run_dir = tmp_path / 'run'
+    run_dir.mkdir()
+    options = {**dataclasses.asdict(CampaignOptions(panels=1, holes_per_panel=2)), 'started_at': 1.0, **recorded}
+    (run_dir / 'options.json').write_text(json.dumps(options))
+    (run_dir / 'journal.jsonl').write_text(json.dumps({'event': 'campaign', 'holes': [[1, 1], [1, 2]]}) + '\n')
+    for name in ('holes.csv', 'summary.json', 'report.html', 'fig6_depths.png'):
+        (run_dir / name).write_text('the report so far')
+    return run_dir
+
+
+@pytest.mark.parametrize(('recorded', 'said'), [
+    ({}, r'run\.json: cannot read run parameters'),  # (no run.json)
+    ({'panels': 'seven'}, r"options\.json: panels is 'seven', expected a int"),
+    ({'holes_per_panel': 0}, r'options\.json: --holes must be in'),
+    ({'config': 'package://no_such_package/cell.yaml'}, 'no_such_package'),
+])
+def test_a_refused_resume_leaves_the_run_folder_as_it_was(tmp_path: Path, recorded: dict[str, object],
+                                                          said: str) -> None:
+    run_dir = stopped_run(tmp_path, **recorded)
+    if recorded:
+        report.write_run_json(run_dir / 'run.json', report.ReportParameters())
+    before = sorted(p.name for p in run_dir.iterdir())
+    with pytest.raises(CellError, match=said):
+        run_campaign(CampaignOptions(), resume=run_dir, out=lambda _: None)
+    assert sorted(p.name for p in run_dir.iterdir()) == before  # the report not moved aside

@@ -269,9 +269,12 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 
 def _read(path: pathlib.Path) -> dict[str, Any]:
     try:
-        content = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+        content = yaml.load(path.read_text(encoding='utf-8'), Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
     except OSError as error:
         raise ScenarioError(f'scenario {str(path)!r} cannot be read: {error.strerror}') from error
+    except UnicodeDecodeError as error:
+        raise ScenarioError(f'scenario {str(path)!r} is not UTF-8 text (byte {error.start}): not a YAML file'
+                            ) from error
     except yaml.YAMLError as error:
         raise ScenarioError(f'scenario {str(path)!r} is not valid YAML: {error}') from error
     if content is None:
