@@ -41,7 +41,8 @@ def package_executables(package: str) -> list[str]:
 def find_executable(package: str, executable: str) -> pathlib.Path:
     """The path of ``executable`` of ``package``, as ``ros2 run package executable`` runs it."""
     path = _prefix(package) / 'lib' / package / executable
-    if path.is_file() and os.access(path, os.X_OK):
+    # A name, not a path: ros2 run looks only among the package's own executables.
+    if executable in package_executables(package):
         return path
     available = ', '.join(package_executables(package)) or 'none'
     raise ExecutableNotFoundError(

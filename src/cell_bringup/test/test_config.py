@@ -136,6 +136,8 @@ def test_ament_lookup(fake_prefix: pathlib.Path) -> None:
         find_executable('absent_pkg', 'x')
     with pytest.raises(ExecutableNotFoundError, match='it has: fake_node, other_node'):
         find_executable('fake_pkg', 'x')
+    with pytest.raises(ExecutableNotFoundError):  # a name among the package's, not a path out of it
+        find_executable('fake_pkg', '../fake_pkg/other_node')
     assert resolve_path('package://fake_pkg/config/a.yaml', pathlib.Path('/base')) == (
         fake_prefix / 'share' / 'fake_pkg' / 'config' / 'a.yaml')
     assert resolve_path('rel/a.yaml', pathlib.Path('/base')) == pathlib.Path('/base/rel/a.yaml')
