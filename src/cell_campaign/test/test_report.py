@@ -475,6 +475,11 @@ def truncated(text: bytes) -> bytes:
     return text[:-40]  # a copy cut short inside the last row
 
 
+def with_a_row_twice(text: bytes) -> bytes:
+    lines = text.split(b'\r\n')
+    return b'\r\n'.join([*lines[:3], lines[2], *lines[3:]])
+
+
 def with_an_extra_field(text: bytes) -> bytes:
     lines = text.split(b'\r\n')
     lines[3] += b',extra'
@@ -486,6 +491,7 @@ def with_an_extra_field(text: bytes) -> bytes:
     pytest.param(lambda text: b'', r'holes\.csv: no header line', id='empty'),
     pytest.param(truncated, r'holes\.csv:45: \d+ of 58 fields \(truncated\?\)', id='truncated'),
     pytest.param(with_an_extra_field, r'holes\.csv:4: 59 of 58 fields$', id='extra field'),
+    pytest.param(with_a_row_twice, r'holes\.csv:4: panel 1 hole 2 again \(first on line 3\)$', id='a hole twice'),
     pytest.param(lambda text: PNG_SIGNATURE + text, r'holes\.csv: cannot read: .utf-8. codec', id='binary'),
     # A stray quote runs to the end of the file: one field, beyond the csv module's limit.
     pytest.param(lambda text: text + b'"' + b'x' * 200_000, r'holes\.csv: cannot read: field larger',

@@ -274,14 +274,20 @@ def read_holes_csv(path: pathlib.Path) -> list[dict[str, Any]]:
     except (OSError, UnicodeDecodeError, csv.Error) as error:
         raise ReportError(f'{path}: cannot read: {error}') from error
     rows = []
+    lines: dict[tuple[Any, Any], int] = {}  # (panel, hole) -> its line
     for line, fields in records:
         if len(fields) != len(header):
             cut = ' (truncated?)' if len(fields) < len(header) else ''
             raise ReportError(f'{path}:{line}: {len(fields)} of {len(header)} fields{cut}')
         try:
-            rows.append({k: parse_value(k, v) for k, v in zip(header, fields, strict=True)})
+            row = {k: parse_value(k, v) for k, v in zip(header, fields, strict=True)}
         except ValueError as error:
             raise ReportError(f'{path}:{line}: {error}') from error
+        # One row per hole, as the campaign writes it: a second would count the hole twice.
+        first = lines.setdefault((row['panel'], row['hole']), line)
+        if first != line:
+            raise ReportError(f'{path}:{line}: panel {row["panel"]} hole {row["hole"]} again (first on line {first})')
+        rows.append(row)
     return rows
 
 
