@@ -32,7 +32,7 @@ from cell_bag.info import info_text
 from cell_bag.reader import BagReader, filter_bag
 from cell_bag.recover import recover
 from cell_bag.selection import Selection, check_patterns
-from cell_bag.writer import BagWriter
+from cell_bag.writer import MAX_DURATION_S, BagWriter
 from cell_common.errors import EXIT_NOT_READY, EXIT_OK, EXIT_USAGE, CellError, ConfigError
 
 
@@ -64,6 +64,7 @@ class _RosNode:
 
     def __init__(self, name: str, ros_args: Sequence[str], use_sim_time: bool | None = None) -> None:
         import rclpy  # noqa: PLC0415 (the other verbs need no ROS context)
+        from rclpy.exceptions import NameValidationException, ParameterException  # noqa: PLC0415
         from rclpy.node import Node  # noqa: PLC0415
         from rclpy.parameter import Parameter  # noqa: PLC0415
 
@@ -73,11 +74,18 @@ class _RosNode:
         self._signals = contextlib.ExitStack()  # the previous handlers come back at close()
         self.stop = self._signals.enter_context(stop_on_signals())
         self.context = rclpy.Context()
-        rclpy.init(args=['cell', '--ros-args', *ros_args] if ros_args else None, context=self.context,
-                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         # A flag given on the command line wins over the parameter files of --ros-args.
         overrides = [] if use_sim_time is None else [Parameter('use_sim_time', value=use_sim_time)]
-        self.node = Node(name, context=self.context, parameter_overrides=overrides)
+        try:
+            rclpy.init(args=['cell', '--ros-args', *ros_args] if ros_args else None, context=self.context,
+                       signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+            self.node = Node(name, context=self.context, parameter_overrides=overrides)
+        except (RuntimeError, ParameterException, NameValidationException) as error:
+            # rclpy's errors of a bad --ros-args or --node-name: a usage error, in one line
+            rclpy.try_shutdown(context=self.context)
+            self._signals.close()
+            message = ' '.join(str(error).split())
+            raise ConfigError(f'--ros-args or --node-name: {type(error).__name__}: {message}') from error
         self.executor = single_threaded_executor(self.context)
         self.executor.add_node(self.node)
         self.spinner = threading.Thread(target=self._spin, daemon=True)
@@ -111,12 +119,21 @@ def cmd_bag_record(args: argparse.Namespace) -> int:
     check_patterns(args.regex, args.exclude)
     if args.queue_depth < 1:
         raise ConfigError(f'--queue-depth must be >= 1, got {args.queue_depth}')
+    if args.max_bag_size < 0:
+        raise ConfigError(f'--max-bag-size must be >= 0 bytes (0: no split), got {args.max_bag_size}')
+    if not 0 <= args.max_bag_duration <= MAX_DURATION_S:  # nan fails this too
+        raise ConfigError(f'--max-bag-duration must be 0 (no split) to {MAX_DURATION_S:.0f} s, '
+                          f'got {args.max_bag_duration}')
     output = args.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
     if args.next_free_name:
         output = str(next_free_name(Path(output)))
     writer = BagWriter(output, compression=args.compression, max_bagfile_size=args.max_bag_size,
                            max_bagfile_duration_s=args.max_bag_duration)
-    ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
+    try:
+        ros = _RosNode(args.node_name, args.ros_args, use_sim_time=True if args.use_sim_time else None)
+    except BaseException:
+        writer.discard()  # nothing recorded: an empty bag left there made the retry refuse its name
+        raise
     use_sim_time = bool(ros.node.get_parameter('use_sim_time').value)
     recorder = Recorder(ros.node, writer, Selection(tuple(args.topics), args.regex, args.all, args.exclude,
                                                     args.include_hidden_topics),

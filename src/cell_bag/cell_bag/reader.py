@@ -64,8 +64,8 @@ def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not file.is_file():
         raise BagError(f'{bag}: not a bag, or an unfinished one (no {METADATA_FILE}; `cell bag recover` rebuilds it)')
     try:
-        document = yaml.safe_load(file.read_text())
-    except (OSError, yaml.YAMLError) as error:
+        document = yaml.safe_load(file.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:  # not UTF-8: random bytes, a spoilt copy
         raise BagError(f'{file}: unreadable ({error})') from error
     if not isinstance(document, dict) or not isinstance(document.get(ROOT_KEY), dict):
         raise BagError(f'{file}: not a rosbag2 metadata file (no {ROOT_KEY})')

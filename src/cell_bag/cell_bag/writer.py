@@ -91,6 +91,10 @@ def _mcap_writer(stream: Any, *, fast: bool = True, **options: Any) -> Writer:
     return writer
 
 
+# The longest split duration, in s: a log time's int64 nanoseconds (nan and inf are refused with it).
+MAX_DURATION_S = (2**63 - 1) / 1e9
+
+
 class BagWriter:
     """Writes one bag directory; refuses to overwrite an existing path.
 
@@ -108,8 +112,9 @@ class BagWriter:
         self.file_names = list(file_names)
         if compression not in ('none', 'zstd'):
             raise BagError(f'unknown compression {compression!r} (none or zstd)')
-        if chunk_size <= 0 or max_bagfile_size < 0 or max_bagfile_duration_s < 0:
-            raise BagError('chunk_size must be > 0, max_bagfile_size and max_bagfile_duration_s >= 0')
+        if chunk_size <= 0 or max_bagfile_size < 0 or not 0 <= max_bagfile_duration_s <= MAX_DURATION_S:
+            raise BagError(f'chunk_size must be > 0, max_bagfile_size >= 0 and max_bagfile_duration_s 0 to '
+                           f'{MAX_DURATION_S:.0f}, got {chunk_size}, {max_bagfile_size}, {max_bagfile_duration_s}')
         if self.path.exists():
             raise BagError(f'{self.path} exists: a bag is never overwritten')
         try:

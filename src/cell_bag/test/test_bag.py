@@ -4,6 +4,7 @@ splitting, compression and the errors."""
 from __future__ import annotations
 
 import io
+import math
 import re
 import zlib
 from pathlib import Path
@@ -490,3 +491,23 @@ def test_info_names_the_key_missing_from_metadata_yaml(tmp_path: Path, capsys: p
     assert re.search(named, err), err
     with pytest.raises(BagError, match=named):
         BagReader(tmp_path / 'bag')
+
+
+def test_a_metadata_yaml_that_is_not_text_is_named_not_a_traceback(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    write_sample(tmp_path / 'bag', count=2)
+    file = tmp_path / 'bag' / 'metadata.yaml'
+    file.write_bytes(np.random.default_rng(0).bytes(300))  # not UTF-8
+    assert main(['info', str(tmp_path / 'bag')]) == 2  # was: UnicodeDecodeError
+    err = capsys.readouterr().err
+    assert err.startswith(f'cell: error: {file}: unreadable') and err.count('\n') == 1, err
+    with pytest.raises(BagError, match='unreadable'):
+        BagReader(tmp_path / 'bag')
+
+
+@pytest.mark.parametrize('duration_s', [math.nan, math.inf, -1.0, 1e300])
+def test_a_split_duration_out_of_range_is_refused_before_the_bag_is_created(tmp_path: Path,
+                                                                           duration_s: float) -> None:
+    with pytest.raises(BagError, match='max_bagfile_duration_s'):
+        BagWriter(tmp_path / 'bag', max_bagfile_duration_s=duration_s)  # was: ValueError, OverflowError
+    assert not (tmp_path / 'bag').exists()

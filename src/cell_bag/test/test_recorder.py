@@ -8,10 +8,12 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import pytest
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
+from cell_bag.cli import main
 from cell_bag.reader import BagReader
 from cell_bag.recorder import Recorder
 from cell_bag.selection import Selection
@@ -114,3 +116,17 @@ def test_a_stop_takes_what_is_still_coming_before_the_bag_closes(tmp_path: Path)
     assert time.monotonic() - began < 0.6
     endless.join()
     writer.close()
+
+
+@pytest.mark.parametrize(('options', 'named'), [
+    (['--max-bag-duration', 'nan'], '--max-bag-duration'), (['--max-bag-duration', 'inf'], '--max-bag-duration'),
+    (['--max-bag-duration', '-1'], '--max-bag-duration'), (['--max-bag-size', '-1'], '--max-bag-size'),
+    (['--ros-args', '--no-such-argument'], '--ros-args'), (['--node-name', 'a b'], '--node-name'),
+])
+def test_a_refused_record_names_the_option_and_leaves_no_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                             options: list[str], named: str) -> None:
+    # was: a traceback (ValueError, OverflowError, rclpy's), or internal field names, and an empty bag folder
+    assert main(['record', '-a', '-o', str(tmp_path / 'bag'), *options]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('cell: error: ') and named in err and err.count('\n') == 1, err
+    assert not (tmp_path / 'bag').exists()

@@ -29,7 +29,7 @@ VIEW_FILE = 'view.mcap'
 
 
 def write_view(bag: Path, output: Path, *, namespace: str = '/cell', scenario_file: str = '') -> dict[str, int]:
-    """Write ``output`` from ``bag``; the messages read per topic."""
+    """Write ``output`` from ``bag``; the messages read per topic. A run that fails leaves no ``output``."""
     if output.exists():
         raise BagError(f'{output} exists: it is never overwritten')
     reader = BagReader(bag)
@@ -41,18 +41,26 @@ def write_view(bag: Path, output: Path, *, namespace: str = '/cell', scenario_fi
     context = foxglove.Context()
     view = ViewChannels(context, load_scenario(scenario_file or None).layout)
     counts = dict.fromkeys(present, 0)
-    with foxglove.open_mcap(output, context=context):
-        for message in reader.messages(set(present)):
-            decoded = deserialize_message(message.data, present[message.topic])
-            counts[message.topic] += 1
-            if message.topic.endswith('/state'):
-                view.on_state(decoded, message.log_time_ns)
-            elif message.topic.endswith('/hole_records'):
-                view.on_record(decoded, message.log_time_ns)
-            else:
-                position = decoded.pose.position
-                view.on_pose(message.topic.endswith('master_robot/tcp_pose'), (position.x, position.y, position.z),
-                             message.log_time_ns)
+    try:
+        writer = foxglove.open_mcap(output, context=context)  # a new file only: the unlink below is of ours
+    except OSError as error:
+        raise BagError(f'{output}: cannot create it ({error})') from error
+    try:
+        with writer:
+            for message in reader.messages(set(present)):
+                decoded = deserialize_message(message.data, present[message.topic])
+                counts[message.topic] += 1
+                if message.topic.endswith('/state'):
+                    view.on_state(decoded, message.log_time_ns)
+                elif message.topic.endswith('/hole_records'):
+                    view.on_record(decoded, message.log_time_ns)
+                else:
+                    position = decoded.pose.position
+                    view.on_pose(message.topic.endswith('master_robot/tcp_pose'),
+                                 (position.x, position.y, position.z), message.log_time_ns)
+    except BaseException:
+        output.unlink(missing_ok=True)  # ours, half-written: left there, it made the retry refuse to overwrite
+        raise
     return counts
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -51,6 +52,38 @@ def test_cell_view_refuses_to_overwrite_and_names_a_bag_that_is_not_a_campaigns(
     assert 'never overwritten' in capsys.readouterr().err
     with pytest.raises(BagError, match='hole_records'):
         write_view(BAG, tmp_path / 'other.mcap', namespace='/elsewhere')
+
+
+def spoilt_copy(bag: Path, copy: Path, how: str) -> Path:
+    """A copy of ``bag`` whose data file is cut after 200 bytes, or has a chunk spoilt midway."""
+    shutil.copytree(bag, copy)
+    data = copy / f'{bag.name}_0.mcap'
+    content = bytearray(data.read_bytes())
+    if how == 'cut':
+        del content[200:]
+    else:
+        content[len(content) // 2:len(content) // 2 + 64] = b'\xff' * 64  # inside a chunk: its CRC fails
+    data.write_bytes(bytes(content))
+    return copy
+
+
+@pytest.mark.parametrize('how', ['cut', 'corrupt chunk'])
+def test_an_unreadable_bag_leaves_no_view_file_so_the_retry_is_not_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], how: str) -> None:
+    bag = spoilt_copy(BAG, tmp_path / 'bag', how)
+    assert main([str(bag), '-o', str(tmp_path / 'v.mcap')]) == 2
+    assert main([str(bag)]) == 2  # the default output, view.mcap beside the bag
+    err = capsys.readouterr().err
+    assert err.count('cell: error: ') == 2 and err.count('\n') == 2 and 'unreadable MCAP data' in err, err
+    assert not (tmp_path / 'v.mcap').exists() and not (tmp_path / 'view.mcap').exists()  # was: a partial file
+
+
+def test_an_output_folder_that_does_not_exist_is_named_not_a_traceback(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    output = tmp_path / 'no_such_folder' / 'v.mcap'
+    assert main([str(BAG), '-o', str(output)]) == 2  # was: FileNotFoundError from foxglove.open_mcap
+    err = capsys.readouterr().err
+    assert err.startswith(f'cell: error: {output}: cannot create it') and err.count('\n') == 1, err
 
 
 def test_a_hole_record_published_again_is_plotted_once(tmp_path: Path) -> None:
