@@ -189,3 +189,99 @@ def test_a_sweep_of_a_bad_bag_leaves_no_output_folder(tmp_path: Path, capsys: py
     assert redecide_main([str(tmp_path / 'no_bag'), '--sweep', '-o', str(tmp_path / 'out')]) == 2
     assert 'not a bag' in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []  # neither redecide/ beside the bag nor -o's folder
+
+
+# -- bad options: refused with exit 2 and one line, before the bag is read where they need no bag
+
+WHOLE_HOLES = 3  # of the interrupted campaign's bag below, before the hole it was stopped in
+
+
+@pytest.mark.parametrize(('options', 'message'), [
+    (['--policy', 'random', '--seed', '-1'], '--seed must be >= 0, got -1'),
+    (['--theta', 'nan'], '--theta must be finite and >= 0, got nan'),
+    (['--theta', '-1'], '--theta must be finite and >= 0, got -1'),
+    (['--theta', 'inf'], '--theta must be finite and >= 0, got inf'),
+    (['--theta1', 'inf'], '--theta1 must be finite and >= 0, got inf'),
+    (['--theta2', '-0.5'], '--theta2 must be finite and >= 0, got -0.5'),
+    (['--initial-dataset-size', '0'], '--initial-dataset-size must be >= 10'),
+    (['--initial-dataset-size', '5'], '--initial-dataset-size must be >= 10'),
+    (['--min-feature-subset', '0'], '--min-feature-subset must be >= 1, got 0'),
+    (['-o', '{out}'], '-o/--output is the folder of the sweep\'s table and plots: give it with --sweep'),
+], ids=['seed -1', 'theta nan', 'theta -1', 'theta inf', 'theta1 inf', 'theta2 -0.5', 'initial 0', 'initial 5',
+        'subset 0', 'output without sweep'])
+def test_bad_options_are_named_before_the_bag_is_read(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], options: list[str], message: str) -> None:
+    # No bag there: an option checked only after reading (and replaying) it would get "not a bag".
+    arguments = [a.format(out=tmp_path / 'out') for a in options]
+    assert redecide_main([str(tmp_path / 'no_bag'), *arguments]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('cell: error: ') and err.count('\n') == 1 and message in err, err
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+@pytest.fixture(scope='module')
+def interrupted_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A campaign stopped (Ctrl-C) in cut 2 of its fourth hole: the campaign bag's first holes,
+    and the fourth's record as the orchestrator publishes it then (cut 1 only, verdict aborted)."""
+    from rclpy.serialization import deserialize_message, serialize_message  # noqa: PLC0415
+
+    from cell_bag.reader import BagReader  # noqa: PLC0415
+    from cell_bag.typesys import get_message  # noqa: PLC0415
+    from orchestrator.procedure import Verdict  # noqa: PLC0415
+
+    reader = BagReader(CAMPAIGN_BAG)
+    topics = {name: info for name, info in reader.topics.items()
+              if name.endswith(('/orchestrator/hole_records', '/feature_extractor/features', '/sim/hole_truth'))}
+    types = {name: get_message(info.type) for name, info in topics.items()}
+    records = 0
+    kept = []
+    for message in reader.messages(set(topics)):
+        decoded = deserialize_message(message.data, types[message.topic])
+        if message.topic.endswith('/hole_records'):
+            records += 1
+            if records > WHOLE_HOLES + 1:
+                break
+            if records == WHOLE_HOLES + 1:
+                decoded.cuts, decoded.verdict = decoded.cuts[:1], int(Verdict.ABORTED)
+        kept.append((message, serialize_message(decoded)))
+    path = tmp_path_factory.mktemp('interrupted') / 'bag'
+    with BagWriter(path) as writer:
+        for info in topics.values():
+            writer.add_topic(info)
+        for message, data in kept:
+            writer.write(message.topic, data, message.log_time_ns)
+    return path
+
+
+def test_an_interrupted_campaigns_bag_is_refused_with_the_holes_that_replay(
+        interrupted_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(RedecideError, match=r'is not a whole hole \(cuts \[1\], verdict aborted\); '
+                                            rf'--holes {WHOLE_HOLES} replays the {WHOLE_HOLES} whole holes before it'):
+        load_campaign(interrupted_bag)
+    assert redecide_main([str(interrupted_bag)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('cell: error: ') and err.count('\n') == 1 and f'--holes {WHOLE_HOLES} replays' in err, err
+    assert len(load_campaign(interrupted_bag, holes=WHOLE_HOLES).holes) == WHOLE_HOLES  # as the message says
+
+
+def test_a_feature_subset_larger_than_the_records_features_is_refused(
+        interrupted_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # The bag's cuts have 370 features; the GP would fit all of them, for minutes, before a check.
+    assert redecide_main([str(interrupted_bag), '--holes', str(WHOLE_HOLES), '--min-feature-subset', '371']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('cell: error: ') and err.count('\n') == 1, err
+    assert "(--min-feature-subset) must be at most the 370 features of the bag's records, got 371" in err
+    campaign = load_campaign(interrupted_bag, holes=WHOLE_HOLES)
+    assert campaign.feature_count == 370
+    with pytest.raises(RedecideError, match=r'subset \(--min-feature-subset\) must be at most the 370 features'):
+        replay(campaign, Setting(min_feature_subset=371))
+
+
+@pytest.mark.parametrize(('setting', 'message'), [
+    (Setting(theta2_mm=math.inf), 'theta2_mm must be finite and >= 0, got inf'),
+    (Setting(policy='random', seed=-1), 'seed must be >= 0, got -1'),
+], ids=['theta2 inf', 'seed -1'])
+def test_the_replay_refuses_an_infinite_theta_and_a_negative_seed(
+        interrupted_bag: Path, setting: Setting, message: str) -> None:
+    with pytest.raises(RedecideError, match=message):
+        replay(load_campaign(interrupted_bag, holes=WHOLE_HOLES), setting)

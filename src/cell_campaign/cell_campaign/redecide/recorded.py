@@ -63,6 +63,12 @@ class RecordedCampaign:
     def hole(self, panel: int, hole: int) -> RecordedHole:
         return self._index[panel, hole]
 
+    @property
+    def feature_count(self) -> int:
+        """How many features the records' cuts have (the most any cut has; 0: none)."""
+        return max((len(c.features.names) for h in self.holes for c in h.cuts.values() if c.features is not None),
+                   default=0)
+
 
 def _suffix_topic(topics: Iterable[str], suffix: str) -> str | None:
     found = sorted(t for t in topics if t.endswith(suffix))
@@ -94,7 +100,7 @@ def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCam
                                       tuple(f.quality_issues)) for f in found['features']}
     truth = {(t.panel, t.hole, t.cut): float(t.depth_mm) for t in found['truths'] if not t.aborted}
     recorded = []
-    for record in records:
+    for index, record in enumerate(records):
         cuts = {}
         for cut in record.cuts:
             measured = (cut.measured_depth_mm if cut.inspected and cut.inspection_valid
@@ -103,8 +109,10 @@ def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCam
                                         truth.get((record.panel, record.hole, cut.cut), math.nan),
                                         features.get(cut.record_id), cut)
         if 1 not in cuts or (2 not in cuts and record.verdict != Verdict.MANUAL_INSPECTION):
+            # Typically the hole a campaign was stopped in (verdict aborted), its last.
+            before = f'; --holes {index} replays the {index} whole holes before it' if index else ''
             raise RedecideError(f'{bag}: panel {record.panel} hole {record.hole} is not a whole hole (cuts '
-                                f'{sorted(cuts)})')
+                                f'{sorted(cuts)}, verdict {_verdict_label(record.verdict)}){before}')
         recorded.append(RecordedHole(int(record.panel), int(record.hole), float(record.perturbation_mm), cuts, record))
     unmeasured = [(h.panel, h.hole, n) for h in recorded for n, c in h.cuts.items() if not c.record.inspected
                   and not c.record.evaluated]
@@ -114,6 +122,13 @@ def load_campaign(bag: str | os.PathLike[str], *, holes: int = 0) -> RecordedCam
                             'every cut was measured (cell run with --protocol paper or closed-loop)')
     # The few whose evaluation measurement failed stay unmeasured: inspecting them fails again.
     return RecordedCampaign(records[0].campaign_id, recorded, recorded_config(recorded), bool(truth))
+
+
+def _verdict_label(value: int) -> str:
+    try:
+        return Verdict(value).label
+    except ValueError:
+        return str(value)
 
 
 def recorded_config(holes: Sequence[RecordedHole]) -> ProcedureConfig:

@@ -188,8 +188,13 @@ class Setting:
             config.check()
         except ValueError as error:
             raise RedecideError(str(error)) from error
+        for name in ('theta1_mm', 'theta2_mm'):  # an infinite theta passes the check; cell run refuses it
+            if not math.isfinite(getattr(config, name)):
+                raise RedecideError(f'{name} must be finite and >= 0, got {getattr(config, name)}')
         if self.policy not in POLICIES:
             raise RedecideError(f'unknown policy {self.policy!r} ({", ".join(POLICIES)})')
+        if self.seed < 0:
+            raise RedecideError(f'seed must be >= 0, got {self.seed}')
         return config
 
 
@@ -248,6 +253,7 @@ def replay(campaign: RecordedCampaign, setting: Setting = Setting(), *,
     from gpr_service.model import GprConfig, GprError, limit_threads  # noqa: PLC0415
     limit_threads(1)  # the gpr node's default: one thread, so the same rows give the same fit
     config = setting.config(campaign.config)
+    check_feature_subset(campaign, setting.min_feature_subset)
     try:
         gpr_config = GprConfig(min_feature_subset=setting.min_feature_subset,
                                max_feature_subset=max(GprConfig().max_feature_subset, setting.min_feature_subset))
@@ -270,6 +276,14 @@ def replay(campaign: RecordedCampaign, setting: Setting = Setting(), *,
         raise RedecideError(f'the replay of {setting.label(campaign.config)} ended in {outcome}: '
                             f'{procedure.fault_reason}')
     return _judge(campaign, setting, config, port, results=procedure.results, outcome=outcome)
+
+
+def check_feature_subset(campaign: RecordedCampaign, min_feature_subset: int) -> None:
+    """RedecideError if the subset asks for more features than the records' cuts have: the GPR
+    would fit on every feature, for minutes, not on the subset asked for."""
+    if min_feature_subset > campaign.feature_count:
+        raise RedecideError(f'a feature subset (--min-feature-subset) must be at most the {campaign.feature_count} '
+                            f"features of the bag's records, got {min_feature_subset}")
 
 
 def _random_choice(campaign: RecordedCampaign, setting: Setting) -> dict[int, set[tuple[int, int]]]:

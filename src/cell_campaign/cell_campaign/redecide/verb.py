@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -13,7 +14,7 @@ from typing import Any
 
 from cell_campaign.redecide.plots import write_plots
 from cell_campaign.redecide.recorded import RedecideError, load_campaign
-from cell_campaign.redecide.replay import POLICIES, Outcome, Setting, replay, replay_check
+from cell_campaign.redecide.replay import POLICIES, Outcome, Setting, check_feature_subset, replay, replay_check
 from cell_campaign.redecide.sweep import _fmt, sweep, table_text, versus_random_text, write_table
 from cell_common.errors import CellError
 from orchestrator.procedure import (
@@ -48,8 +49,27 @@ def _count(text: str) -> int:
     return value
 
 
-def redecide_main(argv: Sequence[str] | None = None) -> int:
-    """``cell redecide BAG [options]``; exit codes 0 done, 2 a bad bag or option."""
+def _check_options(args: argparse.Namespace) -> None:
+    """RedecideError naming the first option that makes no sense, before the bag is read (a replay
+    at the recorded parameters comes first, and takes a while)."""
+    for option, value in (('--theta', args.theta), ('--theta1', args.theta1), ('--theta2', args.theta2)):
+        if value is not None and not 0 <= value < math.inf:
+            raise RedecideError(f'{option} must be finite and >= 0, got {value:g}')
+    if args.initial_dataset_size is not None:
+        from gpr_service.model import GprConfig  # noqa: PLC0415 (torch: only when the option is given)
+        fewest = GprConfig().min_fit_samples  # the GP's first fit refuses fewer rows (a fault mid-replay)
+        if args.initial_dataset_size < fewest:
+            raise RedecideError(f'--initial-dataset-size must be >= {fewest} (the GP models\' min_fit_samples), '
+                                f'got {args.initial_dataset_size}')
+    if args.min_feature_subset < 1:
+        raise RedecideError(f'--min-feature-subset must be >= 1, got {args.min_feature_subset}')
+    if args.seed < 0:
+        raise RedecideError(f'--seed must be >= 0, got {args.seed}')
+    if args.output is not None and not args.sweep:
+        raise RedecideError('-o/--output is the folder of the sweep\'s table and plots: give it with --sweep')
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='cell redecide', description='Run the two-step active-learning procedure offline on a campaign bag '
         'whose every cut was measured, with other parameters, and report what they would have done.')
@@ -73,11 +93,17 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
                         help='the sweep: thetas, initial sizes, feature subsets and the random policy beside; writes '
                         'redecide.csv and redecide_tradeoff.png')
     parser.add_argument('--jobs', type=_count, default=0, help='processes of the sweep (default 0: one per CPU)')
-    parser.add_argument('-o', '--output', type=Path, help='folder of the sweep\'s table and plots (default: '
+    parser.add_argument('-o', '--output', type=Path, help='with --sweep: folder of its table and plots (default: '
                         'redecide/ beside the bag)')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def redecide_main(argv: Sequence[str] | None = None) -> int:
+    """``cell redecide BAG [options]``; exit codes 0 done, 2 a bad bag or option."""
+    args = _parser().parse_args(argv)
     began = time.monotonic()
     try:
+        _check_options(args)
         if args.sweep:
             # The bag first: a bad one leaves no output folder behind.
             campaign = load_campaign(args.bag, holes=args.holes)
@@ -96,10 +122,12 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
                   f'{output / "redecide.csv"}, {", ".join(str(p) for p in plots)}', flush=True)
             return 0
         campaign = load_campaign(args.bag, holes=args.holes)
+        check_feature_subset(campaign, args.min_feature_subset)  # before the replay at the recorded parameters
         theta1 = args.theta1 if args.theta1 is not None else args.theta
         theta2 = args.theta2 if args.theta2 is not None else args.theta
         setting = Setting(theta1_mm=theta1, theta2_mm=theta2, initial_dataset_size=args.initial_dataset_size,
                           min_feature_subset=args.min_feature_subset, model_target=args.model_target)
+        setting.config(campaign.config)  # the merged parameters, checked before the first replay
         recorded_outcome = replay(campaign, Setting())
         active = recorded_outcome if setting == Setting() else replay(campaign, setting)
         outcome = active
@@ -120,5 +148,5 @@ def redecide_main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(outcome.row()))
         return 0
     except (RedecideError, CellError) as error:
-        print(f'cell redecide: error: {error}', file=sys.stderr, flush=True)
+        print(f'cell: error: {error}', file=sys.stderr, flush=True)
         return 2
