@@ -207,8 +207,10 @@ WHOLE_HOLES = 3  # of the interrupted campaign's bag below, before the hole it w
     (['--initial-dataset-size', '5'], '--initial-dataset-size must be >= 10'),
     (['--min-feature-subset', '0'], '--min-feature-subset must be >= 1, got 0'),
     (['-o', '{out}'], '-o/--output is the folder of the sweep\'s table and plots: give it with --sweep'),
+    (['--jobs', '2'], '--jobs is the sweep\'s processes: give it with --sweep'),
+    (['--sweep', '--theta', '0.05', '--policy', 'random'], '--theta, --policy would be ignored'),
 ], ids=['seed -1', 'theta nan', 'theta -1', 'theta inf', 'theta1 inf', 'theta2 -0.5', 'initial 0', 'initial 5',
-        'subset 0', 'output without sweep'])
+        'subset 0', 'output without sweep', 'jobs without sweep', 'a setting with the sweep'])
 def test_bad_options_are_named_before_the_bag_is_read(
         tmp_path: Path, capsys: pytest.CaptureFixture[str], options: list[str], message: str) -> None:
     # No bag there: an option checked only after reading (and replaying) it would get "not a bag".

@@ -49,6 +49,11 @@ def _count(text: str) -> int:
     return value
 
 
+# The options of one setting, which --sweep does not take.
+SETTING_OPTIONS = ('theta', 'theta1', 'theta2', 'initial_dataset_size', 'min_feature_subset', 'model_target',
+                   'policy', 'seed')
+
+
 def _check_options(args: argparse.Namespace) -> None:
     """RedecideError naming the first option that makes no sense, before the bag is read (a replay
     at the recorded parameters comes first, and takes a while)."""
@@ -67,6 +72,15 @@ def _check_options(args: argparse.Namespace) -> None:
         raise RedecideError(f'--seed must be >= 0, got {args.seed}')
     if args.output is not None and not args.sweep:
         raise RedecideError('-o/--output is the folder of the sweep\'s table and plots: give it with --sweep')
+    if args.jobs and not args.sweep:
+        raise RedecideError('--jobs is the sweep\'s processes: give it with --sweep')
+    if args.sweep:  # it replays settings of its own: one given here would be ignored without a word
+        defaults = _parser().parse_args([args.bag])
+        given = [f'--{name.replace("_", "-")}' for name in SETTING_OPTIONS
+                 if getattr(args, name) != getattr(defaults, name)]
+        if given:
+            raise RedecideError(f'--sweep replays settings of its own (README: "Studies offline"); '
+                                f'{", ".join(given)} would be ignored: give them without --sweep')
 
 
 def _parser() -> argparse.ArgumentParser:
