@@ -554,6 +554,9 @@ CLI_KINDS: list[tuple[str, Callable[[Path], tuple[list[str], str]]]] = [
     ('run: scenario value out of range', lambda t: (
         ['run', '--scenario', str(write(t / 's.yaml', SCENARIO_OUT_OF_RANGE)), '-o', str(t / 'out')], 'panels')),
     ('run: resume a folder that is no run', lambda t: (['run', '--resume', str(t)], str(t))),
+    ('run: a camera too small for the deepest countersink', lambda t: (
+        ['run', '--scenario', str(write(t / 's.yaml', 'camera: {width_px: 1200}\n')), '-o', str(t / 'out')],
+        'cannot hold the deepest countersink')),
     ('run: -o at a file', lambda t: (['run', '-o', str(write(t / 'f.txt', 'x'))], 'exists and is not a folder')),
     ('run: -o inside a file', lambda t: (['run', '-o', str(write(t / 'f.txt', 'x') / 'run')],
                                          'cannot make the run folder')),

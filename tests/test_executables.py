@@ -170,15 +170,17 @@ def test_the_cell_params_file_holds_each_nodes_own_defaults(graph: GraphHarness)
     path = resolve_path('package://cell_bringup/config/cell_params.yaml', Path.cwd())
     document = yaml.safe_load(path.read_text())
     packages = {executable: package for package, executable in EXPECTED}
+    namespace = '/params'  # not the other tests' /cell, whose nodes the graph may still list
     for full_name in document:
-        graph.start_node(packages[full_name.rsplit('/', 1)[1]], full_name.rsplit('/', 1)[1], namespace=NS,
-                         parameters=[{'use_sim_time': not full_name.endswith('sim_clock')}])
+        executable = full_name.rsplit('/', 1)[1]
+        graph.start_node(packages[executable], executable, namespace=namespace,
+                         parameters=[{'use_sim_time': executable != 'sim_clock'}])
     for full_name, entry in document.items():
-        written = entry['ros__parameters']
-        declared = graph.probe.call(ListParameters, f'{full_name}/list_parameters', ListParameters.Request(),
-                                    timeout_s=20.0).result.names
+        node, written = f'{namespace}/{full_name.rsplit("/", 1)[1]}', entry['ros__parameters']
+        declared = graph.probe.call(ListParameters, f'{node}/list_parameters', ListParameters.Request(),
+                                    timeout_s=20.0, resend_after_s=2.0).result.names
         assert not set(written) - set(declared), f'{full_name} declares none of {sorted(set(written) - set(declared))}'
-        answer = graph.probe.call(GetParameters, f'{full_name}/get_parameters',
-                                  GetParameters.Request(names=list(written)), timeout_s=20.0)
+        answer = graph.probe.call(GetParameters, f'{node}/get_parameters',
+                                  GetParameters.Request(names=list(written)), timeout_s=20.0, resend_after_s=2.0)
         assert {name: parameter_value_to_python(value) for name, value in zip(written, answer.values, strict=True)
                 } == written, full_name

@@ -81,11 +81,13 @@ class _RosNode:
                        signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
             self.node = Node(name, context=self.context, parameter_overrides=overrides)
         except (RuntimeError, ParameterException, NameValidationException) as error:
-            # rclpy's errors of a bad --ros-args or --node-name: a usage error, in one line
+            # rclpy's errors, in one line: of a bad --node-name, of --ros-args if given, else the middleware's
             rclpy.try_shutdown(context=self.context)
             self._signals.close()
+            blamed = ('--node-name' if isinstance(error, NameValidationException)
+                      else '--ros-args' if ros_args else 'cannot start a ROS node')
             message = ' '.join(str(error).split())
-            raise ConfigError(f'--ros-args or --node-name: {type(error).__name__}: {message}') from error
+            raise ConfigError(f'{blamed}: {type(error).__name__}: {message}') from error
         self.executor = single_threaded_executor(self.context)
         self.executor.add_node(self.node)
         self.spinner = threading.Thread(target=self._spin, daemon=True)

@@ -42,7 +42,7 @@ def find_executable(package: str, executable: str) -> pathlib.Path:
     """The path of ``executable`` of ``package``, as ``ros2 run package executable`` runs it."""
     path = _prefix(package) / 'lib' / package / executable
     # A name, not a path: ros2 run looks only among the package's own executables.
-    if executable in package_executables(package):
+    if '/' not in executable and path.is_file() and os.access(path, os.X_OK):
         return path
     available = ', '.join(package_executables(package)) or 'none'
     raise ExecutableNotFoundError(

@@ -41,7 +41,7 @@ from cell_campaign import report
 from cell_campaign.run_records import latest_per_hole, read_run_bag, read_step_times
 from cell_common.errors import EXIT_NODE_FAILED, EXIT_OK
 from cell_common.stop import StopRequest, stop_on_signals
-from cell_sim.scenario import ScenarioError, load_scenario
+from cell_sim.scenario import ScenarioError, check_camera_field, load_scenario
 from gpr_service.model import GprConfig
 from orchestrator.errors import JournalError
 from orchestrator.journal import Journal
@@ -93,6 +93,8 @@ class CampaignOptions:
                               f'{self.theta2_mm:g}')
         if self.seed < 0:
             raise ConfigError(f'--seed must be >= 0, got {self.seed}')
+        if not 0 < self.timeout_s < math.inf:
+            raise ConfigError(f'--timeout must be finite and > 0 s, got {self.timeout_s:g}')
         if self.protocol not in PROTOCOLS:
             raise ConfigError(f'--protocol must be one of {", ".join(PROTOCOLS)}, got {self.protocol!r}')
         if self.campaign_id and not all(c.isalnum() or c in '_-' for c in self.campaign_id):
@@ -106,7 +108,9 @@ class CampaignOptions:
 
     def _check_scenario(self) -> None:
         try:  # here, not in seven nodes that would each die of it
-            layout = load_scenario(self.scenario_file or None).layout
+            scenario = load_scenario(self.scenario_file or None)
+            check_camera_field(scenario)
+            layout = scenario.layout
         except ScenarioError as error:
             raise ConfigError(f'--scenario: {error}') from error
         # Panels and holes the cell does not have would fault the campaign when it reached them.
@@ -419,7 +423,7 @@ def resume_options(run_dir: Path) -> tuple[CampaignOptions, float]:
         value, default = getattr(options, name), getattr(defaults, name)
         wanted = (int, float) if isinstance(default, float) else type(default)
         if not isinstance(value, wanted) or isinstance(value, bool) != isinstance(default, bool):
-            raise ConfigError(f'{file}: {name} is {value!r}, expected a {type(default).__name__}')
+            raise ConfigError(f'{file}: {name} is {value!r}, expected {type(default).__name__}')
     try:
         options.check()
     except ConfigError as error:
@@ -467,13 +471,14 @@ def mend_bags(run_dir: Path, out: Callable[[str], None]) -> list[Path]:
 def _prepare_resume(run_dir: Path, options: CampaignOptions, out: Callable[[str], None]
                     ) -> tuple[GraphConfig, report.ReportParameters]:
     """Mend the run's bags (a recorder killed with its launcher), and the graph that goes on."""
+    parameters = report.read_run_json(run_dir / 'run.json')
+    load_config(options.config)  # a graph that cannot start: refused before anything of the run changes
     end_s = 0.0
     bags = mend_bags(run_dir, out)
     for bag in bags:
         metadata = read_metadata(bag)
         end_ns = int(metadata['starting_time']['nanoseconds_since_epoch']) + int(metadata['duration']['nanoseconds'])
         end_s = max(end_s, end_ns / 1e9)
-    parameters = report.read_run_json(run_dir / 'run.json')
     # Simulated time goes on from the end of the last bag, so the log times of the run only grow.
     start_time_s = float(math.ceil(end_s + 1.0))
     config = campaign_config(options, run_dir, start_time_s=start_time_s)

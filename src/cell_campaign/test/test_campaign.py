@@ -346,12 +346,15 @@ def stopped_run(tmp_path: Path, **recorded: object) -> Path:
     (run_dir / 'journal.jsonl').write_text(json.dumps({'event': 'campaign', 'holes': [[1, 1], [1, 2]]}) + '\n')
     for name in ('holes.csv', 'summary.json', 'report.html', 'fig6_depths.png'):
         (run_dir / name).write_text('the report so far')
+    (run_dir / 'bag').mkdir()  # a recorder's bag left open: a resume mends it (or sets it aside)
+    (run_dir / 'bag' / 'bag_0.mcap').write_bytes(b'not an MCAP file')
     return run_dir
 
 
 @pytest.mark.parametrize(('recorded', 'said'), [
     ({}, r'run\.json: cannot read run parameters'),  # (no run.json)
-    ({'panels': 'seven'}, r"options\.json: panels is 'seven', expected a int"),
+    ({'panels': 'seven'}, r"options\.json: panels is 'seven', expected int"),
+    ({'timeout_s': math.nan}, r'options\.json: --timeout must be finite and > 0 s, got nan'),
     ({'holes_per_panel': 0}, r'options\.json: --holes must be in'),
     ({'config': 'package://no_such_package/cell.yaml'}, 'no_such_package'),
 ])

@@ -288,9 +288,11 @@ def _read(path: pathlib.Path) -> dict[str, Any]:
 DEEPEST_TARGET_MM = 4.0
 
 
-def _check_camera_field(scenario: Scenario) -> None:
-    """The camera must see the whole of the deepest countersink the drive cuts, off-centre by 3 sigma:
-    a cone wider than the image leaves no rim to measure (the inspector refuses every such image)."""
+def check_camera_field(scenario: Scenario) -> None:
+    """ScenarioError unless the camera sees the whole of the deepest countersink the drive cuts,
+    off-centre by 3 sigma: a cone wider than the image leaves no rim to measure (the inspector
+    refuses every such image). For a campaign (cell run), not for every reader of a scenario
+    (a bag's layout, say)."""
     camera, tool = scenario.camera, scenario.tool
     field_mm = min(camera.width_px, camera.height_px) * camera.mm_per_pixel
     top_mm = top_diameter_mm(DEEPEST_TARGET_MM, pilot_diameter_mm=tool.pilot_diameter_mm,
@@ -312,9 +314,7 @@ def load_scenario(path: str | pathlib.Path | None = None, *, overrides: dict[str
         content = _merge(content, user)
         if overrides:
             content = _merge(content, overrides)
-        scenario = _build(Scenario, content, '')
-        _check_camera_field(scenario)
-        return scenario
+        return _build(Scenario, content, '')
     except ScenarioError as error:
         source = path or default
         raise ScenarioError(f'scenario {str(source)!r}: {error}') from error

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import pathlib
+import re
 
 import pytest
 
-from cell_sim.scenario import ScenarioError, load_scenario
+from cell_sim.scenario import ScenarioError, check_camera_field, load_scenario
 
 
 def test_default_scenario_has_the_papers_cell() -> None:
@@ -42,9 +43,6 @@ def test_user_scenario_and_overrides_merge_over_the_default(tmp_path: pathlib.Pa
     ('[1, 2]\n', 'is not a mapping'),
     ('layout: {panels: [\n', 'is not valid YAML'),
     ('errors:\n  random_std_mm: 0.01\n  random_std_mm: 0.02\n', "key 'random_std_mm' given twice"),
-    # 12 mm of field: a 4 mm deep countersink is 14.33 mm across (the inspector found no rim in such images).
-    ('camera: {width_px: 1200}\n', 'camera: a field of 12 mm (1200 px x 0.01 mm) cannot hold the deepest'),
-    ('camera: {centring_std_mm: 0.5}\n', '17.33 mm needed'),
 ])
 def test_bad_scenario_is_refused_naming_the_key(tmp_path: pathlib.Path, text: str, expected: str) -> None:
     path = tmp_path / 'bad.yaml'
@@ -53,3 +51,18 @@ def test_bad_scenario_is_refused_naming_the_key(tmp_path: pathlib.Path, text: st
         load_scenario(path)
     assert expected in str(raised.value)
     assert str(raised.value).count('bad.yaml') == 1  # the file named once
+
+
+@pytest.mark.parametrize(('text', 'expected'), [
+    # 12 mm of field: a 4 mm deep countersink is 14.33 mm across (the inspector found no rim in such images).
+    ('camera: {width_px: 1200}\n', 'camera: a field of 12 mm (1200 px x 0.01 mm) cannot hold the deepest'),
+    ('camera: {centring_std_mm: 0.5}\n', '17.33 mm needed'),
+])
+def test_a_camera_too_small_for_the_deepest_countersink_is_named(tmp_path: pathlib.Path, text: str,
+                                                                 expected: str) -> None:
+    check_camera_field(load_scenario())  # the default's 16 mm hold it
+    path = tmp_path / 'small.yaml'
+    path.write_text(text)
+    scenario = load_scenario(path)  # a scenario all the same (a bag's layout is read from it)
+    with pytest.raises(ScenarioError, match=re.escape(expected)):
+        check_camera_field(scenario)

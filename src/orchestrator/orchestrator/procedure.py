@@ -181,8 +181,8 @@ class ProcedureConfig:
         if not 0 < self.d1_mm < self.d2_mm:
             raise ValueError(f'need 0 < d1_mm < d2_mm, got {self.d1_mm} and {self.d2_mm}')
         for name in ('sigma_p_mm', 'theta1_mm', 'theta2_mm'):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)}')
+            if not 0 <= getattr(self, name) < math.inf:
+                raise ValueError(f'{name} must be finite and >= 0, got {getattr(self, name)}')
         if not self.delta_mm > 0:
             raise ValueError(f'delta_mm must be > 0, got {self.delta_mm}')
         if self.initial_dataset_size < 2:

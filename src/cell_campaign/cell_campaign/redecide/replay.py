@@ -188,9 +188,6 @@ class Setting:
             config.check()
         except ValueError as error:
             raise RedecideError(str(error)) from error
-        for name in ('theta1_mm', 'theta2_mm'):  # an infinite theta passes the check; cell run refuses it
-            if not math.isfinite(getattr(config, name)):
-                raise RedecideError(f'{name} must be finite and >= 0, got {getattr(config, name)}')
         if self.policy not in POLICIES:
             raise RedecideError(f'unknown policy {self.policy!r} ({", ".join(POLICIES)})')
         if self.seed < 0:

@@ -75,9 +75,9 @@ def _check_options(args: argparse.Namespace) -> None:
     if args.jobs and not args.sweep:
         raise RedecideError('--jobs is the sweep\'s processes: give it with --sweep')
     if args.sweep:  # it replays settings of its own: one given here would be ignored without a word
-        defaults = _parser().parse_args([args.bag])
+        parser = _parser()
         given = [f'--{name.replace("_", "-")}' for name in SETTING_OPTIONS
-                 if getattr(args, name) != getattr(defaults, name)]
+                 if getattr(args, name) != parser.get_default(name)]
         if given:
             raise RedecideError(f'--sweep replays settings of its own (README: "Studies offline"); '
                                 f'{", ".join(given)} would be ignored: give them without --sweep')
